@@ -1,0 +1,23 @@
+"""qtoolkit: model-based validation of nonlinear control for underactuated robots.
+
+The first subject is "Quotient method for controlling the acrobot". The public entry points
+are :class:`AcrobotParams` (parameters, SI units) and :class:`AcrobotModel` (the toolkit's
+derived dynamics in the paper's coordinates); everything else is organised by module, see the
+README for the layout.
+"""
+
+from qtoolkit.params import AcrobotParams, LumpedConstants
+
+__version__ = "0.1.0"
+
+__all__ = ["AcrobotModel", "AcrobotParams", "LumpedConstants", "__version__"]
+
+
+def __getattr__(name: str):
+    # AcrobotModel compiles sympy expressions on first use; import it lazily so that
+    # ``import qtoolkit`` (and ``qtoolkit --help``) stays fast.
+    if name == "AcrobotModel":
+        from qtoolkit.model import AcrobotModel
+
+        return AcrobotModel
+    raise AttributeError(f"module 'qtoolkit' has no attribute {name!r}")

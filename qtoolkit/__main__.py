@@ -1,0 +1,7 @@
+"""``python -m qtoolkit``: the same command line as the ``qtoolkit`` console script."""
+
+import sys
+
+from qtoolkit.cli import main
+
+sys.exit(main())

@@ -1,0 +1,57 @@
+"""Argument types shared by the subcommands: each raises argparse errors with one clear line."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def positive_int(text: str) -> int:
+    """An integer ≥ 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """An integer ≥ 0 (seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a non-negative integer, got {value}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """A finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive finite number, got {text!r}")
+    return value
+
+
+def float_list(count: int | None = None, *, name: str = "values"):
+    """A comma-separated list of finite floats, of exactly ``count`` entries when given."""
+
+    def parse(text: str) -> list[float]:
+        parts = [part.strip() for part in text.split(",")]
+        try:
+            values = [float(part) for part in parts]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {text!r}") from None
+        if count is not None and len(values) != count:
+            raise argparse.ArgumentTypeError(f"{name}: expected {count} comma-separated numbers, got {len(values)}")
+        if not all(math.isfinite(value) for value in values):
+            raise argparse.ArgumentTypeError(f"{name}: every value must be finite, got {text!r}")
+        return values
+
+    return parse

@@ -1,0 +1,7 @@
+"""The paper's equations *as printed*, transcribed once and never edited to agree.
+
+"Quotient method for controlling the acrobot" (``shared/paper/quotient-method-acrobot.txt``).
+One module per section; every function names the equation it transcribes. The toolkit's own
+derivations live elsewhere (:mod:`qtoolkit.derivation`, :mod:`qtoolkit.sweep`) and are compared
+with these transcriptions, never mixed with them.
+"""

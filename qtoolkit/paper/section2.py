@@ -1,0 +1,119 @@
+"""Section II, "Acrobot dynamics", as printed: c1–c5, γ, f3, f4, g3, g4, the equilibria.
+
+Each expression is a sympy transcription in the symbols of :mod:`qtoolkit.derivation`
+(x1…x4, c1…c5, g, and m1, m2, l1, lc1, lc2, I1, I2 for the constants), typed term by term in
+the order printed. The numerators of f3 and f4 are also kept as lists of their printed additive
+terms, so that a cross-check can say which printed term is off.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+from numpy.typing import ArrayLike, NDArray
+
+from qtoolkit.compile import compile_expressions
+from qtoolkit.derivation import I1, I2, c1, c2, c3, c4, c5, g, l1, lc1, lc2, m1, m2, x1, x2, x3, x4
+from qtoolkit.params import AcrobotParams, LumpedConstants
+
+SOURCE = "Section II, equation (1) and the constants below it"
+
+#: c1–c5 as printed below equation (1). Note the printed c2 = m1 lc2² + I2.
+LUMPED_CONSTANTS_AS_PRINTED: dict[sp.Symbol, sp.Expr] = {
+    c1: m1 * lc1**2 + m2 * l1**2 + I1,
+    c2: m1 * lc2**2 + I2,
+    c3: m2 * l1 * lc2,
+    c4: m1 * lc1 + m2 * l1,
+    c5: m2 * lc2,
+}
+
+#: γ(x2) = c1 c2 − c3² cos² x2, as printed.
+GAMMA_AS_PRINTED: sp.Expr = c1 * c2 - c3**2 * sp.cos(x2) ** 2
+
+#: The printed numerator of f3, term by term: {c2 c3 (x3+x4)² sin x2 + c2 c4 sin x1
+#: + c3² x3² cos x2 sin x2 − c3 c5 g sin(x1+x2) cos x2}.
+F3_NUMERATOR_TERMS_AS_PRINTED: tuple[sp.Expr, ...] = (
+    c2 * c3 * (x3 + x4) ** 2 * sp.sin(x2),
+    c2 * c4 * sp.sin(x1),
+    c3**2 * x3**2 * sp.cos(x2) * sp.sin(x2),
+    -c3 * c5 * g * sp.sin(x1 + x2) * sp.cos(x2),
+)
+
+#: The printed numerator of f4, term by term.
+F4_NUMERATOR_TERMS_AS_PRINTED: tuple[sp.Expr, ...] = (
+    -(c2 + c3 * sp.cos(x2)) * (2 * x3 * x4 + x4**2) * c3 * sp.sin(x2),
+    -c2 * c4 * g * sp.sin(x1),
+    -c3 * c4 * g * sp.cos(x2) * sp.sin(x1),
+    c1 * c5 * g * sp.sin(x1 + x2),
+    c3 * c5 * g * sp.cos(x2) * sp.sin(x1 + x2),
+    -(c1 + c2 + 2 * c3 * sp.cos(x2)) * x3**2 * c3 * sp.sin(x2),
+)
+
+#: f3 = {…}/γ(x2), as printed.
+F3_AS_PRINTED: sp.Expr = sp.Add(*F3_NUMERATOR_TERMS_AS_PRINTED) / GAMMA_AS_PRINTED
+#: f4 = {…}/γ(x2), as printed.
+F4_AS_PRINTED: sp.Expr = sp.Add(*F4_NUMERATOR_TERMS_AS_PRINTED) / GAMMA_AS_PRINTED
+#: g3 = −(c2 + c3 cos x2)/γ(x2), as printed.
+G3_AS_PRINTED: sp.Expr = -(c2 + c3 * sp.cos(x2)) / GAMMA_AS_PRINTED
+#: g4 = (c1 + c2 + 2 c3 cos x2)/γ(x2), as printed.
+G4_AS_PRINTED: sp.Expr = (c1 + c2 + 2 * c3 * sp.cos(x2)) / GAMMA_AS_PRINTED
+
+#: The printed vector fields of equation (1): f = (x3, x4, f3, f4), g = (0, 0, g3, g4).
+F_AS_PRINTED = sp.Matrix([x3, x4, F3_AS_PRINTED, F4_AS_PRINTED])
+G_AS_PRINTED = sp.Matrix([0, 0, G3_AS_PRINTED, G4_AS_PRINTED])
+
+#: Printed: "four equilibrium points corresponding to u = 0, of which three are unstable,
+#: (0, 0, 0, 0), (0, π, 0, 0) and (π, π, 0, 0), and one is stable, (π, 0, 0, 0)".
+EQUILIBRIA_AS_PRINTED: dict[tuple[float, float, float, float], str] = {
+    (0.0, 0.0, 0.0, 0.0): "unstable",
+    (0.0, np.pi, 0.0, 0.0): "unstable",
+    (np.pi, np.pi, 0.0, 0.0): "unstable",
+    (np.pi, 0.0, 0.0, 0.0): "stable",
+}
+
+#: Printed: "The system is not feedback linearizable [2] since the distribution
+#: Δ = span{g, [f, g], [f, [f, g]]} is not involutive [9]."
+NOT_FEEDBACK_LINEARIZABLE_CLAIM = (
+    "not feedback linearizable since Δ = span{g, [f, g], [f, [f, g]]} is not involutive"
+)
+
+#: The printed terms of Section II by name, for tables.
+TERMS_AS_PRINTED: dict[str, sp.Expr] = {
+    "gamma": GAMMA_AS_PRINTED,
+    "f3": F3_AS_PRINTED,
+    "f4": F4_AS_PRINTED,
+    "g3": G3_AS_PRINTED,
+    "g4": G4_AS_PRINTED,
+}
+
+_TERM_ARGUMENTS = (x1, x2, x3, x4, c1, c2, c3, c4, c5, g)
+
+
+def lumped_constants_as_printed(params: AcrobotParams) -> LumpedConstants:
+    """c1–c5 evaluated with the printed formulas (Section II)."""
+    values = {symbol: getattr(params, str(symbol)) for symbol in (m1, m2, l1, lc1, lc2, I1, I2)}
+    return LumpedConstants(
+        *(float(LUMPED_CONSTANTS_AS_PRINTED[symbol].subs(values)) for symbol in (c1, c2, c3, c4, c5))
+    )
+
+
+@lru_cache(maxsize=None)
+def _compiled_terms() -> dict[str, object]:
+    compiled = {name: compile_expressions([expr], _TERM_ARGUMENTS) for name, expr in TERMS_AS_PRINTED.items()}
+    compiled["f3_numerator_terms"] = compile_expressions(F3_NUMERATOR_TERMS_AS_PRINTED, _TERM_ARGUMENTS)
+    compiled["f4_numerator_terms"] = compile_expressions(F4_NUMERATOR_TERMS_AS_PRINTED, _TERM_ARGUMENTS)
+    return compiled
+
+
+def evaluate_printed_term(
+    name: str, x: ArrayLike, constants: LumpedConstants, gravity: float
+) -> NDArray[np.float64]:
+    """Evaluate a printed term (``gamma``, ``f3``, ``f4``, ``g3``, ``g4``, or
+    ``f3_numerator_terms`` / ``f4_numerator_terms`` for the printed additive terms of the
+    numerators, last axis one per term) at paper states x (..., 4) with the given c1–c5 and g.
+    """
+    x = np.asarray(x, dtype=float)
+    result = _compiled_terms()[name](*np.moveaxis(x, -1, 0), *constants, gravity)
+    return result[..., 0] if name in TERMS_AS_PRINTED else result

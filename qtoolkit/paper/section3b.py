@@ -1,0 +1,42 @@
+"""Section III-B, "Backward sweep", as printed: y2d, e1, the equation for y3d, and y3d.
+
+Symbols are those of :mod:`qtoolkit.sweep` (y1, y2, y3, z4), :mod:`qtoolkit.derivation`
+(c1…c5, g) and the gains k1…k4 below; ζ is :class:`qtoolkit.sweep.Zeta`.
+"""
+
+from __future__ import annotations
+
+import sympy as sp
+
+from qtoolkit.derivation import c1, c2, c3, c4, c5, g
+from qtoolkit.sweep import y1, y2, zeta_of
+
+k1, k2, k3, k4 = GAINS = sp.symbols("k1 k2 k3 k4", positive=True)
+#: y3d as the unknown of the printed equation for ė1.
+y3d = sp.Symbol("y3d", real=True)
+
+#: "y2d ≜ −k1 y1, with k1 any positive gain, stabilizes y1".
+Y2D_AS_PRINTED = -k1 * y1
+
+#: "e1 = y2 − y2d = y2 + k1 y1".
+E1_AS_PRINTED = y2 + k1 * y1
+
+#: The printed equation for y3d, "−k2 e1 = y2/(c1 + c2 + 2 c3 cos y3d)
+#: + k1 [g (c4 sin(y1 + ζ(y3d)) + c5 sin(y1 + ζ(y3d) + y3d))]", as (left side, right side).
+E1_RATE_EQUATION_AS_PRINTED = (
+    -k2 * E1_AS_PRINTED,
+    y2 / (c1 + c2 + 2 * c3 * sp.cos(y3d))
+    + k1 * (g * (c4 * sp.sin(y1 + zeta_of(y3d)) + c5 * sp.sin(y1 + zeta_of(y3d) + y3d))),
+)
+
+_DENOMINATOR = (c2 * c4 + c3 * (c4 - c5) - c1 * c5) * g
+
+#: The printed linearised solution:
+#: y3d = (c1 + c2 + 2c3)(c4 g + c5 g + k1 k2)/((c2 c4 + c3 (c4 − c5) − c1 c5) g) · y1
+#:     + (k1 + (c1 + c2 + 2c3) k2)/((c2 c4 + c3 (c4 − c5) − c1 c5) g) · y2.
+Y3D_AS_PRINTED = (c1 + c2 + 2 * c3) * (c4 * g + c5 * g + k1 * k2) / _DENOMINATOR * y1 + (
+    k1 + (c1 + c2 + 2 * c3) * k2
+) / _DENOMINATOR * y2
+
+#: "e2 = y3 − y3d ... assigning ė2 = −k3 e2 (using (15))", "e3 = z4 − z4d ... ė3 = −k4 e3".
+ERROR_DYNAMICS_AS_PRINTED = "ė1 = −k2 e1, ė2 = −k3 e2, ė3 = −k4 e3 (each by Corollary 1, eq. (15))"
