@@ -114,13 +114,35 @@ def euler_lagrange(
     )
 
 
-@lru_cache(maxsize=None)
-def derive_physical() -> SymbolicAcrobot:
-    """The Lagrangian derivation in the physical parameters (two rigid links, point joints)."""
+def centre_of_mass_positions() -> tuple[sp.Matrix, sp.Matrix]:
+    """(horizontal, vertical) positions of the two centres of mass in the paper's angles.
+
+    The shoulder is the origin; link 1 points up at x1 = 0 and turns towards +horizontal for
+    x1 > 0 (rotation about the joint axis +y, as in the bundled URDF).
+    """
     centre1 = sp.Matrix([lc1 * sp.sin(x1), lc1 * sp.cos(x1)])
     centre2 = sp.Matrix([l1 * sp.sin(x1), l1 * sp.cos(x1)]) + sp.Matrix(
         [lc2 * sp.sin(x1 + x2), lc2 * sp.cos(x1 + x2)]
     )
+    return centre1, centre2
+
+
+def _reduce_trigonometry(expression: sp.Expr) -> sp.Expr:
+    """Rewrite a polynomial in sines and cosines of x1, x2 (and of their sum) canonically.
+
+    Expanding the angle sums and replacing sin² by 1 − cos² gives a normal form in which the
+    identities of the kinetic energy cancel; a tenth of the time ``sympy.trigsimp`` takes here.
+    """
+    expanded = sp.expand(sp.expand_trig(expression))
+    for angle in (x1, x2):
+        expanded = sp.expand(expanded.subs(sp.sin(angle) ** 2, 1 - sp.cos(angle) ** 2))
+    return expanded
+
+
+@lru_cache(maxsize=None)
+def derive_physical() -> SymbolicAcrobot:
+    """The Lagrangian derivation in the physical parameters (two rigid links, point joints)."""
+    centre1, centre2 = centre_of_mass_positions()
 
     def time_derivative(vector: sp.Matrix) -> sp.Matrix:
         return vector.diff(x1) * x3 + vector.diff(x2) * x4
@@ -130,7 +152,7 @@ def derive_physical() -> SymbolicAcrobot:
     kinetic = sp.Rational(1, 2) * (
         m1 * (v1.T * v1)[0] + I1 * x3**2 + m2 * (v2.T * v2)[0] + I2 * (x3 + x4) ** 2
     )
-    kinetic = sp.expand(sp.trigsimp(sp.expand(kinetic)))
+    kinetic = _reduce_trigonometry(kinetic)
     potential = g * (m1 * centre1[1] + m2 * centre2[1])
     return euler_lagrange(kinetic, sp.expand(potential), PHYSICAL_PARAMETERS)
 

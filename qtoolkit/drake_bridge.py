@@ -145,10 +145,24 @@ class DrakeMultibodyEvaluator:
         self.set_state(q, np.zeros(self.plant.num_velocities()))
         return self.plant.CalcGravityGeneralizedForces(self.context)
 
-    def time_derivatives(self, q: ArrayLike, v: ArrayLike, u: float) -> NDArray[np.float64]:
-        """(q̇, v̇) with actuation u on the single actuator (URDF damping included)."""
+    def time_derivatives(
+        self, q: ArrayLike, v: ArrayLike, u: float, *, actuated_velocity_index: int = 1
+    ) -> NDArray[np.float64]:
+        """(q̇, v̇) with elbow torque u (URDF damping included).
+
+        A URDF with one actuator takes u on it; one without actuators (example-robot-data's
+        double pendulums declare no transmission) gets u as an applied generalized force on
+        velocity ``actuated_velocity_index``.
+        """
         self.set_state(q, v)
-        self.plant.get_actuation_input_port().FixValue(self.context, [float(u)])
+        if self.plant.num_actuators() == 1:
+            self.plant.get_actuation_input_port().FixValue(self.context, [float(u)])
+        elif self.plant.num_actuators() == 0:
+            force = np.zeros(self.plant.num_velocities())
+            force[actuated_velocity_index] = float(u)
+            self.plant.get_applied_generalized_force_input_port().FixValue(self.context, force)
+        else:
+            raise ValueError(f"expected at most one actuator, the URDF declares {self.plant.num_actuators()}")
         return self.plant.EvalTimeDerivatives(self.context).CopyToVector()
 
 

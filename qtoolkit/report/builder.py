@@ -1,0 +1,186 @@
+"""Build the validation report: run every section, collect the claims, typeset, write atomically.
+
+Every number and figure in the PDF is computed during the run. A section that raises makes the
+whole build fail with the section named (exit 1); nothing is written unless the PDF is complete,
+and an existing report at the output path is replaced only at the very end, atomically.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from qtoolkit.errors import ComputationFailed, InputError
+from qtoolkit.params import AcrobotParams
+from qtoolkit.report.blocks import Claim, SectionOutput
+
+DEFAULT_OUTPUT = Path("reports/out/validation-report.pdf")
+
+Progress = Callable[[str], None]
+
+
+def print_progress(line: str) -> None:
+    """Default progress sink: one line on stderr, flushed."""
+    print(line, file=sys.stderr, flush=True)
+
+
+@dataclass
+class ReportContext:
+    """What every section gets: the seed, quick mode, the parameters, and a shared cache.
+
+    ``cached(key, compute)`` runs ``compute()`` once per report, so that a result two sections
+    need (for example the paper's simulations, shown in one and compared in another) is computed
+    once.
+    """
+
+    seed: int
+    quick: bool
+    params: AcrobotParams
+    date: datetime.date
+    progress: Progress = print_progress
+    _cache: dict = field(default_factory=dict)
+
+    def cached(self, key: str, compute: Callable[[], object]) -> object:
+        if key not in self._cache:
+            self._cache[key] = compute()
+        return self._cache[key]
+
+    def choose(self, *, full, quick):
+        """The full-report value or the quick one."""
+        return quick if self.quick else full
+
+
+@dataclass(frozen=True)
+class Section:
+    """One section of the report: a key, a title, and a function that computes its content."""
+
+    key: str
+    title: str
+    build: Callable[[ReportContext], SectionOutput]
+
+
+@dataclass(frozen=True)
+class ReportResult:
+    """What a build produced: the file, its pages, the claims and per-section times [s]."""
+
+    path: Path
+    page_count: int
+    claims: tuple[Claim, ...]
+    section_seconds: dict[str, float]
+    total_seconds: float
+
+
+def check_output_path(out: Path) -> Path:
+    """Fail early, with one line, if the report could not be written to ``out``."""
+    out = Path(out)
+    if out.exists() and out.is_dir():
+        raise InputError(f"--out is a directory, expected a PDF file path: {out}")
+    if out.suffix.lower() != ".pdf":
+        raise InputError(f"--out must end in .pdf: {out}")
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=out.parent, prefix=".qtoolkit-probe-", delete=True)
+        probe.close()
+    except OSError as error:
+        reason = error.strerror or type(error).__name__
+        raise InputError(f"cannot write the report to {out}: {reason}") from None
+    return out
+
+
+def write_atomically(path: Path, data: bytes) -> None:
+    """Write ``data`` to a temporary file beside ``path``, then rename it over ``path``."""
+    handle = tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp", delete=False)
+    temporary = Path(handle.name)
+    try:
+        with handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    finally:
+        if temporary.exists():
+            temporary.unlink()
+
+
+def build_report(
+    out: Path = DEFAULT_OUTPUT,
+    *,
+    quick: bool = False,
+    seed: int = 0,
+    progress: Progress = print_progress,
+    sections: list[Section] | None = None,
+    date: datetime.date | None = None,
+) -> ReportResult:
+    """Compute every section and write the PDF to ``out`` (atomically).
+
+    Raises
+    ------
+    InputError
+        when ``out`` cannot be written (checked before any computation).
+    ComputationFailed
+        when a section fails; the message names it. No file is written.
+    """
+    from qtoolkit.report import front_matter, registry
+    from qtoolkit.report.render import PdfRenderer
+
+    out = check_output_path(out)
+    sections = registry.SECTIONS if sections is None else sections
+    context = ReportContext(
+        seed=seed, quick=quick, params=AcrobotParams.table1(), date=date or datetime.date.today(), progress=progress
+    )
+    started = time.perf_counter()
+    outputs: list[tuple[Section, SectionOutput]] = []
+    seconds: dict[str, float] = {}
+    mode = "quick" if quick else "full"
+    progress(f"qtoolkit report ({mode}, seed {seed}): {len(sections)} sections → {out}")
+    for number, section in enumerate(sections, start=1):
+        section_start = time.perf_counter()
+        try:
+            output = section.build(context)
+        except (KeyboardInterrupt, InputError):
+            raise
+        except Exception as error:  # noqa: BLE001 - any failure names its section
+            raise ComputationFailed(
+                f"report section '{section.title}' failed: {type(error).__name__}: {error}"
+            ) from error
+        seconds[section.key] = time.perf_counter() - section_start
+        progress(f"[{number:2d}/{len(sections)}] {section.title:<52s} {seconds[section.key]:7.1f} s")
+        outputs.append((section, output))
+
+    claims = tuple(claim for _section, output in outputs for claim in output.claims)
+    _check_claims(claims, outputs)
+    typeset_start = time.perf_counter()
+    renderer = PdfRenderer(footer=f"qtoolkit validation report · seed {seed} · {mode}")
+    pdf, layout = renderer.render(
+        front=front_matter.title_page(context),
+        summary=lambda page_layout: front_matter.summary_of_claims(claims, page_layout.pages),
+        sections=[(section.title, output.blocks) for section, output in outputs],
+    )
+    seconds["typesetting"] = time.perf_counter() - typeset_start
+    progress(f"[ ✓] typeset {layout.page_count} pages{'':<37s} {seconds['typesetting']:7.1f} s")
+    write_atomically(out, pdf)
+    total = time.perf_counter() - started
+    progress(f"wrote {out} ({layout.page_count} pages, {len(claims)} claims) in {total:.1f} s")
+    return ReportResult(
+        path=out, page_count=layout.page_count, claims=claims, section_seconds=seconds, total_seconds=total
+    )
+
+
+def _check_claims(claims: tuple[Claim, ...], outputs) -> None:
+    """Every claim id is unique and points at an anchor that some section placed."""
+    from qtoolkit.report.blocks import Anchor
+
+    seen: set[str] = set()
+    anchors = {block.key for _section, output in outputs for block in output.blocks if isinstance(block, Anchor)}
+    for claim in claims:
+        if claim.id in seen:
+            raise ComputationFailed(f"report: claim id {claim.id!r} appears twice")
+        seen.add(claim.id)
+        if claim.anchor not in anchors:
+            raise ComputationFailed(f"report: claim {claim.id!r} points at a missing anchor {claim.anchor!r}")

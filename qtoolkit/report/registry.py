@@ -1,0 +1,15 @@
+"""The report's sections, in order. Adding a section is one line here plus its module.
+
+Each entry is a :class:`~qtoolkit.report.builder.Section`: a key, a title, and a
+``build(context) -> SectionOutput`` function (in :mod:`qtoolkit.report.sections`). Sections compute
+their own numbers and claims; the summary of claims is assembled from them.
+"""
+
+from __future__ import annotations
+
+from qtoolkit.report.builder import Section
+from qtoolkit.report.sections import conventions
+
+SECTIONS: list[Section] = [
+    Section("conventions", "Conventions and parameters", conventions.build),
+]
