@@ -304,16 +304,17 @@ def reference_term_values(name: str, mass: NDArray, bias: NDArray, gravity_torqu
     raise ValueError(f"unknown printed term {name!r}")
 
 
-#: Factors a printed term can be recognised as needing (found by the fit, named here).
-_RECOGNISED_FACTORS: tuple[tuple[str, Callable[[float], float]], ...] = (
-    ("1 (as printed)", lambda gravity: 1.0),
-    ("0 (the term should be absent)", lambda gravity: 0.0),
-    ("-1 (sign flipped)", lambda gravity: -1.0),
-    ("g", lambda gravity: gravity),
-    ("1/g", lambda gravity: 1.0 / gravity),
-    ("-g", lambda gravity: -gravity),
-    ("2", lambda gravity: 2.0),
-    ("1/2", lambda gravity: 0.5),
+#: Factors a printed term can be recognised as needing (found by the fit, named here), with the
+#: same factor as a sympy expression for the repaired term.
+_RECOGNISED_FACTORS: tuple[tuple[str, Callable[[float], float], sp.Expr], ...] = (
+    ("1 (as printed)", lambda gravity: 1.0, sp.Integer(1)),
+    ("0 (the term should be absent)", lambda gravity: 0.0, sp.Integer(0)),
+    ("-1 (sign flipped)", lambda gravity: -1.0, sp.Integer(-1)),
+    ("g", lambda gravity: gravity, sp.Symbol("g", positive=True)),
+    ("1/g", lambda gravity: 1.0 / gravity, 1 / sp.Symbol("g", positive=True)),
+    ("-g", lambda gravity: -gravity, -sp.Symbol("g", positive=True)),
+    ("2", lambda gravity: 2.0, sp.Integer(2)),
+    ("1/2", lambda gravity: 0.5, sp.Rational(1, 2)),
 )
 #: Relative closeness for naming a fitted factor: the fit is exact to ~1e-12 when a printed
 #: term is off by a constant factor, far tighter than this.
@@ -322,7 +323,7 @@ _FACTOR_RECOGNITION_TOLERANCE = 1e-6
 
 def recognise_factor(factor: float, gravity: float) -> str | None:
     """The name of the simple factor that ``factor`` equals (1, 0, −1, g, 1/g, −g, 2, 1/2), if any."""
-    for label, value_of in _RECOGNISED_FACTORS:
+    for label, value_of, _symbolic in _RECOGNISED_FACTORS:
         value = value_of(gravity)
         if abs(factor - value) <= _FACTOR_RECOGNITION_TOLERANCE * max(abs(value), 1.0):
             return label
@@ -354,6 +355,32 @@ def fit_numerator_terms(
             }
         )
     return {"terms": rows, "fit_residual": residual}
+
+
+def repaired_printed_term(name: str, numerator_fit: dict[str, object]) -> dict[str, object] | None:
+    """The printed f3/f4 with each numerator term scaled by its recognised factor, checked by sympy.
+
+    Returns None when some fitted factor is not one of the recognised simple factors (then the
+    error is not a misprinted factor and no repair is proposed). Otherwise the repaired
+    expression, whether it equals the toolkit's derived term symbolically, and the terms changed.
+    """
+    from qtoolkit import derivation
+    from qtoolkit.paper import section2
+
+    symbolic = {label: factor for label, _value, factor in _RECOGNISED_FACTORS}
+    terms = section2.F3_NUMERATOR_TERMS_AS_PRINTED if name == "f3" else section2.F4_NUMERATOR_TERMS_AS_PRINTED
+    rows = numerator_fit["terms"]
+    if any(row["recognised_as"] is None for row in rows):
+        return None
+    numerator = sp.Add(*(symbolic[row["recognised_as"]] * term for row, term in zip(rows, terms)))
+    repaired = numerator / section2.GAMMA_AS_PRINTED
+    lumped = derivation.derive_lumped()
+    derived = lumped.f[2 if name == "f3" else 3].subs({derivation.b1: 0, derivation.b2: 0})
+    return {
+        "expression": repaired,
+        "changed_terms": [str(term) for row, term in zip(rows, terms) if not row["as_printed"]],
+        "equals_derived": sp.simplify(sp.expand(repaired - derived)) == 0,
+    }
 
 
 def _probe(printed: NDArray, reference: NDArray) -> dict[str, float]:

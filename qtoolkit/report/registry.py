@@ -8,8 +8,9 @@ their own numbers and claims; the summary of claims is assembled from them.
 from __future__ import annotations
 
 from qtoolkit.report.builder import Section
-from qtoolkit.report.sections import conventions
+from qtoolkit.report.sections import conventions, crosscheck
 
 SECTIONS: list[Section] = [
     Section("conventions", "Conventions and parameters", conventions.build),
+    Section("crosscheck", "Section II: the model against Pinocchio and Drake", crosscheck.build),
 ]

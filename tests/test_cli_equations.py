@@ -1,0 +1,88 @@
+"""``qtoolkit equations``: the JSON contract, the table, exit codes and bad input (real subprocesses)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from qtoolkit.equations import CHECK_IDS
+
+COMMAND = [sys.executable, "-m", "qtoolkit", "equations"]
+
+
+def run(*arguments: str, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([*COMMAND, *arguments], capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def json_run() -> subprocess.CompletedProcess:
+    return run("--json", "--samples", "12", "--seed", "3")
+
+
+def test_json_run_exits_zero_with_the_documented_keys(json_run):
+    assert json_run.returncode == 0, json_run.stderr
+    content = json.loads(json_run.stdout)
+    assert {"equations", "self_consistency"} <= set(content)
+    assert content["samples"] == 12 and content["seed"] == 3
+    assert [entry["id"] for entry in content["equations"]] == list(CHECK_IDS)
+    for entry in content["equations"]:
+        assert {"id", "verdict", "max_residual", "premise", "corrected"} <= set(entry)
+        assert entry["verdict"] in ("holds", "fails")
+        assert entry["max_residual"] is None or isinstance(entry["max_residual"], float)
+        assert isinstance(entry["premise"], str) and entry["premise"]
+        assert entry["corrected"] is None or isinstance(entry["corrected"], str)
+        for reading in entry["readings"]:
+            assert {"premise", "verdict", "max_residual"} <= set(reading)
+    assert content["self_consistency"]["passed"] is True
+    assert all(check["passed"] for check in content["self_consistency"]["checks"])
+
+
+def test_the_default_output_is_a_table_naming_every_check():
+    completed = run("--samples", "6")
+    assert completed.returncode == 0, completed.stderr
+    for identifier in CHECK_IDS:
+        assert f"\n{identifier} " in completed.stdout
+    assert "self-consistency of the recomputed sweep" in completed.stdout
+    assert completed.stderr == ""
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["--samples", "0"],
+        ["--samples", "-4"],
+        ["--samples", "many"],
+        ["--seed", "-1"],
+        ["--seed", "1.5"],
+        ["--no-such-flag"],
+    ],
+)
+def test_bad_input_is_one_line_on_stderr_and_exit_code_2(arguments):
+    completed = run(*arguments, timeout=60)
+    assert completed.returncode == 2
+    assert completed.stdout == ""
+    lines = completed.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in completed.stderr
+    assert "error" in lines[0]
+
+
+def test_a_failing_self_consistency_exits_one(monkeypatch, capsys):
+    """The exit-1 path, in-process: a report whose self-consistency check failed."""
+    from qtoolkit import cli, equations
+    from qtoolkit.params import AcrobotParams
+
+    def broken(*, samples, seed):
+        failing = equations.SelfCheck("phi_annihilates_g", "stand-in failure", float("inf"), 1e-9, False)
+        return equations.EquationReport(
+            checks=(), self_consistency=(failing,), params=AcrobotParams.table1(), samples=samples, seed=seed
+        )
+
+    monkeypatch.setattr(equations, "run_equation_checks", broken)
+    code = cli.main(["equations", "--samples", "4", "--json"])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert json.loads(captured.out)["self_consistency"]["passed"] is False
+    assert captured.err.strip().count("\n") == 0 and "self-consistency" in captured.err
