@@ -8,11 +8,12 @@ their own numbers and claims; the summary of claims is assembled from them.
 from __future__ import annotations
 
 from qtoolkit.report.builder import Section
-from qtoolkit.report.sections import conventions, crosscheck, sweep, zeta
+from qtoolkit.report.sections import conventions, crosscheck, involutivity, sweep, zeta
 
 SECTIONS: list[Section] = [
     Section("conventions", "Conventions and parameters", conventions.build),
     Section("crosscheck", "Section II: the model against Pinocchio and Drake", crosscheck.build),
     Section("sweep", "Section III: the quotient method, equation by equation", sweep.build),
     Section("zeta", "ζ: closed form, continuation and the claimed singularity", zeta.build),
+    Section("involutivity", "Involutivity: acrobot, pendubot and cart-pole", involutivity.build),
 ]

@@ -1,0 +1,113 @@
+"""Involutivity of the acrobot, pendubot and cart-pole distributions, by two engines."""
+
+from __future__ import annotations
+
+from qtoolkit import involutivity
+from qtoolkit.report.blocks import Anchor, Claim, Heading, SectionOutput, Table, Text
+from qtoolkit.report.front_matter import VERDICT_COLOURS
+
+SYSTEMS = ("acrobot", "pendubot", "cartpole")
+
+
+def _relative(value) -> str:
+    return "–" if value is None else f"{value:.1e}"
+
+
+def _yes_no(value) -> str:
+    return {True: "yes", False: "no", None: "–"}[value]
+
+
+def build(context) -> SectionOutput:
+    samples = context.choose(full=100, quick=10)
+    studies = {
+        system: context.cached(
+            f"involutivity:{system}",
+            lambda system=system: involutivity.run_study(system, samples=samples, seed=context.seed),
+        )
+        for system in SYSTEMS
+    }
+    first = studies["acrobot"]
+    blocks: list = [
+        Heading("Involutivity: acrobot, pendubot and cart-pole"),
+        Anchor("involutivity"),
+        Text(
+            "Δ_k = span{g, ad_f g, …, ad_f^k g} with [X, Y] = (∂Y/∂x)X − (∂X/∂x)Y. Two independent engines decide "
+            "rank and involutivity: <b>symbolic</b> — exact arithmetic over the rational functions of tan(θ/2) "
+            "and the velocities (no tolerance), on the toolkit's sympy models; <b>numeric</b> — at "
+            f"{first.samples} seeded states (seed {first.seed}) from the URDFs loaded in Pinocchio (first-order terms "
+            "from Pinocchio's analytic derivatives, higher orders from exact Taylor jets; no finite differences). "
+            f"A singular value σ ≤ {first.rank_tolerance:g}·σ₁ counts as zero. Δ_k is involutive when every bracket "
+            "of two generators lies in Δ_k (the augmented matrix has the same rank). Feedback linearizable: "
+            "rank Δ3 = 4 and Δ2 involutive."
+        ),
+    ]
+    for system, study in studies.items():
+        rows = []
+        for result in study.distributions:
+            retained, discarded = result.assessment.generator_gap
+            augmented_retained, augmented_discarded = result.assessment.augmented_gap
+            rows.append(
+                (
+                    result.name,
+                    result.method,
+                    str(result.rank),
+                    _yes_no(result.involutive),
+                    f"{result.assessment.min_singular_value:.2e}",
+                    _relative(retained),
+                    f"{_relative(augmented_retained)} / {_relative(augmented_discarded)}",
+                )
+            )
+        agreement = study.agreement
+        agreement_text = (
+            f" The engines' bracket values agree to {agreement.max_relative_difference:.1e} (relative)."
+            if agreement is not None else ""
+        )
+        blocks.extend(
+            [
+                Heading(study.title, level=2),
+                Anchor(f"involutivity-{system}"),
+                Table(
+                    header=("Δ", "method", "rank", "involutive", "min σ", "smallest kept σ/σ₁",
+                            "with brackets: kept / dropped σ/σ₁"),
+                    rows=tuple(rows),
+                    widths=(0.6, 1.0, 0.6, 0.9, 1.1, 1.3, 2.2),
+                    font_size=7.5,
+                ),
+                Text(
+                    f"Feedback linearizable: {_yes_no(study.feedback_linearizable)} "
+                    f"(by method: {', '.join(f'{m}: {_yes_no(v)}' for m, v in study.feedback_linearizable_by_method.items())})."
+                    + agreement_text
+                ),
+            ]
+        )
+    claims = []
+    claim_rows = []
+    for system, study in studies.items():
+        for verdict in study.claims:
+            found = ", ".join(f"{method}: {_yes_no(value)}" for method, value in verdict.found.items())
+            mapped = "holds" if verdict.verdict == "holds" else "fails"
+            claim_rows.append((verdict.claim.id, verdict.claim.where, verdict.claim.quote, found, verdict.verdict))
+            premise = f" (premise: {verdict.claim.premise})" if verdict.claim.premise else ""
+            claims.append(
+                Claim(
+                    id=verdict.claim.id,
+                    statement=f"{verdict.claim.where}: {verdict.claim.quote}",
+                    verdict=mapped,
+                    reason=f"{verdict.claim.property} of "
+                    f"{'Δ' + str(verdict.claim.distribution) if verdict.claim.distribution is not None else 'the system'}"
+                    f" found {found}{premise}",
+                    anchor=f"involutivity-{system}",
+                )
+            )
+    blocks.append(Heading("The paper's statements", level=2))
+    blocks.append(
+        Table(
+            header=("claim", "where", "paper", "found", "verdict"),
+            rows=tuple(claim_rows),
+            widths=(2.2, 1.3, 4.2, 1.8, 0.9),
+            font_size=7,
+            highlights=tuple((i, VERDICT_COLOURS["holds" if row[-1] == "holds" else "fails"])
+                             for i, row in enumerate(claim_rows)),
+        )
+    )
+    return SectionOutput(blocks=blocks, claims=claims)
