@@ -142,3 +142,79 @@ class JointAngleMap:
 BUNDLED_URDF_MAP = JointAngleMap(sign=(1.0, 1.0), offset=(0.0, 0.0))
 #: Drake's AcrobotPlant and Acrobot.urdf: θ1 = x1 + π, θ2 = x2.
 DRAKE_THETA_MAP = JointAngleMap(sign=(1.0, 1.0), offset=(np.pi, 0.0))
+
+
+# -- Affine and scalar-generic forms (added for Drake diagrams, where states may be AutoDiffXd) --
+
+
+def joint_state_to_paper_affine(joint_map: JointAngleMap) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(A, b) with ``x_paper = A s + b`` for a joint state ``s = (q1, q2, v1, v2)``.
+
+    The same map as :meth:`JointAngleMap.urdf_to_paper`, written as a matrix and an offset so
+    that Drake systems (``AffineSystem``) and non-float scalars (``AutoDiffXd``) can apply it:
+    ``A = diag(sign1, sign2, sign1, sign2)``, ``b = −A (offset1, offset2, 0, 0)``.
+    """
+    sign = np.asarray(joint_map.sign, dtype=float)
+    matrix = np.diag(np.concatenate([sign, sign]))
+    offset = np.concatenate([np.asarray(joint_map.offset, dtype=float), np.zeros(2)])
+    return matrix, -matrix @ offset
+
+
+def paper_to_joint_state_affine(joint_map: JointAngleMap) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(A, b) with ``s = A x_paper + b``, the inverse of :func:`joint_state_to_paper_affine`."""
+    sign = np.asarray(joint_map.sign, dtype=float)
+    matrix = np.diag(np.concatenate([sign, sign]))  # its own inverse: entries are ±1
+    offset = np.concatenate([np.asarray(joint_map.offset, dtype=float), np.zeros(2)])
+    return matrix, offset
+
+
+def joint_state_to_drake_theta_affine(joint_map: JointAngleMap) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(A, b) with ``θ = A s + b``: a URDF joint state to Drake's AcrobotPlant state θ.
+
+    Composes ``s → x_paper`` (``joint_map``) with ``x_paper → θ`` (:data:`DRAKE_THETA_MAP`).
+    """
+    to_paper, to_paper_offset = joint_state_to_paper_affine(joint_map)
+    to_theta, to_theta_offset = paper_to_joint_state_affine(DRAKE_THETA_MAP)
+    return to_theta @ to_paper, to_theta @ to_paper_offset + to_theta_offset
+
+
+_DRAKE_THETA_TO_PAPER = joint_state_to_paper_affine(DRAKE_THETA_MAP)
+_DRAKE_THETA_TO_PAPER_OBJECT = (_DRAKE_THETA_TO_PAPER[0].astype(object), _DRAKE_THETA_TO_PAPER[1])
+
+
+def drake_theta_to_paper_any_scalar(theta) -> NDArray:
+    """:func:`drake_theta_to_paper` for a length-4 vector of any Drake scalar (float, AutoDiffXd).
+
+    Returns an object array when the entries are not floats; x1 = θ1 − π, the rest unchanged.
+    """
+    state = np.asarray(theta)
+    if state.dtype != object:
+        matrix, offset = _DRAKE_THETA_TO_PAPER
+        return matrix @ state.astype(float) + offset
+    matrix, offset = _DRAKE_THETA_TO_PAPER_OBJECT
+    return matrix @ state + offset
+
+
+def _scalar_value(value) -> float:
+    # AutoDiffXd exposes its value by .value(); plain numbers convert directly.
+    return float(value.value()) if hasattr(value, "value") else float(value)
+
+
+def wrap_angle_any_scalar(angle):
+    """:func:`wrap_angle` for one scalar of any Drake type, to (−π, π].
+
+    The multiple of 2π to add is chosen from the angle's *value*, so an ``AutoDiffXd`` keeps its
+    derivatives (the wrap has slope 1 wherever it is continuous).
+    """
+    if isinstance(angle, (float, int, np.floating, np.integer)):
+        return float(wrap_angle(angle))
+    value = _scalar_value(angle)
+    return angle + (float(wrap_angle(value)) - value)
+
+
+def wrap_paper_angles_any_scalar(x) -> NDArray:
+    """:func:`wrap_paper_angles` for a length-4 vector of any Drake scalar (object array out)."""
+    state = np.array(x, dtype=object, copy=True)
+    state[0] = wrap_angle_any_scalar(state[0])
+    state[1] = wrap_angle_any_scalar(state[1])
+    return state

@@ -1,0 +1,61 @@
+"""The self-contained HTML animation: written, offline, drawn to the run's parameters."""
+
+from __future__ import annotations
+
+import base64
+import re
+
+import numpy as np
+import pytest
+
+from qtoolkit.animation import joint_positions, resample, write_run_html
+from qtoolkit.closed_loop import ClosedLoopRun
+from qtoolkit.errors import InputError
+from qtoolkit.params import AcrobotParams
+
+
+def _run(duration=1.0):
+    t = np.linspace(0.0, duration, 101)
+    x = np.column_stack([np.pi - t, 0.5 * t, -np.ones_like(t), 0.5 * np.ones_like(t)])
+    return ClosedLoopRun(t=t, x=x, u=np.zeros_like(t), controller="test", plant="table1", integrator="none",
+                         torque_limit=None, status="ok", message="")
+
+
+@pytest.mark.parametrize(
+    "x, elbow, tip",
+    [
+        ((0.0, 0.0, 0.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 3.0)),  # upright
+        ((np.pi, 0.0, 0.0, 0.0), (0.0, 0.0, -1.0), (0.0, 0.0, -3.0)),  # hanging
+        ((np.pi / 2, -np.pi / 2, 0.0, 0.0), (1.0, 0.0, 0.0), (1.0, 0.0, 2.0)),  # link 1 to +x, link 2 up
+    ],
+)
+def test_joint_positions_follow_the_paper_convention(x, elbow, tip):
+    params = AcrobotParams.table1()  # l1 = 1 m, l2 = 2 m
+    computed_elbow, computed_tip = joint_positions(np.array(x), params)
+    np.testing.assert_allclose(computed_elbow, elbow, atol=1e-15)
+    np.testing.assert_allclose(computed_tip, tip, atol=1e-15)
+
+
+def test_resample_uniform_frames():
+    times, states = resample([0.0, 1.0], [[0.0, 0, 0, 0], [1.0, 2, 3, 4]], 10.0)
+    np.testing.assert_allclose(times, np.arange(11) / 10.0)
+    np.testing.assert_allclose(states[5], [0.5, 1.0, 1.5, 2.0])
+
+
+def test_html_is_written_self_contained(tmp_path):
+    path = write_run_html(_run(), AcrobotParams.table1(), tmp_path / "run.html", frames_per_second=20.0)
+    assert [p.name for p in tmp_path.iterdir()] == ["run.html"]
+    html = path.read_text(encoding="utf-8")
+    assert "<html" in html
+    assert not re.search(r"<script[^>]*\bsrc\s*=\s*[\"']?https?:", html, flags=re.IGNORECASE)
+    assert not re.search(r"<link[^>]*\bhref\s*=\s*[\"']?https?:", html, flags=re.IGNORECASE)
+    # The scene and its animation travel as base64 data URIs of msgpack commands.
+    payloads = [base64.b64decode(chunk) for chunk in re.findall(r"data:application/octet-binary;base64,([A-Za-z0-9+/=]+)", html)]
+    blob = b"".join(payloads)
+    assert b"/acrobot/link1" in blob and b"/acrobot/link2" in blob
+    assert b"animation" in blob
+
+
+def test_missing_folder_is_input_error(tmp_path):
+    with pytest.raises(InputError, match="does not exist"):
+        write_run_html(_run(), AcrobotParams.table1(), tmp_path / "missing" / "run.html")

@@ -1,0 +1,104 @@
+"""``qtoolkit simulate``: the JSON contract, the files it writes, bad input, a diverging run."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+JSON_KEYS = {
+    "final_state", "converged", "time_to_upright", "peak_abs_u", "peak_abs_x3", "peak_abs_x4",
+    "integral_u_squared", "integrator", "wrap_crossings", "cross_validation",
+}
+#: 0.05 rad from the upright: a gentle, quick run (see tests/test_closed_loop.py).
+GENTLE = "0.05,-0.03,0.02,0"
+
+
+def _simulate(*arguments, timeout=300):
+    return subprocess.run(
+        [sys.executable, "-m", "qtoolkit", "simulate", *arguments], capture_output=True, text=True, timeout=timeout
+    )
+
+
+def test_json_contract_and_npz(tmp_path):
+    out = tmp_path / "run.npz"
+    result = _simulate("--x0", GENTLE, "--duration", "3", "--angles", "wrapped", "--json", "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert JSON_KEYS <= set(data)
+    assert len(data["final_state"]) == 4 and all(isinstance(v, float) for v in data["final_state"])
+    assert isinstance(data["converged"], bool) and isinstance(data["wrap_crossings"], int)
+    assert data["converged"] == (data["time_to_upright"] is not None)
+    assert "runge_kutta3" in data["integrator"] and data["angles"] == "wrapped"
+    assert data["cross_validation"]["agree"] is True
+    saved = np.load(out)
+    assert saved["x"].shape == (len(saved["t"]), 4)
+    np.testing.assert_allclose(saved["x"][-1], data["final_state"], rtol=0, atol=0)
+    assert json.loads(str(saved["metadata"]))["angles"] == "wrapped"
+
+
+def test_readable_output_csv_and_html(tmp_path):
+    csv, html = tmp_path / "run.csv", tmp_path / "run.html"
+    result = _simulate("--x0", GENTLE, "--duration", "2", "--torque-limit", "50", "--out", str(csv), "--html", str(html))
+    assert result.returncode == 0, result.stderr
+    assert "converged:" in result.stdout and "cross-validation with solve_ivp" in result.stdout
+    assert "±50 N·m" in result.stdout
+    rows = [line for line in csv.read_text(encoding="utf-8").splitlines() if not line.startswith("#")]
+    assert rows[0].startswith("t [s],x1 [rad]") and len(rows) > 100
+    assert html.stat().st_size > 10_000
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.html"]
+
+
+def test_spong_controller_runs():
+    result = _simulate("--x0", GENTLE, "--controller", "spong", "--duration", "1", "--json")
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert data["controller"] == "spong" and JSON_KEYS <= set(data)
+
+
+def test_diverging_run_exits_1_with_partial_output(tmp_path):
+    out = tmp_path / "partial.csv"
+    result = _simulate("--x0", "3.14159,0,0,0", "--duration", "5", "--integrator", "explicit_euler", "--out", str(out))
+    assert result.returncode == 1
+    assert "diverged" in result.stderr and "Traceback" not in result.stderr
+    rows = [line for line in out.read_text(encoding="utf-8").splitlines() if not line.startswith("#")][1:]
+    last_time = float(rows[-1].split(",")[0])
+    assert 0.0 < last_time < 5.0
+    assert '# status: "diverged"' in out.read_text(encoding="utf-8")
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [
+        ["--x0", "1,2,3"],
+        ["--x0", "nan,0,0,0"],
+        ["--x0", "0,0,0,0", "--duration", "-1"],
+        ["--x0", "0,0,0,0", "--duration", "0"],
+        ["--x0", "0,0,0,0", "--controller", "lqr"],
+        ["--x0", "0,0,0,0", "--plant", "pendubot"],
+        ["--x0", "0,0,0,0", "--gains", "10,1,0,1"],
+        ["--x0", "0,0,0,0", "--gains=-10,1,1,1"],
+        ["--x0", "0,0,0,0", "--gains", "10,1,1"],
+        ["--x0", "0,0,0,0", "--angles", "modulo"],
+        ["--x0", "0,0,0,0", "--torque-limit", "-5"],
+        ["--x0", "0,0,0,0", "--integrator", "leapfrog"],
+        ["--x0", "0,0,0,0", "--out", "run.txt"],
+        ["--x0", "0,0,0,0", "--urdf", "/nonexistent/acrobot.urdf"],
+        ["--x0", "0,0,0,0", "--plant", "drake", "--urdf", "x.urdf"],
+        ["--x0", "0,0,0,0", "--controller", "spong", "--gains", "1,1,1,1"],
+        [],
+    ],
+    ids=lambda arguments: " ".join(arguments) or "no-x0",
+)
+def test_bad_input_is_one_line_exit_2(arguments, tmp_path):
+    result = subprocess.run(
+        [sys.executable, "-m", "qtoolkit", "simulate", *arguments], capture_output=True, text=True, timeout=300, cwd=tmp_path
+    )
+    assert result.returncode == 2, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert "Traceback" not in result.stderr
+    assert result.stdout == ""
+    assert list(tmp_path.iterdir()) == []
