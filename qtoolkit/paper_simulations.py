@@ -443,21 +443,17 @@ def judge_observations(runs: list[PaperRun], params: AcrobotParams) -> tuple[Obs
 # -- figures ----------------------------------------------------------------------------------------
 
 
-def plot_treatment(simulations: PaperSimulations, angles: str, path: str | Path) -> Path:
-    """Figs. 2 and 3 in one page for one treatment: x1, x3 / x2, x4 against time, then u(t).
+def treatment_figure(simulations: PaperSimulations, angles: str):
+    """Figs. 2 and 3 in one figure for one treatment: x1, x3 / x2, x4 against time, then u(t).
 
-    The format follows the suffix (``.pdf``, ``.svg``: vector). Written atomically.
+    Returns a ``matplotlib.figure.Figure`` (not managed by pyplot, so nothing leaks).
     """
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
     runs = simulations.runs_for(angles)
     if not runs:
         raise InputError(f"no runs for the angle treatment {angles!r}")
-    path = Path(path)
-    figure = plt.figure(figsize=(8.5, 9.0), constrained_layout=True)
+    figure = Figure(figsize=(8.5, 9.0), constrained_layout=True)
     grid = figure.add_gridspec(3, 2)
     panels = [
         (figure.add_subplot(grid[0, 0]), 0, "x1 [rad]", "Fig. 2(a): x1"),
@@ -485,11 +481,16 @@ def plot_treatment(simulations: PaperSimulations, angles: str, path: str | Path)
     figure.suptitle(
         f"Quotient controller, k = {simulations.gains}, Table I, angles {angles} (unwrapped angles plotted)", fontsize=10
     )
-    try:
-        with atomic_output_path(path) as temporary:
-            figure.savefig(temporary, format=path.suffix.lstrip(".") or None)
-    finally:
-        plt.close(figure)
+    return figure
+
+
+def plot_treatment(simulations: PaperSimulations, angles: str, path: str | Path) -> Path:
+    """Write :func:`treatment_figure` to ``path``; the format follows the suffix (``.pdf``,
+    ``.svg``: vector). Written atomically."""
+    path = Path(path)
+    figure = treatment_figure(simulations, angles)
+    with atomic_output_path(path) as temporary:
+        figure.savefig(temporary, format=path.suffix.lstrip(".") or None)
     return path
 
 

@@ -8,7 +8,7 @@ their own numbers and claims; the summary of claims is assembled from them.
 from __future__ import annotations
 
 from qtoolkit.report.builder import Section
-from qtoolkit.report.sections import conventions, crosscheck, involutivity, sweep, zeta
+from qtoolkit.report.sections import conventions, crosscheck, eigenvalues, involutivity, simulations, sweep, zeta
 
 SECTIONS: list[Section] = [
     Section("conventions", "Conventions and parameters", conventions.build),
@@ -16,4 +16,6 @@ SECTIONS: list[Section] = [
     Section("sweep", "Section III: the quotient method, equation by equation", sweep.build),
     Section("zeta", "ζ: closed form, continuation and the claimed singularity", zeta.build),
     Section("involutivity", "Involutivity: acrobot, pendubot and cart-pole", involutivity.build),
+    Section("eigenvalues", "The controller linearised at the upright", eigenvalues.build),
+    Section("simulations", "Section IV: the paper's simulations, rerun", simulations.build),
 ]

@@ -1,0 +1,86 @@
+"""The quotient controller against Drake's energy swing-up, and the proof that the re-implemented
+Spong controller equals Drake's, written to a folder (table, JSON, SVG figures).
+
+    python analysis/comparison.py                              # everything, 30 s runs (long)
+    python analysis/comparison.py --duration 10 --plants drake --workers 2
+    python analysis/comparison.py --equality-only
+
+A thin script over :func:`qtoolkit.comparison.spong_equality_study` and
+:func:`qtoolkit.comparison.run_comparison` (``qtoolkit compare`` prints the same table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from qtoolkit.comparison import (
+    COMPARISON_PLANTS,
+    DEFAULT_DURATION,
+    check_writable_directory,
+    comparison_figures,
+    format_table,
+    run_comparison,
+    spong_equality_study,
+    write_figures,
+)
+from qtoolkit.errors import InputError
+
+
+def _write_text(path: Path, text: str) -> None:
+    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(handle, "w", encoding="utf-8") as stream:
+        stream.write(text)
+    os.replace(temporary, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=DEFAULT_DURATION, help="seconds per run (default 30)")
+    parser.add_argument("--plants", default=",".join(COMPARISON_PLANTS), help="comma-separated plant names")
+    parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    parser.add_argument("--states", type=int, default=4000, help="states of the equality check (default 4000)")
+    parser.add_argument("--equality-only", action="store_true", help="only the Spong equality check")
+    parser.add_argument("--out", type=Path, default=Path("reports/out/comparison"), help="output folder")
+    args = parser.parse_args(argv)
+    try:
+        out = check_writable_directory(args.out)
+        equality = spong_equality_study(states=args.states)
+        print(
+            f"Spong re-implementation vs Drake's AcrobotSpongController (Drake's default acrobot): "
+            f"max |Δu| = {equality.max_abs_du:.3g} N·m over {equality.states} seeded states "
+            f"(relative to the swing-up terms {equality.max_relative_du:.3g}; branches {equality.branch_counts}); "
+            f"closed loop from θ0 = ({', '.join(f'{value:g}' for value in equality.trajectory_theta0)}) for {equality.horizon:g} s: "
+            f"max ‖Δx‖ = {equality.max_trajectory_deviation:.3g}, final {equality.final_deviation:.3g} "
+            f"({equality.integrator})"
+        )
+        document = {"equality": equality.as_dict()}
+        if not args.equality_only:
+            result = run_comparison(
+                duration=args.duration,
+                plants=[name.strip() for name in args.plants.split(",") if name.strip()],
+                workers=args.workers,
+                progress=lambda line: print(line, file=sys.stderr, flush=True),
+            )
+            table = format_table(result)
+            print()
+            print(table)
+            _write_text(out / "comparison_table.txt", table + "\n")
+            document.update({"rows": result.table_rows(), "notes": result.notes(), "duration": result.duration,
+                             "integrator": result.integrator, "criterion": result.criterion})
+            for path in write_figures(comparison_figures(result), out):
+                print(f"wrote {path}", file=sys.stderr)
+        _write_text(out / "comparison.json", json.dumps(document, indent=1, allow_nan=False) + "\n")
+    except InputError as error:
+        print(f"comparison: error: {error}", file=sys.stderr)
+        return 2
+    print(f"\nwritten to {out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,160 @@
+"""Section IV rerun: the paper's three initial states, both angle treatments, Figs. 2–3 style."""
+
+from __future__ import annotations
+
+from qtoolkit import paper_simulations
+from qtoolkit.backward import ANGLE_TREATMENTS
+from qtoolkit.paper.section4 import INITIAL_STATES_AS_PRINTED, OBSERVATIONS_AS_PRINTED, SIMULATION_DURATION
+from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, SectionOutput, Table, Text
+from qtoolkit.report.front_matter import VERDICT_COLOURS
+
+
+def simulations_for_report(context):
+    """The six runs (cached per report): 30 s at 1e-9 in full mode, shorter and looser when quick."""
+    duration = context.choose(full=SIMULATION_DURATION, quick=4.0)
+    accuracy = context.choose(full=1e-9, quick=1e-6)
+    return context.cached(
+        "paper_simulations",
+        lambda: paper_simulations.reproduce_paper_simulations(
+            params=context.params, duration=duration, accuracy=accuracy
+        ),
+    )
+
+
+def _optional(value, digits: str = ".2f") -> str:
+    return "–" if value is None else format(value, digits)
+
+
+def _run_rows(runs) -> tuple[tuple[str, ...], ...]:
+    rows = []
+    for run in runs:
+        summary = run.summary
+        final = "" if summary.converged else "(" + ", ".join(f"{v:.3g}" for v in summary.final_state_wrapped) + ")"
+        rows.append(
+            (
+                run.label,
+                "yes" if summary.converged else "no",
+                _optional(summary.time_to_upright),
+                final,
+                f"{summary.peak_abs_x3:.3g}",
+                f"{summary.peak_abs_x4:.3g}",
+                f"{summary.peak_abs_u:.3g}",
+                f"{summary.integral_u_squared:.3g}",
+                str(summary.wrap_crossings),
+                f"{run.largest_jump:.3g}",
+                f"{'agree' if run.cross_validation.agree else 'DISAGREE'} ({run.cross_validation.final_state_difference:.0e})",
+            )
+        )
+    return tuple(rows)
+
+
+def build(context) -> SectionOutput:
+    simulations = simulations_for_report(context)
+    first = simulations.runs[0]
+    blocks: list = [
+        Heading("Section IV: the paper's simulations, rerun"),
+        Anchor("simulations"),
+        Text(
+            f"Table I parameters, k = {simulations.gains}, {simulations.duration:g} s from the paper's three initial "
+            f"states, in both angle treatments: <b>unwrapped</b> (the law on the real line, continuous ζ) and "
+            f"<b>wrapped</b> (x1, x2 wrapped to (−π, π] before the law, ζ by its principal closed form). Each run is "
+            f"a Drake diagram (AcrobotPlant + the controller LeafSystem; {first.run.integrator}) cross-validated "
+            f"against scipy solve_ivp (DOP853, rtol = atol = 1e-10). Converged: {first.summary.criterion}. "
+            "Wrap crossings count passages of x1 or x2 through odd multiples of π, where the wrapped law is "
+            "discontinuous; the jump is the difference of the law's one-sided limits there."
+        ),
+    ]
+    header = ("initial state", "conv.", "t upright [s]", "final (wrapped)", "max|x3|", "max|x4|", "max|u| [N·m]",
+              "∫u² dt", "wraps", "max jump [N·m]", "Drake vs scipy")
+    for angles in ANGLE_TREATMENTS:
+        runs = simulations.runs_for(angles)
+        blocks.append(Heading(f"Angles {angles}", level=2))
+        blocks.append(Anchor(f"simulations-{angles}"))
+        blocks.append(
+            Figure(paper_simulations.treatment_figure(simulations, angles),
+                   caption=f"The three runs overlaid, {angles} angles, in the style of Figs. 2 and 3, with u(t).",
+                   width=0.95)
+        )
+        blocks.append(
+            Table(
+                header=header,
+                rows=_run_rows(runs),
+                widths=(2.2, 0.6, 0.9, 1.6, 0.7, 0.7, 0.9, 0.9, 0.6, 0.9, 1.2),
+                font_size=6.5,
+                highlights=tuple(
+                    (index, VERDICT_COLOURS["holds" if run.summary.converged else "fails"]) for index, run in enumerate(runs)
+                ),
+            )
+        )
+        observations = simulations.observations[angles]
+        blocks.append(
+            Table(
+                header=("observation", "criterion (computed)", "holds", "detail"),
+                rows=tuple((o.key, o.criterion, "yes" if o.holds else "no", o.detail) for o in observations),
+                widths=(1.2, 3.0, 0.6, 4.6),
+                font_size=7,
+                caption=f"Section IV observations judged on the {angles} runs.",
+            )
+        )
+    claims = []
+    for number, (label, x0) in enumerate(INITIAL_STATES_AS_PRINTED.items(), start=1):
+        outcome = {run.angles: run for run in simulations.runs if run.label == label}
+        converged = [angles for angles, run in outcome.items() if run.summary.converged]
+        if len(converged) == len(outcome):
+            verdict = "holds"
+        elif converged:
+            verdict = "holds with qualification"
+        else:
+            verdict = "fails"
+        parts = []
+        for angles, run in outcome.items():
+            summary = run.summary
+            if summary.converged:
+                parts.append(f"{angles}: upright at {summary.time_to_upright:.1f} s, max|u| {summary.peak_abs_u:.3g} N·m")
+            else:
+                parts.append(
+                    f"{angles}: not upright after {simulations.duration:g} s, ends at ("
+                    + ", ".join(f"{v:.2f}" for v in summary.final_state_wrapped) + ") mod 2π"
+                )
+        claims.append(
+            Claim(
+                id=f"simulation_{number}",
+                statement=f"Section IV: the controller swings up / stabilizes from {label} x0 = "
+                f"({', '.join(f'{v:.3g}' for v in x0)})",
+                verdict=verdict,
+                reason="; ".join(parts),
+                anchor="simulations",
+            )
+        )
+    for key in OBSERVATIONS_AS_PRINTED:
+        verdicts = {angles: next(o for o in simulations.observations[angles] if o.key == key) for angles in ANGLE_TREATMENTS}
+        held = [angles for angles, o in verdicts.items() if o.holds]
+        verdict = "holds" if len(held) == len(verdicts) else ("holds with qualification" if held else "fails")
+        claims.append(
+            Claim(
+                id=key,
+                statement=f"Section IV: {OBSERVATIONS_AS_PRINTED[key]}",
+                verdict=verdict,
+                reason="; ".join(f"{angles}: {o.detail}" for angles, o in verdicts.items()),
+                anchor="simulations",
+            )
+        )
+    wrapped = simulations.runs_for("wrapped")
+    unwrapped = simulations.runs_for("unwrapped")
+    largest_wrapped_jump = max((run.largest_jump for run in wrapped), default=0.0)
+    largest_unwrapped_jump = max((run.largest_jump for run in unwrapped), default=0.0)
+    crossings = sum(run.summary.wrap_crossings for run in wrapped)
+    claims.append(
+        Claim(
+            id="no_switching",
+            statement="Abstract: one smooth controller, it does not require switching",
+            verdict="holds with qualification" if largest_wrapped_jump > 1e-6 else "holds",
+            reason=(
+                f"the law on the real line (unwrapped) is continuous (largest one-sided difference "
+                f"{largest_unwrapped_jump:.1e} N·m at a crossing); on the circle (wrapped, principal ζ) it jumps by up "
+                f"to {largest_wrapped_jump:.3g} N·m at {crossings} crossings of ±π in the three runs"
+            ),
+            anchor="simulations-wrapped",
+        )
+    )
+    return SectionOutput(blocks=blocks, claims=claims)

@@ -1,0 +1,81 @@
+"""``qtoolkit compare``: the JSON contract on a short run, the text table, and bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+#: Drake's run_swing_up test state θ = (0.1, −0.1, 0, 0.02) in the paper's x (x1 = θ1 − π).
+DRAKE_TEST_X0 = "-3.041592653589793,-0.1,0,0.02"
+SHORT = ["--duration", "0.5", "--plants", "drake,table1", "--controllers", "spong,drake_spong", f"--x0={DRAKE_TEST_X0}"]
+ROW_KEYS = {
+    "plant", "initial_state", "x0", "controller", "kind", "angles", "design", "torque_limit", "status",
+    "message", "converged", "time_to_upright", "peak_abs_u", "integral_u_squared", "peak_abs_x3",
+    "peak_abs_x4", "wrap_crossings", "final_state", "final_state_wrapped", "cross_validation", "start",
+    "departure_time", "integrator", "wall_time_s",
+}
+
+
+def _compare(*arguments: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "qtoolkit", "compare", *arguments],
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def json_run() -> subprocess.CompletedProcess:
+    return _compare(*SHORT, "--json")
+
+
+def test_json_is_a_list_of_rows(json_run):
+    assert json_run.returncode == 0, json_run.stderr
+    rows = json.loads(json_run.stdout)
+    assert isinstance(rows, list) and len(rows) == 4
+    assert all(set(row) == ROW_KEYS for row in rows)
+    assert [(row["plant"], row["kind"]) for row in rows] == [
+        ("drake", "spong"), ("drake", "drake_spong"), ("table1", "spong"), ("table1", "drake_spong")]
+    assert all(row["start"]["can_start"] and row["cross_validation"]["same_outcome"] for row in rows)
+
+
+def test_progress_goes_to_stderr(json_run):
+    lines = json_run.stderr.strip().splitlines()
+    assert len(lines) == 4 and lines[0].startswith("[1/4] drake")
+
+
+def test_text_table_and_figures(tmp_path):
+    result = _compare("--duration", "0.3", "--plants", "drake", "--controllers", "drake_spong",
+                      f"--x0={DRAKE_TEST_X0}", "--figures", str(tmp_path / "figures"))
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.splitlines()[0].split()[:3] == ["plant", "initial", "state"]
+    assert "Drake spong" in result.stdout and "runge_kutta5" in result.stdout
+    assert (tmp_path / "figures" / "effort.svg").is_file()
+
+
+@pytest.mark.parametrize(
+    ("arguments", "message"),
+    [
+        (["--duration", "-1"], "--duration"),
+        (["--duration", "nan"], "--duration"),
+        (["--plants", "moon"], "unknown plant"),
+        (["--controllers", "lqr"], "unknown controller"),
+        (["--x0", "1,2,3"], "--x0"),
+        (["--x0", "nan,0,0,0"], "--x0"),
+        (["--torque-limits", "-5"], "--torque-limits"),
+        (["--workers", "0"], "--workers"),
+    ],
+)
+def test_bad_input_is_one_line_exit_2(arguments, message):
+    result = _compare(*arguments)
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1 and message in result.stderr
+    assert "Traceback" not in result.stderr and result.stdout == ""
+
+
+def test_unwritable_figures_directory_fails_before_running(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    result = _compare("--figures", str(blocker / "sub"))
+    assert result.returncode == 2 and "cannot write to" in result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1

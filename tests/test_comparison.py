@@ -1,0 +1,197 @@
+"""qtoolkit.comparison: a reduced comparison runs and keeps its table contract; start analysis."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from qtoolkit.closed_loop import named_plant
+from qtoolkit.comparison import (
+    DRAKE_TEST_STATES_THETA,
+    TABLE_COLUMNS,
+    ControllerChoice,
+    analyse_start,
+    check_writable_directory,
+    comparison_figures,
+    comparison_initial_states,
+    default_controllers,
+    format_table,
+    make_controller,
+    run_comparison,
+    table_cells,
+    write_figures,
+)
+from qtoolkit.conventions import PAPER_HANGING, drake_theta_to_paper
+from qtoolkit.errors import InputError
+
+ROW_KEYS = {
+    "plant", "initial_state", "x0", "controller", "kind", "angles", "design", "torque_limit", "status",
+    "message", "converged", "time_to_upright", "peak_abs_u", "integral_u_squared", "peak_abs_x3",
+    "peak_abs_x4", "wrap_crossings", "final_state", "final_state_wrapped", "cross_validation", "start",
+    "departure_time", "integrator", "wall_time_s",
+}
+DRAKE_TEST_STATE = drake_theta_to_paper(DRAKE_TEST_STATES_THETA["Drake run_swing_up test"])
+SPONG_EXAMPLE_STATE = drake_theta_to_paper(DRAKE_TEST_STATES_THETA["Drake spong_sim example"])
+
+
+@pytest.fixture(scope="module")
+def reduced():
+    """Drake's plant, Drake's test state, 1.5 s: quotient, the re-implemented and Drake's Spong."""
+    controllers = (
+        ControllerChoice("quotient", angles="unwrapped"),
+        ControllerChoice("quotient", angles="unwrapped", torque_limit=20.0),
+        ControllerChoice("spong"),
+        ControllerChoice("drake_spong"),
+    )
+    lines: list[str] = []
+    result = run_comparison(duration=1.5, plants=("drake",), initial_states={"drake test": DRAKE_TEST_STATE},
+                            controllers=controllers, limited_plants=("drake",), progress=lines.append)
+    return result, lines
+
+
+def test_reduced_comparison_rows(reduced):
+    result, lines = reduced
+    assert [row.controller for row in result.rows] == [choice.label for choice in result.controllers]
+    assert len(lines) == len(result.rows) and all(line.startswith(f"[{i + 1}/4]") for i, line in enumerate(lines))
+    for row in result.rows:
+        assert set(row.as_dict()) == ROW_KEYS
+        assert row.cross_validation is not None and row.status == "ok"
+
+
+def test_table_rows_are_strict_json(reduced):
+    result, _ = reduced
+    text = json.dumps(result.table_rows(), allow_nan=False)
+    assert isinstance(json.loads(text), list)
+
+
+def test_text_table_has_every_column_and_row(reduced):
+    result, _ = reduced
+    text = format_table(result)
+    header = text.splitlines()[0]
+    assert all(column in header for column in TABLE_COLUMNS)
+    assert all(len(table_cells(row)) == len(TABLE_COLUMNS) for row in result.rows)
+    assert result.integrator in text and "runge_kutta5" in text
+
+
+def test_both_spong_controllers_follow_the_same_path_on_drakes_plant(reduced):
+    # On Drake's own plant, from a state off the invariant set, the re-implementation and
+    # Drake's controller are the same closed loop (see tests/test_spong.py for the tolerance).
+    result, _ = reduced
+    mine = result.runs[("drake", "drake test", "spong (re-impl.)")]
+    drakes = result.runs[("drake", "drake test", "Drake spong")]
+    np.testing.assert_allclose(mine.x, drakes.x, rtol=0, atol=1e-7)
+
+
+def test_torque_limit_is_respected(reduced):
+    result, _ = reduced
+    limited = result.runs[("drake", "drake test", "quotient unwrapped |u|≤20")]
+    assert np.max(np.abs(limited.u)) <= 20.0
+
+
+def test_figures(reduced, tmp_path):
+    result, _ = reduced
+    figures = comparison_figures(result)
+    assert set(figures) == {"effort", "trajectories_drake_0"}
+    axes = figures["trajectories_drake_0"].axes
+    assert [axis.get_ylabel() for axis in axes][-1] == "u [N·m]" and axes[-1].get_xlabel() == "t [s]"
+    written = write_figures(figures, tmp_path)
+    assert sorted(path.name for path in tmp_path.iterdir()) == sorted(path.name for path in written)
+    assert all(path.read_text().lstrip().startswith("<?xml") for path in written)
+
+
+@pytest.mark.parametrize(
+    ("plant_name", "choice", "x0", "can_start", "equilibrium", "invariant"),
+    [
+        # Exact hanging, elbow at rest: Spong's u is 0 and the point is a closed-loop equilibrium.
+        ("drake", ControllerChoice("spong"), PAPER_HANGING, False, True, True),
+        ("table1", ControllerChoice("drake_spong"), PAPER_HANGING, False, True, False),
+        # Drake's example state: PFL with the plant's own model keeps x2 = x4 = 0 invariant ...
+        ("drake", ControllerChoice("spong"), SPONG_EXAMPLE_STATE, False, False, True),
+        ("drake", ControllerChoice("drake_spong"), SPONG_EXAMPLE_STATE, False, False, True),
+        # ... but not when the design model differs from the plant.
+        ("table1", ControllerChoice("drake_spong"), SPONG_EXAMPLE_STATE, True, False, False),
+        # The quotient law is not zero at the hanging state (the paper: not an equilibrium).
+        ("table1", ControllerChoice("quotient", angles="unwrapped"), PAPER_HANGING, True, False, False),
+        ("drake", ControllerChoice("spong"), DRAKE_TEST_STATE, True, False, None),
+    ],
+)
+def test_start_analysis(plant_name, choice, x0, can_start, equilibrium, invariant):
+    plant = named_plant(plant_name)
+    analysis = analyse_start(make_controller(choice, plant), plant.params, x0)
+    assert analysis.can_start is can_start
+    assert analysis.equilibrium is equilibrium
+    assert analysis.elbow_rest_set_invariant is invariant
+    if not can_start:
+        # Both the hanging equilibrium and the invariant set repel: rounding decides the path.
+        assert analysis.transverse_growth_rate > 100.0 and analysis.escape_time < 0.1
+        assert "cannot" in analysis.verdict
+
+
+def test_default_controllers_and_states():
+    choices = default_controllers()
+    labels = [choice.label for choice in choices]
+    assert len(set(labels)) == len(labels) == 7
+    states = comparison_initial_states()
+    assert len(states) == 5
+    np.testing.assert_allclose(states["Drake run_swing_up test"], [0.1 - np.pi, -0.1, 0.0, 0.02], rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [{"kind": "lqr"}, {"kind": "quotient"}, {"kind": "spong", "angles": "wrapped"},
+     {"kind": "quotient", "angles": "unwrapped", "torque_limit": -1.0}],
+)
+def test_bad_controller_choice(arguments):
+    with pytest.raises(InputError):
+        ControllerChoice(**arguments)
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [{"duration": -1.0}, {"plants": ("moon",)}, {"plants": ()}, {"workers": 0},
+     {"initial_states": {"bad": [0.0, 0.0, 0.0]}},
+     {"plants": ("drake",), "controllers": (ControllerChoice("quotient", angles="wrapped", torque_limit=20.0),)}],
+)
+def test_bad_comparison_input(arguments):
+    with pytest.raises(InputError):
+        run_comparison(**arguments)
+
+
+def test_unwritable_figure_directory(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    with pytest.raises(InputError, match="cannot write to"):
+        check_writable_directory(blocker / "figures")
+
+
+@pytest.mark.slow
+def test_workers_give_the_same_rows():
+    controllers = (ControllerChoice("spong"), ControllerChoice("drake_spong"))
+    options = dict(duration=0.5, plants=("table1",), initial_states={"drake test": DRAKE_TEST_STATE},
+                   controllers=controllers)
+    serial = run_comparison(**options)
+    parallel = run_comparison(workers=2, **options)
+    for one, other in zip(serial.rows, parallel.rows):
+        assert one.controller == other.controller
+        np.testing.assert_array_equal(serial.runs[(one.plant, one.initial_state, one.controller)].x,
+                                      parallel.runs[(other.plant, other.initial_state, other.controller)].x)
+
+
+def test_notes_report_the_spong_pair(reduced):
+    result, _ = reduced
+    deviation, separation = result.spong_pairs()["drake"]["drake test"]
+    assert separation is None and deviation < 1e-7
+    assert any("same path" in note for note in result.notes())
+
+
+def test_a_run_that_cannot_start_is_noted_with_its_departure():
+    result = run_comparison(duration=0.3, plants=("drake",), initial_states={"hanging": PAPER_HANGING},
+                            controllers=(ControllerChoice("spong"),))
+    (row,) = result.rows
+    assert not row.start.can_start and row.start.equilibrium
+    # The re-implementation's rounding seed (~1e-16) grows at ~1.5e3 1/s: it leaves within 0.1 s.
+    assert row.departure_time is not None and row.departure_time < 0.1
+    assert any(note.startswith("spong (re-impl.) from hanging") and "cannot start" in note for note in result.notes())
+    assert table_cells(row)[-1] == "cannot start (exact)"

@@ -1,0 +1,212 @@
+"""The re-implemented Spong swing-up (qtoolkit.spong) against Drake's AcrobotSpongController.
+
+Drake's controller always designs on Drake's default acrobot, so equality is tested there; the
+re-implementation's reason to exist (a design on other parameters) is tested by its LQR
+differing, and satisfying the Riccati equation, for Table I.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from qtoolkit.comparison import DRAKE_TEST_STATES_THETA, equality_sample_states_theta
+from qtoolkit.conventions import drake_theta_to_paper, paper_to_drake_theta
+from qtoolkit.errors import InputError
+from qtoolkit.params import AcrobotParams
+from qtoolkit.spong import (
+    DRAKE_UPRIGHT_THETA,
+    DrakeSpongControllerSpec,
+    SpongControllerParameters,
+    SpongControllerSpec,
+    balancing_lqr,
+    drake_wrap_to,
+    spong_torque_theta,
+)
+
+SEED = 20240607
+#: Equality tolerance relative to 1 + |u_p| + |u_e|: the two implementations evaluate the same
+#: formulas in a different order (sympy's common subexpressions vs Drake's C++), so they differ
+#: by rounding of the swing-up terms, which can be ~1e3 N·m and cancel to |u| ≤ 20 N·m. Observed:
+#: 1.3e-14; 1e-13 leaves a margin of ~10 while a wrong term (a sign, a missing damping) is O(1).
+RELATIVE_TOLERANCE = 1e-13
+
+
+@pytest.fixture(scope="module")
+def mine() -> SpongControllerSpec:
+    return SpongControllerSpec(AcrobotParams.drake_default())
+
+
+@pytest.fixture(scope="module")
+def drake() -> DrakeSpongControllerSpec:
+    return DrakeSpongControllerSpec()
+
+
+def _family(name: str) -> np.ndarray:
+    states = equality_sample_states_theta(2000, SEED)
+    return states[:1000] if name == "global" else states[1000:]
+
+
+@pytest.mark.parametrize("family", ["global", "near_upright"])
+def test_law_equals_drake_on_seeded_states(mine, drake, family):
+    theta = _family(family)
+    difference = np.abs(mine.torque_theta(theta) - drake.torque_theta(theta))
+    partial_feedback_linearisation, energy_pumping = mine.law.swing_up_terms_theta(theta)
+    scale = 1.0 + np.abs(partial_feedback_linearisation) + np.abs(energy_pumping)
+    assert np.all(difference <= RELATIVE_TOLERANCE * scale), np.max(difference / scale)
+
+
+@pytest.mark.parametrize(
+    ("family", "branch", "minimum"),
+    [("global", "swing_up", 500), ("global", "saturated", 200), ("near_upright", "balancing", 800)],
+)
+def test_seeded_states_exercise_every_branch(mine, family, branch, minimum):
+    # The equality test above means little unless both branches and the saturation are hit.
+    theta = _family(family)
+    balancing = mine.law.balancing_theta(theta)
+    masks = {
+        "balancing": balancing,
+        "swing_up": ~balancing,
+        "saturated": np.abs(mine.torque_theta(theta)) >= 20.0,
+    }
+    assert np.sum(masks[branch]) >= minimum
+
+
+def test_switching_surface_is_drakes(mine, drake):
+    """Just inside/outside the surface (θ − θ°)ᵀS(θ − θ°) = 1000 of the re-implementation's S,
+    Drake's controller switches too: its S agrees to better than the 1e-6 relative offset."""
+    rng = np.random.default_rng(SEED)
+    directions = rng.normal(size=(300, 4)) * np.array([1.0, 1.0, 3.0, 3.0])
+    S = mine.law.lqr.S
+    radius = np.sqrt(1000.0 / np.einsum("ni,ij,nj->n", directions, S, directions))
+    # Keep the surface points where no angle is wrapped (|deviation| < π/2), so that the cost
+    # is the plain quadratic form there.
+    unwrapped = np.all(np.abs(radius[:, None] * directions[:, :2]) < np.pi / 2, axis=1)
+    directions, radius = directions[unwrapped], radius[unwrapped]
+    inside = DRAKE_UPRIGHT_THETA + (radius * (1 - 1e-6))[:, None] * directions
+    outside = DRAKE_UPRIGHT_THETA + (radius * (1 + 1e-6))[:, None] * directions
+    lqr_inside = np.clip(mine.law.lqr_torque_theta(inside), -20, 20)
+    swing_outside = np.clip(mine.law.swing_up_torque_theta(outside), -20, 20)
+    discriminating = np.abs(lqr_inside - swing_outside) > 1e-3
+    assert np.sum(discriminating) >= 50  # enough directions where the two branches differ
+    assert np.all(mine.law.balancing_theta(inside)) and not np.any(mine.law.balancing_theta(outside))
+    np.testing.assert_allclose(drake.torque_theta(inside[discriminating]), lqr_inside[discriminating],
+                               rtol=0, atol=1e-10)
+    np.testing.assert_allclose(drake.torque_theta(outside[discriminating]), swing_outside[discriminating],
+                               rtol=0, atol=1e-10)
+
+
+@pytest.mark.parametrize("family", ["global", "near_upright"])
+def test_scalar_path_equals_vectorised(mine, family):
+    theta = _family(family)[:300]
+    single = np.array([mine.law.torque_theta_single(state.tolist()) for state in theta])
+    partial_feedback_linearisation, energy_pumping = mine.law.swing_up_terms_theta(theta)
+    scale = 1.0 + np.abs(partial_feedback_linearisation) + np.abs(energy_pumping)
+    assert np.all(np.abs(single - mine.torque_theta(theta)) <= RELATIVE_TOLERANCE * scale)
+
+
+def test_leaf_system_output_is_the_law(mine):
+    system = mine.make_system()
+    context = system.CreateDefaultContext()
+    theta = _family("global")[:50]
+    outputs = []
+    for state in theta:
+        system.get_input_port(0).FixValue(context, state)
+        outputs.append(system.get_output_port(0).Eval(context)[0])
+    np.testing.assert_allclose(outputs, mine.torque_theta(theta), rtol=0, atol=1e-12)
+
+
+def test_functional_form_and_paper_convention(mine):
+    theta = _family("global")[:20]
+    parameters = SpongControllerParameters.drake_default()
+    np.testing.assert_array_equal(spong_torque_theta(theta, AcrobotParams.drake_default(), parameters),
+                                  mine.torque_theta(theta))
+    np.testing.assert_array_equal(mine.torque_paper(drake_theta_to_paper(theta)),
+                                  mine.torque_theta(paper_to_drake_theta(drake_theta_to_paper(theta))))
+
+
+def test_closed_loop_trajectory_equals_drakes(mine, drake):
+    """Drake's diagram with Drake's controller vs with the re-implementation, default plant,
+    from Drake's own run_swing_up test state: the same trajectory over 2 s of swing-up."""
+    from qtoolkit.closed_loop import named_plant, simulate_closed_loop
+
+    x0 = drake_theta_to_paper(DRAKE_TEST_STATES_THETA["Drake run_swing_up test"])
+    plant = named_plant("drake")
+    runs = [simulate_closed_loop(plant=plant, controller=spec, x0_paper=x0, duration=2.0,
+                                 integrator="runge_kutta5", accuracy=1e-9) for spec in (mine, drake)]
+    assert runs[0].t.shape == runs[1].t.shape
+    # The laws agree to ~1e-13 N·m; the swing-up amplifies that (observed 1e-11 after 2 s,
+    # 1e-8 at most over Drake's 10 s test). 1e-7 rad is far below any real difference.
+    np.testing.assert_allclose(runs[0].x, runs[1].x, rtol=0, atol=1e-7)
+    np.testing.assert_allclose(runs[0].u, runs[1].u, rtol=0, atol=1e-5)
+
+
+def test_lqr_is_designed_on_the_given_parameters():
+    parameters = SpongControllerParameters.drake_default()
+    drake_default = balancing_lqr(AcrobotParams.drake_default(), parameters)
+    table1 = balancing_lqr(AcrobotParams.table1(), parameters)
+    relative = np.linalg.norm(table1.K - drake_default.K) / np.linalg.norm(drake_default.K)
+    assert relative > 0.1
+
+
+@pytest.mark.parametrize("name", ["drake_default", "table1"])
+def test_lqr_solves_the_riccati_equation(name):
+    lqr = balancing_lqr(getattr(AcrobotParams, name)(), SpongControllerParameters.drake_default())
+    A, B, Q, R, S, K = lqr.A, lqr.B, lqr.Q, lqr.R, lqr.S, lqr.K
+    residual = A.T @ S + S @ A - S @ B @ np.linalg.solve(R, B.T) @ S + Q
+    np.testing.assert_allclose(residual, 0.0, atol=1e-9 * np.linalg.norm(S))
+    np.testing.assert_allclose(K, np.linalg.solve(R, B.T @ S), rtol=1e-12)
+    assert np.all(np.linalg.eigvals(A - B @ K).real < 0)
+
+
+@pytest.mark.parametrize("name", ["drake_default", "table1"])
+def test_drake_linearisation_equals_derived_model_jacobian(name):
+    from qtoolkit.model import AcrobotModel
+
+    params = getattr(AcrobotParams, name)()
+    lqr = balancing_lqr(params, SpongControllerParameters.drake_default())
+    model = AcrobotModel(params)
+    step = 1e-6
+    jacobian = np.column_stack([(model.f(step * e) - model.f(-step * e)) / (2 * step) for e in np.eye(4)])
+    # Central differences: truncation O(step²) ≈ 1e-12 and rounding O(1e-16/step) ≈ 1e-10.
+    np.testing.assert_allclose(lqr.A, jacobian, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(lqr.B[:, 0], model.g(np.zeros(4)), rtol=1e-12, atol=1e-14)
+
+
+def test_table1_design_differs_from_drakes_controller(drake):
+    table1 = SpongControllerSpec(AcrobotParams.table1())
+    theta = _family("near_upright")[:200]
+    assert np.max(np.abs(table1.torque_theta(theta) - drake.torque_theta(theta))) > 1.0
+
+
+def test_swing_up_is_zero_at_the_hanging_equilibrium(mine):
+    # Elbow straight and at rest, arm hanging: no bias, no PD error, no energy pumping (x4 = 0).
+    assert abs(mine.law.swing_up_torque_theta(np.zeros(4))) <= 1e-14
+
+
+def test_drake_wrap_is_half_open_on_the_right():
+    np.testing.assert_array_equal(drake_wrap_to(np.array([np.pi, -np.pi, 3 * np.pi]), -np.pi, np.pi), -np.pi)
+    assert drake_wrap_to(2 * np.pi, 0.0, 2 * np.pi) == 0.0
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [{"k_e": -1.0}, {"k_p": float("nan")}, {"balancing_threshold": 0.0}, {"torque_bound": -20.0},
+     {"lqr_state_weights": (1.0, 1.0, 1.0)}],
+)
+def test_bad_controller_parameters(changes):
+    values = {"k_e": 5.0, "k_p": 50.0, "k_d": 5.0, "balancing_threshold": 1e3, **changes}
+    with pytest.raises(InputError):
+        SpongControllerParameters(**values)
+
+
+def test_bad_state_shape(mine):
+    with pytest.raises(InputError, match="shape"):
+        mine.torque_theta([0.0, 0.0, 0.0])
+
+
+def test_drake_defaults_are_read_from_pydrake():
+    from pydrake.examples import SpongControllerParams
+
+    np.testing.assert_array_equal(SpongControllerParameters.drake_default().drake_vector(),
+                                  SpongControllerParams().get_value())
