@@ -8,7 +8,16 @@ their own numbers and claims; the summary of claims is assembled from them.
 from __future__ import annotations
 
 from qtoolkit.report.builder import Section
-from qtoolkit.report.sections import conventions, crosscheck, eigenvalues, involutivity, simulations, sweep, zeta
+from qtoolkit.report.sections import (
+    comparison,
+    conventions,
+    crosscheck,
+    eigenvalues,
+    involutivity,
+    simulations,
+    sweep,
+    zeta,
+)
 
 SECTIONS: list[Section] = [
     Section("conventions", "Conventions and parameters", conventions.build),
@@ -18,4 +27,5 @@ SECTIONS: list[Section] = [
     Section("involutivity", "Involutivity: acrobot, pendubot and cart-pole", involutivity.build),
     Section("eigenvalues", "The controller linearised at the upright", eigenvalues.build),
     Section("simulations", "Section IV: the paper's simulations, rerun", simulations.build),
+    Section("comparison", "Comparison with Drake's energy-based swing-up", comparison.build),
 ]

@@ -1,0 +1,132 @@
+"""The quotient controller against Drake's energy-based swing-up (AcrobotSpongController)."""
+
+from __future__ import annotations
+
+from qtoolkit import comparison
+from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, SectionOutput, Table, Text
+from qtoolkit.report.front_matter import VERDICT_COLOURS
+
+#: Initial states of the report's comparison: the paper's three and Drake's swing-up test state.
+_STATES = ("swing-up from hanging", "swing-up from perturbed hanging", "stabilization from arbitrary state",
+           "Drake run_swing_up test")
+
+
+def _comparison(context):
+    states = comparison.comparison_initial_states()
+    chosen = _STATES if not context.quick else (_STATES[0], _STATES[3])
+    controllers = (
+        comparison.ControllerChoice("quotient", angles="unwrapped"),
+        comparison.ControllerChoice("spong"),
+        comparison.ControllerChoice("drake_spong"),
+    )
+    duration = context.choose(full=comparison.DEFAULT_DURATION, quick=3.0)
+    main = comparison.run_comparison(
+        duration=duration,
+        plants=("table1", "drake"),
+        initial_states={name: states[name] for name in chosen},
+        controllers=controllers,
+        limited_plants=(),
+        workers=2,
+    )
+    limits = context.choose(full=(20.0, 1000.0), quick=(20.0,))
+    limited = comparison.run_comparison(
+        duration=duration,
+        plants=("table1",),
+        initial_states={_STATES[0]: states[_STATES[0]]},
+        controllers=tuple(comparison.ControllerChoice("quotient", angles="unwrapped", torque_limit=limit) for limit in limits),
+        limited_plants=("table1",),
+        workers=2,
+    )
+    return main, limited
+
+
+def _rows(result) -> tuple[tuple[str, ...], tuple[tuple[str, ...], ...], tuple[tuple[int, str], ...]]:
+    columns = tuple(name for name in comparison.TABLE_COLUMNS if name != "design")
+    keep = [index for index, name in enumerate(comparison.TABLE_COLUMNS) if name != "design"]
+    rows = []
+    highlights = []
+    for index, row in enumerate(result.rows):
+        cells = comparison.table_cells(row)
+        rows.append(tuple(cells[i] for i in keep))
+        highlights.append((index, VERDICT_COLOURS["holds" if row.summary.converged else "fails"]))
+    return columns, tuple(rows), tuple(highlights)
+
+
+def build(context) -> SectionOutput:
+    main, limited = context.cached("comparison", lambda: _comparison(context))
+    equality = context.cached(
+        "spong_equality",
+        lambda: comparison.spong_equality_study(states=context.choose(full=4000, quick=400), seed=context.seed),
+    )
+    columns, rows, highlights = _rows(main)
+    limited_columns, limited_rows, limited_highlights = _rows(limited)
+    widths = (0.9, 1.6, 1.3, 2.2, 0.6, 0.8, 0.8, 0.7, 0.7, 1.4, 0.9)
+    blocks: list = [
+        Heading("Comparison with Drake's energy-based swing-up"),
+        Anchor("comparison"),
+        Text(
+            "pydrake.examples.AcrobotSpongController (partial feedback linearisation of the elbow, energy pumping, "
+            "LQR balancing near the upright, ±20 N·m) builds its LQR and energy target from an internal acrobot with "
+            "Drake's default parameters, whatever plant it drives. The toolkit re-implements the same algorithm for "
+            "any parameters (qtoolkit.spong) and proves it equal to Drake's on Drake's defaults: "
+            f"max |Δu| = {equality.max_abs_du:.1e} N·m over {equality.states} seeded states "
+            f"(branches: {', '.join(f'{name} {count}' for name, count in equality.branch_counts.items())}), and the "
+            f"same closed-loop trajectory over {equality.horizon:g} s from Drake's test state "
+            f"(max deviation {equality.max_trajectory_deviation:.1e}, final {equality.final_deviation:.1e}; "
+            f"{equality.integrator})."
+        ),
+        Text(
+            f"Runs: {main.duration:g} s in Drake diagrams ({main.integrator}), each checked against solve_ivp; success "
+            "is the state (angles mod 2π) within 0.1 of the upright for the last 2 s. Plants: Table I, and Drake's "
+            "defaults with their damping (b1 = b2 = 0.1 N·m·s/rad, which the quotient law does not model). The "
+            "quotient controller uses k = (10, 1, 1, 1), unwrapped angles; 'spong (re-impl.)' is designed on each "
+            "plant's own parameters, 'Drake spong' always on Drake's defaults."
+        ),
+        Table(header=columns, rows=rows, widths=widths, font_size=6.2, highlights=highlights,
+              caption="Quotient vs Spong: outcome, time to upright, effort and peak rates per run."),
+        Heading("Under torque limits", level=2),
+        Anchor("comparison-limits"),
+        Table(header=limited_columns, rows=limited_rows, widths=widths, font_size=6.2, highlights=limited_highlights,
+              caption="The quotient controller behind a saturation ±U (Drake's Saturation) on the Table I plant."),
+        Heading("What the runs show", level=2),
+    ]
+    for note in main.notes() + limited.notes():
+        blocks.append(Text(note, "note"))
+    figures = comparison.comparison_figures(main)
+    blocks.append(Figure(figures["effort"], caption="Peak torque and time to upright per run.", width=0.85))
+    for name, figure in figures.items():
+        if name.startswith("trajectories_table1_0") or name.startswith("trajectories_drake_0"):
+            blocks.append(Figure(figure, caption=f"Trajectories ({name.replace('trajectories_', '').replace('_', ', state ')}).",
+                                 width=0.8))
+    def successes(plant: str, kind: str) -> tuple[int, int]:
+        rows = [row for row in main.rows if row.plant == plant and row.kind == kind]
+        return sum(row.summary.converged for row in rows), len(rows)
+
+    quotient_table1, quotient_drake = successes("table1", "quotient"), successes("drake", "quotient")
+    spong_table1 = successes("table1", "spong")
+    quotient_peak = max(row.summary.peak_abs_u for row in main.rows if row.kind == "quotient")
+    limited_success = ", ".join(
+        f"|u| ≤ {row.torque_limit:g} N·m: {'upright' if row.summary.converged else 'not upright'}" for row in limited.rows
+    )
+    if quotient_table1[0] == quotient_table1[1] and quotient_drake[0] == quotient_drake[1]:
+        verdict = "holds"
+    elif quotient_table1[0] or quotient_drake[0]:
+        verdict = "holds with qualification"
+    else:
+        verdict = "fails"
+    claims = [
+        Claim(
+            id="single_controller_swing_up_and_balance",
+            statement="Section V: a single controller achieves both swing-up and balancing (no switching to a "
+            "second strategy, unlike energy-based swing-up)",
+            verdict=verdict,
+            reason=(
+                f"quotient law (unwrapped) upright from {quotient_table1[0]}/{quotient_table1[1]} states on Table I and "
+                f"{quotient_drake[0]}/{quotient_drake[1]} on Drake's damped plant, with peak |u| up to "
+                f"{quotient_peak:.3g} N·m ({limited_success} from hanging); Spong (switching to LQR, ±20 N·m) upright "
+                f"from {spong_table1[0]}/{spong_table1[1]} on Table I"
+            ),
+            anchor="comparison",
+        )
+    ]
+    return SectionOutput(blocks=blocks, claims=claims)
