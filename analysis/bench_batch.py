@@ -1,0 +1,188 @@
+"""Benchmark of the batch closed-loop simulator against numpy, scipy and Drake, on this machine.
+
+    python analysis/bench_batch.py            # figures and ratios, readable
+    python analysis/bench_batch.py --json     # the same as one JSON object
+
+Measured in one run: closed-loop RK4 state-steps per second of the batch simulator (quotient law,
+unwrapped, continuous control, both cores, early stops off); of a plain numpy-vectorised RK4 of
+the same law (``QuotientLaw.torque`` + ``AcrobotModel.xdot``, 4096 states at once); of scipy ``solve_ivp`` per
+trajectory (``qtoolkit.reference_integration``, DOP853, rtol = atol = 1e-10) and of the Drake
+diagram per trajectory (``qtoolkit.closed_loop``, runge_kutta3, accuracy 1e-9). The two adaptive
+integrators take their own steps, so their figure is *RK4-equivalent*: simulated seconds per wall
+second divided by the batch step (how fast they cover the same simulated time). Last, the wall
+time of a 100 × 100 domain-of-attraction map over 30 s at the justified step, early stops on.
+Compilation is excluded (a warm-up call first; the compiled code is cached).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+from qtoolkit.batch.doa import DEFAULT_STEP, ControllerChoice, StateSlice, default_settings, doa_map
+from qtoolkit.batch.simulator import (
+    IntegrationSettings,
+    make_problem,
+    plant_parameter_row,
+    quotient_controller_parameters,
+    simulate,
+)
+from qtoolkit.params import AcrobotParams
+
+GAINS = (10.0, 1.0, 1.0, 1.0)
+
+
+def _cpu_model() -> str:
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as stream:
+            for line in stream:
+                if line.startswith("model name"):
+                    return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def _initial_states(count: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return np.column_stack([rng.uniform(-np.pi, np.pi, (count, 2)), np.zeros((count, 2))])
+
+
+def bench_batch(params: AcrobotParams, *, runs: int, duration: float, family: str) -> dict:
+    settings = IntegrationSettings(step=DEFAULT_STEP, duration=duration, settle_ball=0.0, hold=0.0)
+    controller = (quotient_controller_parameters(params, GAINS) if family.startswith("quotient")
+                  else ControllerChoice.spong().controller_parameters(params))
+    problem = make_problem(family=family, initial_states=_initial_states(runs, 1), plant_parameters=plant_parameter_row(params),
+                           controller_parameters=controller, settings=settings)
+    simulate(problem.subset(0, 8))  # compile or load from the cache
+    started = time.perf_counter()
+    result = simulate(problem)
+    wall = time.perf_counter() - started
+    return {"state_steps": result.state_steps, "wall_s": wall, "state_steps_per_s": result.state_steps / wall}
+
+
+def bench_numpy(params: AcrobotParams, *, runs: int, steps: int) -> dict:
+    from qtoolkit.backward import QuotientLaw
+    from qtoolkit.model import AcrobotModel
+
+    law = QuotientLaw(params, GAINS, angles="unwrapped")
+    model = AcrobotModel(params)
+    x = _initial_states(runs, 1)
+    h = DEFAULT_STEP
+
+    def rates(state):
+        return model.xdot(state, law.torque(state))
+
+    rates(x[:4])
+    started = time.perf_counter()
+    for _ in range(steps):
+        k1 = rates(x)
+        k2 = rates(x + h / 2 * k1)
+        k3 = rates(x + h / 2 * k2)
+        k4 = rates(x + h * k3)
+        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    wall = time.perf_counter() - started
+    return {"state_steps": runs * steps, "wall_s": wall, "state_steps_per_s": runs * steps / wall}
+
+
+def bench_trajectories(kind: str, params: AcrobotParams, *, count: int, duration: float) -> dict:
+    from qtoolkit.drake_controller import QuotientControllerSpec
+
+    controller = QuotientControllerSpec(params, GAINS, angles="unwrapped")
+    states = _initial_states(count, 2)
+    if kind == "scipy":
+        from qtoolkit.reference_integration import integrate_reference
+
+        def one(x0):
+            return integrate_reference(params=params, controller=controller, x0_paper=x0, duration=duration)
+    else:
+        from qtoolkit.closed_loop import plant_from_params, simulate_closed_loop
+
+        plant = plant_from_params(params, name="table1")
+
+        def one(x0):
+            return simulate_closed_loop(plant=plant, controller=controller, x0_paper=x0, duration=duration)
+
+    one(states[0])  # warm-up (lambdify, diagram classes)
+    started = time.perf_counter()
+    simulated = 0.0
+    for x0 in states:
+        run = one(x0)
+        simulated += float(run.t[-1] - run.t[0])
+    wall = time.perf_counter() - started
+    return {"trajectories": count, "simulated_s": simulated, "wall_s": wall,
+            "state_steps_per_s": simulated / DEFAULT_STEP / wall}
+
+
+def bench_doa(params: AcrobotParams) -> dict:
+    controller = ControllerChoice.quotient("unwrapped", GAINS)
+    settings = default_settings()
+    doa_map(controller=controller, state_slice=StateSlice.angles(2), params=params, settings=settings)
+    started = time.perf_counter()
+    result = doa_map(controller=controller, state_slice=StateSlice.angles(100), params=params, settings=settings)
+    wall = time.perf_counter() - started
+    return {"wall_s": wall, "simulation_wall_s": result.wall_seconds, "fraction": result.fraction,
+            "state_steps": result.result.state_steps, "equilibria": len(result.equilibria)}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    parser.add_argument("--runs", type=int, default=4096, help="runs of the batch measurement (default 4096)")
+    args = parser.parse_args(argv)
+    import numba
+
+    from qtoolkit.batch.simulator import available_cores
+
+    params = AcrobotParams.table1()
+    load_before = os.getloadavg()
+    batch = bench_batch(params, runs=args.runs, duration=3.0, family="quotient_unwrapped")
+    wrapped = bench_batch(params, runs=args.runs, duration=3.0, family="quotient_wrapped")
+    spong = bench_batch(params, runs=args.runs, duration=3.0, family="spong")
+    numpy_figures = bench_numpy(params, runs=args.runs, steps=20)
+    scipy_figures = bench_trajectories("scipy", params, count=3, duration=3.0)
+    drake_figures = bench_trajectories("drake", params, count=3, duration=3.0)
+    doa = bench_doa(params)
+    load_after = os.getloadavg()
+    figures = {
+        "batch_state_steps_per_s": batch["state_steps_per_s"],
+        "numpy_state_steps_per_s": numpy_figures["state_steps_per_s"],
+        "scipy_state_steps_per_s": scipy_figures["state_steps_per_s"],
+        "drake_state_steps_per_s": drake_figures["state_steps_per_s"],
+        "doa_100x100_wall_s": doa["wall_s"],
+        "batch_wrapped_state_steps_per_s": wrapped["state_steps_per_s"],
+        "batch_spong_state_steps_per_s": spong["state_steps_per_s"],
+        "doa_100x100_fraction": doa["fraction"],
+        "doa_100x100_state_steps": doa["state_steps"],
+        "step_s": DEFAULT_STEP,
+        "machine": {"cpu": _cpu_model(), "cores": os.cpu_count(), "threads": available_cores(),
+                    "load_average_before": load_before, "load_average_after": load_after,
+                    "python": sys.version.split()[0], "numba": numba.__version__},
+    }
+    if args.json:
+        print(json.dumps(figures, indent=2))
+        return 0
+    base = figures["batch_state_steps_per_s"]
+    print(f"machine: {figures['machine']['cpu']}, {os.cpu_count()} cores, {available_cores()} kernel threads; "
+          f"load average {load_before[0]:.2f} before, {load_after[0]:.2f} after")
+    print(f"RK4 step {DEFAULT_STEP:g} s; state-steps per second (batch / other):")
+    for key, label in (("batch_state_steps_per_s", "batch simulator (quotient, unwrapped)"),
+                       ("batch_wrapped_state_steps_per_s", "batch simulator (quotient, wrapped)"),
+                       ("batch_spong_state_steps_per_s", "batch simulator (Spong)"),
+                       ("numpy_state_steps_per_s", "numpy-vectorised RK4 of the same law"),
+                       ("scipy_state_steps_per_s", "scipy solve_ivp per trajectory (RK4-equivalent)"),
+                       ("drake_state_steps_per_s", "Drake diagram per trajectory (RK4-equivalent)")):
+        print(f"  {label:52s} {figures[key]:12.4g}   ratio {base / figures[key]:10.1f}")
+    print(f"100 × 100 DoA map over 30 s: {doa['wall_s']:.1f} s wall ({doa['simulation_wall_s']:.1f} s simulating, "
+          f"{doa['state_steps']:.3g} state-steps, {100 * doa['fraction']:.1f} % swing up)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

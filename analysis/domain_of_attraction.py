@@ -1,0 +1,51 @@
+"""Domain of attraction of the quotient law (both treatments) and of the Spong controller, with the
+step-halving check, written to a folder (npz data, figures, a JSON summary).
+
+    python analysis/domain_of_attraction.py                       # 60×60 maps, 40×40 halving check
+    python analysis/domain_of_attraction.py --grid 100 --out reports/out/doa
+    python analysis/domain_of_attraction.py --scheduler tcp://127.0.0.1:8786
+
+A thin script over :func:`qtoolkit.batch.doa.run_doa_study`; ``qtoolkit doa`` maps one controller.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from qtoolkit.batch.distributed import Runner
+from qtoolkit.batch.doa import run_doa_study
+from qtoolkit.batch.study import format_table, write_json, write_outputs
+from qtoolkit.errors import InputError
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--grid", type=int, default=60, help="points per axis of each map (default 60)")
+    parser.add_argument("--halving-grid", type=int, default=40, help="points per axis of the halving check (default 40)")
+    parser.add_argument("--out", type=Path, default=Path("reports/out/doa"), help="output folder")
+    parser.add_argument("--scheduler", help="Dask scheduler address (default: local, all cores)")
+    args = parser.parse_args(argv)
+    try:
+        with Runner(scheduler=args.scheduler, progress=True) as runner:
+            study = run_doa_study(grid=args.grid, halving_grid=args.halving_grid, runner=runner)
+        for item in study.maps:
+            write_outputs(args.out, arrays=item.arrays(), figures={"map": item.figure()}, stem=f"doa_{item.controller.family}")
+        write_json(args.out / "doa_study.json", study.as_dict())
+    except InputError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    print(format_table(study.SUMMARY_HEADER, study.summary_rows()))
+    print()
+    print(format_table(study.EQUILIBRIUM_HEADER, study.equilibrium_rows()))
+    print()
+    print(format_table(study.HALVING_HEADER, study.halving_rows()))
+    print()
+    print(format_table(("claim", "verdict", "reason"), [(c.id, c.verdict, c.reason) for c in study.claims]))
+    print(f"\nwritten to {args.out}/")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
