@@ -31,9 +31,11 @@ from typing import Literal
 
 import numpy as np
 import sympy as sp
+
 from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit import derivation
+from qtoolkit.cache import persistent
 from qtoolkit.compile import compile_expressions
 from qtoolkit.conventions import wrap_paper_angles
 from qtoolkit.derivation import c1, c2, c3, c4, c5, g, x1, x2, x3, x4
@@ -90,6 +92,7 @@ def _corollary1(
 
 
 @lru_cache(maxsize=None)
+@persistent("backward_sweep")
 def backward_sweep() -> BackwardSweep:
     """Derive y3d, z4d and u from the toolkit's feedback form (cached; a few seconds)."""
     sweep = forward_sweep()

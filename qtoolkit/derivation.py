@@ -31,6 +31,8 @@ from functools import lru_cache
 
 import sympy as sp
 
+from qtoolkit.cache import persistent
+
 # State, input and parameter symbols. Real symbols let sympy simplify sin/cos and squares.
 x1, x2, x3, x4 = STATE = sp.symbols("x1 x2 x3 x4", real=True)
 u = sp.Symbol("u", real=True)
@@ -140,6 +142,7 @@ def _reduce_trigonometry(expression: sp.Expr) -> sp.Expr:
 
 
 @lru_cache(maxsize=None)
+@persistent("derive_physical")
 def derive_physical() -> SymbolicAcrobot:
     """The Lagrangian derivation in the physical parameters (two rigid links, point joints)."""
     centre1, centre2 = centre_of_mass_positions()
@@ -206,6 +209,7 @@ def lumped_structure_residual() -> tuple[sp.Matrix, sp.Expr]:
 
 
 @lru_cache(maxsize=None)
+@persistent("derive_lumped")
 def derive_lumped() -> SymbolicAcrobot:
     """The Euler–Lagrange equations of the lumped Lagrangian T = ½ q̇ᵀM(q)q̇ with M and V in c1–c5."""
     qd = sp.Matrix([x3, x4])

@@ -36,9 +36,11 @@ from functools import lru_cache
 
 import numpy as np
 import sympy as sp
+
 from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit import derivation
+from qtoolkit.cache import persistent
 from qtoolkit.backward import AngleTreatment, backward_sweep, check_gains
 from qtoolkit.derivation import b1, b2, c1, c2, c3, c4, c5, g
 from qtoolkit.errors import ComputationFailed, InputError
@@ -146,6 +148,7 @@ class SymbolicLinearization:
 
 
 @lru_cache(maxsize=None)
+@persistent("symbolic_linearization")
 def symbolic_linearization() -> SymbolicLinearization:
     """Derive A(k, c, g, b) and factor its characteristic polynomial (cached; ~20 s of CPU)."""
     origin = {state: sp.Integer(0) for state in STATES}

@@ -21,7 +21,9 @@ from functools import lru_cache
 
 import sympy as sp
 
+
 from qtoolkit import derivation
+from qtoolkit.cache import persistent
 from qtoolkit.derivation import b1, b2, c1, c2, c3, x1, x2, x3, x4
 from qtoolkit.zeta import zeta_integrand
 
@@ -263,6 +265,7 @@ def second_reduction(first: FirstReduction, *, psi: sp.Expr = z2) -> SecondReduc
 
 
 @lru_cache(maxsize=None)
+@persistent("forward_sweep")
 def forward_sweep() -> ForwardSweep:
     """The whole forward sweep with the paper's choices of ψ (cached; a few seconds)."""
     first = first_reduction()

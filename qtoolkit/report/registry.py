@@ -15,6 +15,7 @@ from qtoolkit.report.sections import (
     eigenvalues,
     involutivity,
     simulations,
+    studies,
     sweep,
     zeta,
 )
@@ -28,4 +29,8 @@ SECTIONS: list[Section] = [
     Section("eigenvalues", "The controller linearised at the upright", eigenvalues.build),
     Section("simulations", "Section IV: the paper's simulations, rerun", simulations.build),
     Section("comparison", "Comparison with Drake's energy-based swing-up", comparison.build),
+    # Batch studies (qtoolkit.batch); a further study is one more line here.
+    Section("doa", "Domain of attraction", studies.build_domain_of_attraction),
+    Section("gains", "Gains and torque limits", studies.build_gains),
+    Section("robustness", "Robustness", studies.build_robustness),
 ]

@@ -1,7 +1,7 @@
 """Typesetting the report's blocks into a PDF with reportlab (Platypus).
 
-Figures are matplotlib figures exported as SVG and converted with svglib, so they stay vector
-graphics; formulas are rendered by matplotlib's mathtext the same way. One font family
+Figures are matplotlib figures exported as PDF and stamped onto their pages with pypdf, so they
+stay vector graphics; formulas are laid out by matplotlib's mathtext and drawn as PDF text. One font family
 (DejaVu Sans, shipped with matplotlib, which has the Greek letters and mathematical symbols the
 text needs) is used for text, tables and figures alike.
 
@@ -20,7 +20,6 @@ from xml.sax.saxutils import escape
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.mathtext  # noqa: E402
 from matplotlib import rcParams  # noqa: E402
 from reportlab.lib import colors  # noqa: E402
 from reportlab.lib.enums import TA_CENTER  # noqa: E402
@@ -40,7 +39,7 @@ from reportlab.platypus import (  # noqa: E402
     Table as PlatypusTable,
     TableStyle,
 )
-from svglib.svglib import svg2rlg  # noqa: E402
+from pypdf import PdfReader, PdfWriter, Transformation  # noqa: E402
 
 from qtoolkit.report.blocks import Anchor, Block, Figure, Heading, Math, PageBreak, Table, Text
 
@@ -175,53 +174,43 @@ class PdfRenderer:
         configure_matplotlib()
         self.footer = footer
         self.styles = _styles()
-        self._drawings: dict[int, object] = {}
+        self._figures: dict[int, bytes] = {}
+        # Per pass: figure PDFs in story order, and where the drawing pass put each one.
+        self._placement_data: list[bytes] = []
+        self._placements: list[tuple[int, int, float, float, float, float]] = []
 
     # -- blocks → flowables ----------------------------------------------------------------------
 
     def _paragraph(self, text: str, style: str = "body") -> Paragraph:
         return Paragraph(text, self.styles[style])
 
-    def _svg_drawing(self, key: int, make_svg) -> object:
-        if key not in self._drawings:
-            self._drawings[key] = svg2rlg(io.BytesIO(make_svg()))
-        return self._drawings[key]
-
-    @staticmethod
-    def _scaled(drawing, width: float):
-        scale = min(1.0, width / drawing.width) if drawing.width else 1.0
-        return _ScaledDrawing(drawing, scale)
+    def _figure_pdf(self, block: Figure) -> bytes:
+        """The figure as a one-page vector PDF (made once per figure, reused by every pass)."""
+        key = id(block)
+        if key not in self._figures:
+            buffer = io.BytesIO()
+            block.figure.savefig(buffer, format="pdf", bbox_inches="tight", metadata={"CreationDate": None})
+            self._figures[key] = buffer.getvalue()
+        return self._figures[key]
 
     def _figure(self, block: Figure) -> list[Flowable]:
-        def make_svg() -> bytes:
-            buffer = io.BytesIO()
-            block.figure.savefig(buffer, format="svg", bbox_inches="tight")
-            return buffer.getvalue()
-
-        drawing = self._svg_drawing(id(block), make_svg)
-        target = TEXT_WIDTH * block.width
-        scale = target / drawing.width
-        scaled = _ScaledDrawing(drawing, scale)
-        items: list[Flowable] = [scaled]
+        data = self._figure_pdf(block)
+        box = PdfReader(io.BytesIO(data)).pages[0].mediabox
+        width = TEXT_WIDTH * block.width
+        height = width * float(box.height) / float(box.width)
+        items: list[Flowable] = [_FigurePlaceholder(len(self._placement_data), width, height, self._placements)]
+        self._placement_data.append(data)
         if block.caption:
             items.append(self._paragraph(block.caption, "caption"))
         return [KeepTogether(items)]
 
     def _math(self, block: Math) -> list[Flowable]:
-        def make_svg() -> bytes:
-            buffer = io.BytesIO()
-            properties = matplotlib.font_manager.FontProperties(size=block.font_size)
-            matplotlib.mathtext.math_to_image(f"${block.latex}$", buffer, prop=properties, format="svg")
-            return buffer.getvalue()
-
-        drawing = self._svg_drawing(id(block), make_svg)
         label_width = 2.2 * cm if block.label else 0.0
-        available = TEXT_WIDTH - label_width - 0.5 * cm
-        scaled = self._scaled(drawing, available)
+        formula = _MathFlowable(block.latex, block.font_size, TEXT_WIDTH - label_width - 0.5 * cm)
         if not block.label:
-            return [Spacer(1, 2), scaled, Spacer(1, 4)]
+            return [Spacer(1, 2), formula, Spacer(1, 4)]
         table = PlatypusTable(
-            [[scaled, self._paragraph(block.label, "small")]],
+            [[formula, self._paragraph(block.label, "small")]],
             colWidths=[TEXT_WIDTH - label_width, label_width],
         )
         table.setStyle(TableStyle([("VALIGN", (0, 0), (-1, -1), "MIDDLE"), ("LEFTPADDING", (0, 0), (-1, -1), 0)]))
@@ -303,17 +292,27 @@ class PdfRenderer:
 
     def render(self, *, front: Sequence[Block], summary, sections: Sequence[tuple[str, Sequence[Block]]]) -> tuple[bytes, _Layout]:
         """Build the PDF: ``front`` (title page), a table of contents, ``summary(layout)`` (blocks
-        that may print pages of anchors), then the sections. Returns the bytes and the layout."""
+        that may print pages of anchors), then the sections. Returns the bytes and the layout.
+
+        The first pass skips drawing figures and formulas (only their sizes matter for layout);
+        passes repeat until every page reference is stable.
+        """
         layout = _Layout(pages={}, page_count=0)
-        for _ in range(MAX_PASSES):
-            pdf, new_layout = self._build_once(front, summary, sections, layout)
+        for attempt in range(MAX_PASSES):
+            # The first pass only learns the pages; later passes draw, and the first of them
+            # whose layout equals its input's is the document.
+            draw = attempt > 0
+            pdf, new_layout = self._build_once(front, summary, sections, layout, draw=draw)
             stable = new_layout.pages == layout.pages and new_layout.page_count == layout.page_count
             layout = new_layout
-            if stable:
+            if draw and stable:
                 return pdf, layout
         raise RuntimeError("page references did not settle after several passes")
 
-    def _build_once(self, front, summary, sections, layout: _Layout) -> tuple[bytes, _Layout]:
+    def _build_once(self, front, summary, sections, layout: _Layout, *, draw: bool) -> tuple[bytes, _Layout]:
+        _Drawable.drawing_enabled = draw
+        self._placements.clear()
+        self._placement_data.clear()
         buffer = io.BytesIO()
         document = _Document(
             buffer,
@@ -348,30 +347,125 @@ class PdfRenderer:
         story.append(PlatypusPageBreak())
         story.extend(body)
         document.build(story, onFirstPage=document.draw_footer, onLaterPages=document.draw_footer)
-        return buffer.getvalue(), _Layout(pages=dict(document.marker_pages), page_count=document.page)
+        layout = _Layout(pages=dict(document.marker_pages), page_count=document.page)
+        if not draw:
+            return b"", layout
+        return self._place_figures(buffer.getvalue()), layout
+
+    def _place_figures(self, pdf: bytes) -> bytes:
+        """Stamp each figure's vector PDF onto its placeholder's page, scaled into its box.
+
+        reportlab cannot import PDF pages, and converting figures to reportlab drawings through
+        SVG took ~3 s per figure (measured); matplotlib's own PDF output merged with pypdf takes
+        a fraction of that and keeps the figures exactly as matplotlib draws them.
+        """
+        writer = PdfWriter(clone_from=PdfReader(io.BytesIO(pdf)))
+        for index, page_number, x, y, width, _height in self._placements:
+            figure_page = PdfReader(io.BytesIO(self._placement_data[index])).pages[0]
+            box = figure_page.mediabox
+            scale = width / float(box.width)
+            transformation = (
+                Transformation().translate(-float(box.left), -float(box.bottom)).scale(scale).translate(x, y)
+            )
+            writer.pages[page_number - 1].merge_transformed_page(figure_page, transformation)
+        out = io.BytesIO()
+        writer.write(out)
+        return out.getvalue()
 
 
-class _ScaledDrawing(Flowable):
-    """A reportlab Drawing drawn at a scale (svglib's drawings are in points)."""
+class _Drawable(Flowable):
+    """A flowable whose drawing can be switched off for layout-only passes (sizes still count)."""
 
-    def __init__(self, drawing, scale: float) -> None:
+    drawing_enabled = True
+
+    def draw(self) -> None:
+        if _Drawable.drawing_enabled:
+            self.draw_content()
+
+    def draw_content(self) -> None:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+
+class _FigurePlaceholder(_Drawable):
+    """Reserves a figure's box; in the drawing pass records where it landed (page, x, y) so that
+    the figure's own vector PDF can be stamped there (:meth:`PdfRenderer._place_figures`)."""
+
+    def __init__(self, index: int, width: float, height: float, placements: list) -> None:
         super().__init__()
-        self.drawing = drawing
-        self.scale = scale
-        self.width = drawing.width * scale
-        self.height = drawing.height * scale
+        self.index = index
+        self.width = width
+        self.height = height
+        self.placements = placements
         self.hAlign = "CENTER"
 
     def wrap(self, available_width, available_height):
         return self.width, self.height
 
-    def draw(self) -> None:
-        from reportlab.graphics import renderPDF
+    def drawOn(self, canvas, x, y, _sW=0):  # noqa: N802 - reportlab API
+        if _Drawable.drawing_enabled:
+            left = self._hAlignAdjust(x, _sW)
+            self.placements.append((self.index, canvas.getPageNumber(), left, y, self.width, self.height))
 
-        self.canv.saveState()
-        self.canv.scale(self.scale, self.scale)
-        renderPDF.draw(self.drawing, self.canv, 0, 0)
-        self.canv.restoreState()
+    def draw_content(self) -> None:
+        pass
+
+
+class _MathFlowable(_Drawable):
+    """A formula laid out by matplotlib's mathtext and drawn as PDF text with the same fonts.
+
+    mathtext's vector layout gives each glyph (font file, size, character, position) and the
+    rules (fraction bars, radicals); drawing them with reportlab keeps formulas as real,
+    extractable text, ~50× faster than an SVG round trip per formula. Scaled down to fit
+    ``max_width``.
+    """
+
+    _parser = None
+    _registered: set[str] = set()
+    _layouts: dict[tuple[str, float], object] = {}
+
+    def __init__(self, latex: str, font_size: float, max_width: float) -> None:
+        super().__init__()
+        from matplotlib.font_manager import FontProperties
+        from matplotlib.mathtext import MathTextParser
+
+        key = (latex, font_size)
+        if key not in _MathFlowable._layouts:
+            if _MathFlowable._parser is None:
+                _MathFlowable._parser = MathTextParser("path")
+            _MathFlowable._layouts[key] = _MathFlowable._parser.parse(
+                f"${latex}$", dpi=72, prop=FontProperties(size=font_size)
+            )
+        parsed = _MathFlowable._layouts[key]
+        self.parsed = parsed
+        self.scale = min(1.0, max_width / parsed.width) if parsed.width else 1.0
+        self.width = parsed.width * self.scale
+        self.height = parsed.height * self.scale
+        self.hAlign = "CENTER"
+        for font, *_rest in parsed.glyphs:
+            self._font_name(font.fname)
+
+    @classmethod
+    def _font_name(cls, path: str) -> str:
+        name = "mathtext-" + Path(path).stem
+        if name not in cls._registered:
+            pdfmetrics.registerFont(TTFont(name, path))
+            cls._registered.add(name)
+        return name
+
+    def wrap(self, available_width, available_height):
+        return self.width, self.height
+
+    def draw_content(self) -> None:
+        canvas = self.canv
+        canvas.saveState()
+        canvas.scale(self.scale, self.scale)
+        baseline = self.parsed.depth
+        for font, size, character, _index, x, y in self.parsed.glyphs:
+            canvas.setFont(self._font_name(font.fname), size)
+            canvas.drawString(x, baseline + y, chr(character))
+        for x, y, width, height in self.parsed.rects:
+            canvas.rect(x, baseline + y, width, height, stroke=0, fill=1)
+        canvas.restoreState()
 
 
 def _cell_markup(text: str) -> str:

@@ -13,20 +13,23 @@ _STATES = ("swing-up from hanging", "swing-up from perturbed hanging", "stabiliz
 
 def _comparison(context):
     states = comparison.comparison_initial_states()
-    chosen = _STATES if not context.quick else (_STATES[0], _STATES[3])
+    chosen = context.choose(full=_STATES, quick=_STATES[:1])
+    # Two worker processes pay ~10 s of start-up each (pydrake, the compiled law): only worth it
+    # for the full report's 30-s runs.
+    workers = context.choose(full=2, quick=1)
     controllers = (
         comparison.ControllerChoice("quotient", angles="unwrapped"),
         comparison.ControllerChoice("spong"),
         comparison.ControllerChoice("drake_spong"),
     )
-    duration = context.choose(full=comparison.DEFAULT_DURATION, quick=3.0)
+    duration = context.choose(full=comparison.DEFAULT_DURATION, quick=2.0)
     main = comparison.run_comparison(
         duration=duration,
         plants=("table1", "drake"),
         initial_states={name: states[name] for name in chosen},
         controllers=controllers,
         limited_plants=(),
-        workers=2,
+        workers=workers,
     )
     limits = context.choose(full=(20.0, 1000.0), quick=(20.0,))
     limited = comparison.run_comparison(
@@ -35,7 +38,7 @@ def _comparison(context):
         initial_states={_STATES[0]: states[_STATES[0]]},
         controllers=tuple(comparison.ControllerChoice("quotient", angles="unwrapped", torque_limit=limit) for limit in limits),
         limited_plants=("table1",),
-        workers=2,
+        workers=workers,
     )
     return main, limited
 
@@ -92,12 +95,13 @@ def build(context) -> SectionOutput:
     ]
     for note in main.notes() + limited.notes():
         blocks.append(Text(note, "note"))
-    figures = comparison.comparison_figures(main)
-    blocks.append(Figure(figures["effort"], caption="Peak torque and time to upright per run.", width=0.85))
-    for name, figure in figures.items():
-        if name.startswith("trajectories_table1_0") or name.startswith("trajectories_drake_0"):
-            blocks.append(Figure(figure, caption=f"Trajectories ({name.replace('trajectories_', '').replace('_', ', state ')}).",
-                                 width=0.8))
+    blocks.append(Figure(comparison.effort_figure(main), caption="Peak torque and time to upright per run.", width=0.85))
+    for plant in main.plants:
+        state = next(iter(main.initial_states))
+        blocks.append(
+            Figure(comparison.trajectory_figure(main, plant=plant, initial_state=state),
+                   caption=f"Trajectories on the {plant} plant from {state}.", width=0.8)
+        )
     def successes(plant: str, kind: str) -> tuple[int, int]:
         rows = [row for row in main.rows if row.plant == plant and row.kind == kind]
         return sum(row.summary.converged for row in rows), len(rows)

@@ -22,7 +22,9 @@ def build(context) -> SectionOutput:
     studies = {
         system: context.cached(
             f"involutivity:{system}",
-            lambda system=system: involutivity.run_study(system, samples=samples, seed=context.seed),
+            lambda system=system: involutivity.run_study(
+                system, samples=samples, seed=context.seed, general_parameters=not context.quick
+            ),
         )
         for system in SYSTEMS
     }
@@ -62,6 +64,15 @@ def build(context) -> SectionOutput:
             f" The engines' bracket values agree to {agreement.max_relative_difference:.1e} (relative)."
             if agreement is not None else ""
         )
+        if study.general_parameters:
+            general = "; ".join(
+                f"{result.name} ({', '.join(result.parameters)} as symbols): rank {result.rank}, "
+                f"{'involutive for every parameter value' if result.involutive else 'not involutive for generic values'}"
+                + (f" — {'; '.join(result.span)}" if result.span else "")
+                for result in study.general_parameters
+            )
+        else:
+            general = "computed in the full report only (it takes a few seconds of exact algebra per system)"
         blocks.extend(
             [
                 Heading(study.title, level=2),
@@ -78,6 +89,7 @@ def build(context) -> SectionOutput:
                     f"(by method: {', '.join(f'{m}: {_yes_no(v)}' for m, v in study.feedback_linearizable_by_method.items())})."
                     + agreement_text
                 ),
+                Text(f"With the parameters kept as symbols: {general}."),
             ]
         )
     claims = []

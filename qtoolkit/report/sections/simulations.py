@@ -11,8 +11,8 @@ from qtoolkit.report.front_matter import VERDICT_COLOURS
 
 def simulations_for_report(context):
     """The six runs (cached per report): 30 s at 1e-9 in full mode, shorter and looser when quick."""
-    duration = context.choose(full=SIMULATION_DURATION, quick=4.0)
-    accuracy = context.choose(full=1e-9, quick=1e-6)
+    duration = context.choose(full=SIMULATION_DURATION, quick=2.5)
+    accuracy = context.choose(full=1e-9, quick=1e-5)
     return context.cached(
         "paper_simulations",
         lambda: paper_simulations.reproduce_paper_simulations(
