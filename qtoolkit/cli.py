@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import pkgutil
+import re
 import sys
 from collections.abc import Sequence
 
@@ -53,10 +54,36 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d)")
+
+
+def attach_negative_values(argv: Sequence[str]) -> list[str]:
+    """Join ``--option -1,2`` into ``--option=-1,2``.
+
+    argparse takes a token starting with "-" for an option unless it is a plain negative number,
+    so a state or gain list with a negative first entry (``--x0 -0.5,0,0,0``) would be refused.
+    No qtoolkit command has positional arguments, so a negative-looking token after an option
+    can only be that option's value.
+    """
+    tokens = list(argv)
+    joined: list[str] = []
+    index = 0
+    while index < len(tokens):
+        token = tokens[index]
+        following = tokens[index + 1] if index + 1 < len(tokens) else None
+        if token.startswith("--") and "=" not in token and following is not None and _NEGATIVE_VALUE.match(following):
+            joined.append(f"{token}={following}")
+            index += 2
+        else:
+            joined.append(token)
+            index += 1
+    return joined
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``qtoolkit`` console script and of ``python -m qtoolkit``."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(attach_negative_values(sys.argv[1:] if argv is None else argv))
     try:
         return int(args.run(args))
     except InputError as error:

@@ -1,0 +1,62 @@
+"""The command line as a whole: help, version, one-line usage errors, negative list values."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from qtoolkit.cli import attach_negative_values, build_parser
+
+COMMANDS = ("report", "crosscheck", "equations", "involutivity", "simulate", "eig", "compare", "doa", "tune",
+            "robustness")
+
+
+def _run(*arguments: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "qtoolkit", *arguments], capture_output=True, text=True, timeout=120)
+
+
+def test_every_command_is_registered() -> None:
+    parser = build_parser()
+    registered = set(parser._subparsers._group_actions[0].choices)  # noqa: SLF001 - argparse has no public API
+    assert set(COMMANDS) <= registered
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_of_each_command(command: str) -> None:
+    completed = _run(command, "--help")
+    assert completed.returncode == 0
+    assert "usage: qtoolkit" in completed.stdout
+
+
+def test_version() -> None:
+    completed = _run("--version")
+    assert completed.returncode == 0
+    assert completed.stdout.startswith("qtoolkit ")
+
+
+@pytest.mark.parametrize(
+    "arguments",
+    [("no-such-command",), ("crosscheck", "--no-such-flag"), ("crosscheck", "--samples", "many"), ()],
+)
+def test_usage_errors_are_one_line_with_exit_code_2(arguments: tuple[str, ...]) -> None:
+    completed = _run(*arguments)
+    assert completed.returncode == 2
+    assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr
+    assert "Traceback" not in completed.stderr
+
+
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["simulate", "--x0", "-0.5,0,0,0"], ["simulate", "--x0=-0.5,0,0,0"]),
+        (["eig", "--place", "-1,-1,-1,-1", "--json"], ["eig", "--place=-1,-1,-1,-1", "--json"]),
+        (["eig", "--place", "-.5,-1,-1,-1"], ["eig", "--place=-.5,-1,-1,-1"]),
+        (["simulate", "--x0=-1,0,0,0"], ["simulate", "--x0=-1,0,0,0"]),
+        (["crosscheck", "--json", "--samples", "5"], ["crosscheck", "--json", "--samples", "5"]),
+        (["doa", "--json", "-h"], ["doa", "--json", "-h"]),
+    ],
+)
+def test_negative_values_are_attached_to_their_option(argv: list[str], expected: list[str]) -> None:
+    assert attach_negative_values(argv) == expected

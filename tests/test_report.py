@@ -1,0 +1,93 @@
+"""The quick validation report, built for real: contents, determinism, interruption.
+
+Building the quick report takes about a minute on the project's 2-core machine, so the two
+builds the determinism test needs are made once for the module.
+"""
+
+from __future__ import annotations
+
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from pypdf import PdfReader
+
+from qtoolkit.report import registry
+from qtoolkit.report.blocks import VERDICTS
+from qtoolkit.report.builder import build_report
+
+pytestmark = pytest.mark.slow
+
+
+def _quiet(_line: str) -> None:
+    pass
+
+
+def _text(path: Path) -> str:
+    return "\n".join(page.extract_text() for page in PdfReader(str(path)).pages)
+
+
+@pytest.fixture(scope="module")
+def two_quick_reports(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("reports")
+    results = [build_report(folder / f"report-{index}.pdf", quick=True, seed=3, progress=_quiet) for index in (0, 1)]
+    return results
+
+
+def test_every_section_and_claim_is_present_with_a_verdict(two_quick_reports) -> None:
+    result = two_quick_reports[0]
+    text = _text(result.path)
+    for section in registry.SECTIONS:
+        assert section.title in text, section.title
+    summary = text[text.index("Summary of claims"): text.index(registry.SECTIONS[0].title, text.index("Summary of claims"))]
+    flat = " ".join(summary.split())
+    verdict_pattern = "|".join(sorted((re.escape(verdict) for verdict in VERDICTS), key=len, reverse=True))
+    assert len(result.claims) >= 40
+    for claim in result.claims:
+        # pypdf may break a long id inside its table cell; compare without whitespace.
+        compact = flat.replace(" ", "")
+        assert claim.id.replace(" ", "") in compact, claim.id
+        assert claim.verdict in VERDICTS
+    assert len(re.findall(verdict_pattern, flat)) >= len(result.claims)
+
+
+def test_the_same_seed_gives_the_same_numbers(two_quick_reports) -> None:
+    first, second = (_text(result.path) for result in two_quick_reports)
+    number = re.compile(r"[-−+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+    assert number.findall(first) == number.findall(second)
+    assert first == second
+
+
+def test_pages_are_numbered_with_the_total(two_quick_reports) -> None:
+    result = two_quick_reports[0]
+    reader = PdfReader(str(result.path))
+    assert len(reader.pages) == result.page_count
+    last = reader.pages[-1].extract_text()
+    assert f"page {result.page_count} of {result.page_count}" in last
+
+
+def test_an_interrupted_build_leaves_no_file_and_keeps_the_previous_one(tmp_path: Path) -> None:
+    out = tmp_path / "validation-report.pdf"
+    out.write_bytes(b"the previous report")
+    process = subprocess.Popen(
+        [sys.executable, "-m", "qtoolkit", "report", "--quick", "--out", str(out)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    # Wait until the build is under way (its first progress line), then press Ctrl-C.
+    assert process.stderr is not None
+    first_line = process.stderr.readline()
+    assert "qtoolkit report" in first_line
+    time.sleep(3.0)
+    process.send_signal(signal.SIGINT)
+    _stdout, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr
+    assert "interrupted" in stderr
+    assert "Traceback" not in stderr
+    assert out.read_bytes() == b"the previous report"
+    assert sorted(path.name for path in tmp_path.iterdir()) == ["validation-report.pdf"]
