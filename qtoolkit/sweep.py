@@ -53,6 +53,10 @@ class Zeta(sp.Function):
             return sp.Integer(0)
         return None
 
+    def _latex(self, printer) -> str:
+        """ζ(z), as the paper writes it (the constants are implied)."""
+        return r"\zeta\left(" + printer._print(self.args[0]) + r"\right)"
+
 
 def zeta_of(angle: sp.Expr) -> sp.Expr:
     """ζ(angle) with the acrobot's constants c1, c2, c3."""

@@ -184,6 +184,20 @@ class RobustnessStudy:
     def summary_rows(self) -> list[tuple[str, ...]]:
         return self.rows()
 
+    def compact_header(self) -> tuple[str, ...]:
+        return ("perturbation", "levels", *(f"success: {controller.label}" for controller in self.controllers))
+
+    def compact_rows(self) -> list[tuple[str, ...]]:
+        """One row per perturbation: its levels, and each controller's success rates in the same order."""
+        rows = []
+        for p, perturbation in enumerate(self.perturbations):
+            levels = " ".join("none" if not np.isfinite(level) else f"{level:g}" for level in perturbation.levels)
+            if self.changes and not np.any(self.changes[p]):
+                levels += " (plant unchanged)"
+            rates = [" ".join(f"{rate:.2f}" for rate in self.success_rate[c][p]) for c in range(len(self.controllers))]
+            rows.append((perturbation.label(), levels, *rates))
+        return rows
+
     def score_rows(self) -> list[tuple[str, str]]:
         return [(controller.label, f"{score:.3f}") for controller, score in zip(self.controllers, self.score())]
 

@@ -457,6 +457,21 @@ class SaturationStudy:
     def header(self) -> tuple[str, ...]:
         return ("controller", "initial state", *(_limit_text(limit) for limit in self.limits), "smallest sufficient")
 
+    COMPACT_HEADER = ("controller", "initial state", "torque limits [N·m] that swing up", "smallest sufficient")
+
+    def compact_rows(self) -> list[tuple[str, ...]]:
+        """One row per (controller, state) with the limits that succeed listed (for narrow pages)."""
+        smallest = self.smallest_limit()
+        order = np.argsort(self.limits)
+        rows = []
+        for c, controller in enumerate(self.controllers):
+            for s, (name, _) in enumerate(self.initial_states):
+                good = [_limit_text(limit) for limit, ok in zip(self.limits[order], self.success[c, s, order]) if ok]
+                limit = smallest[c, s]
+                rows.append((controller.label, name, ", ".join(good) if good else "none",
+                             "none" if np.isnan(limit) else _limit_text(limit)))
+        return rows
+
     def summary_rows(self) -> list[tuple[str, ...]]:
         return self.rows()
 

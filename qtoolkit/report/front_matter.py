@@ -72,13 +72,32 @@ def title_page(context) -> list[Block]:
     return blocks
 
 
+#: Longest reason printed in the summary table; the full reason is in the claim's section.
+SUMMARY_REASON_LENGTH = 220
+
+
+def short_reason(reason: str, limit: int = SUMMARY_REASON_LENGTH) -> str:
+    """The reason cut at a clause boundary (``; ``) before ``limit`` characters, marked with "…"."""
+    if len(reason) <= limit:
+        return reason
+    clauses = reason.split("; ")
+    kept = clauses[0]
+    for clause in clauses[1:]:
+        if len(kept) + 2 + len(clause) > limit:
+            break
+        kept += "; " + clause
+    if len(kept) > limit:
+        kept = kept[: limit - 1].rsplit(" ", 1)[0]
+    return kept + " … (see its page)"
+
+
 def summary_of_claims(claims: tuple[Claim, ...], pages: dict[str, int]) -> list[Block]:
     """One table of every checkable claim with its verdict, reason and the page of its evidence."""
     rows = []
     highlights = []
     for index, claim in enumerate(claims):
         page = pages.get(claim.anchor)
-        rows.append((claim.id, claim.statement, claim.verdict, claim.reason, str(page) if page else "–"))
+        rows.append((claim.id, claim.statement, claim.verdict, short_reason(claim.reason), str(page) if page else "–"))
         highlights.append((index, VERDICT_COLOURS[claim.verdict]))
     counts = {verdict: sum(claim.verdict == verdict for claim in claims) for verdict in VERDICT_COLOURS}
     return [

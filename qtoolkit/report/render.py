@@ -102,11 +102,11 @@ def _styles() -> dict[str, ParagraphStyle]:
         "caption": ParagraphStyle("caption", parent=base, fontSize=8, leading=10, alignment=TA_CENTER,
                                   textColor=colors.HexColor("#333333"), spaceBefore=2, spaceAfter=10),
         "h1": ParagraphStyle("h1", parent=base, fontName=FONT_BOLD, fontSize=15, leading=19, spaceBefore=6,
-                             spaceAfter=8),
+                             spaceAfter=8, keepWithNext=1),
         "h2": ParagraphStyle("h2", parent=base, fontName=FONT_BOLD, fontSize=11.5, leading=15, spaceBefore=8,
-                             spaceAfter=5),
+                             spaceAfter=5, keepWithNext=1),
         "h3": ParagraphStyle("h3", parent=base, fontName=FONT_BOLD, fontSize=10, leading=13, spaceBefore=6,
-                             spaceAfter=3),
+                             spaceAfter=3, keepWithNext=1),
         "cell": ParagraphStyle("cell", parent=base, fontSize=8, leading=9.6, spaceAfter=0),
         "cell_bold": ParagraphStyle("cell_bold", parent=base, fontName=FONT_BOLD, fontSize=8, leading=9.6,
                                     spaceAfter=0),
@@ -123,6 +123,8 @@ class _Marker(Flowable):
 
     def __init__(self, key: str, *, outline: str | None = None, level: int = 0) -> None:
         super().__init__()
+        # A marker between a heading and its first block must not break the heading's keepWithNext.
+        self.keepWithNext = 1
         self.key = key
         self.outline = outline
         self.level = level
@@ -205,16 +207,23 @@ class PdfRenderer:
         return [KeepTogether(items)]
 
     def _math(self, block: Math) -> list[Flowable]:
-        label_width = 2.2 * cm if block.label else 0.0
+        """A formula centred in the text column, its label (if any) in a narrow right column."""
+        label_width = 2.2 * cm
         formula = _MathFlowable(block.latex, block.font_size, TEXT_WIDTH - label_width - 0.5 * cm)
-        if not block.label:
-            return [Spacer(1, 2), formula, Spacer(1, 4)]
-        table = PlatypusTable(
-            [[formula, self._paragraph(block.label, "small")]],
-            colWidths=[TEXT_WIDTH - label_width, label_width],
+        label = self._paragraph(block.label, "small") if block.label else ""
+        table = PlatypusTable([[formula, label]], colWidths=[TEXT_WIDTH - label_width, label_width])
+        table.setStyle(
+            TableStyle(
+                [
+                    ("VALIGN", (0, 0), (-1, -1), "MIDDLE"),
+                    ("ALIGN", (0, 0), (0, 0), "CENTER"),
+                    ("LEFTPADDING", (0, 0), (-1, -1), 0),
+                    ("TOPPADDING", (0, 0), (-1, -1), 1),
+                    ("BOTTOMPADDING", (0, 0), (-1, -1), 1),
+                ]
+            )
         )
-        table.setStyle(TableStyle([("VALIGN", (0, 0), (-1, -1), "MIDDLE"), ("LEFTPADDING", (0, 0), (-1, -1), 0)]))
-        return [table, Spacer(1, 3)]
+        return [table]
 
     def _table(self, block: Table) -> list[Flowable]:
         columns = len(block.header)
@@ -428,6 +437,8 @@ class _MathFlowable(_Drawable):
         from matplotlib.font_manager import FontProperties
         from matplotlib.mathtext import MathTextParser
 
+        # Display-style fractions: mathtext's default \frac shrinks numerator and denominator.
+        latex = latex.replace(r"\frac{", r"\dfrac{")
         key = (latex, font_size)
         if key not in _MathFlowable._layouts:
             if _MathFlowable._parser is None:

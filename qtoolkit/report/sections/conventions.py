@@ -22,7 +22,7 @@ def acrobot_drawing(params, *, x1: float = 0.55, x2: float = 0.75) -> MplFigure:
     axes.plot([0, 0], [0, -0.55 * reach], ":", color=grey, linewidth=0.9)
     axes.plot([-0.55 * reach, 0], [0, 0], "-.", color=grey, linewidth=0.8)
     axes.text(0.05, reach, "upward vertical: x1 = 0 (upright)", fontsize=8, va="top", color=grey)
-    axes.text(0.05, -0.55 * reach, "downward vertical: θ1 = 0 (hanging)", fontsize=8, va="bottom", color=grey)
+    axes.text(-0.05, -0.55 * reach, "downward vertical: θ1 = 0 (hanging)", fontsize=8, va="bottom", ha="right", color=grey)
     axes.text(-0.55 * reach, -0.2, "q1 = 0 (horizontal)", fontsize=8, color=grey)
     axes.plot([0, elbow[0]], [0, elbow[1]], color="#b22222", linewidth=5, solid_capstyle="round", label="link 1 (l1, m1)")
     axes.plot([elbow[0], tip[0]], [elbow[1], tip[1]], color="#1f4e9c", linewidth=5, solid_capstyle="round",
@@ -55,7 +55,7 @@ def acrobot_drawing(params, *, x1: float = 0.55, x2: float = 0.75) -> MplFigure:
     axes.set_ylim(-0.6 * reach, 1.05 * reach)
     axes.set_xlabel("horizontal position [m]")
     axes.set_ylabel("height above the shoulder [m]")
-    axes.legend(loc="upper left")
+    axes.legend(loc="lower right")
     return figure
 
 

@@ -87,7 +87,10 @@ def _evidence_blocks(term, result) -> list:
                         f"{status} the toolkit's Lagrangian derivation):"
                     )
                 )
-                blocks.append(Math(sp.latex(repaired["expression"]), label=f"{term.name}, corrected", font_size=10))
+                numerator, denominator = sp.fraction(repaired["expression"])
+                blocks.append(Math(f"{term.name[0]}_{term.name[1]} = N/({sp.latex(denominator)})",
+                                   label=f"{term.name}, corrected", font_size=10))
+                blocks.append(Math(f"N = {sp.latex(numerator)}", font_size=10))
     form = evidence.get("corrected_form", {})
     if form:
         blocks.append(Text("Printed − derived (the toolkit's Lagrangian, in the same lumped constants), simplified by sympy:"))

@@ -16,7 +16,9 @@ def simulations_for_report(context):
     return context.cached(
         "paper_simulations",
         lambda: paper_simulations.reproduce_paper_simulations(
-            params=context.params, duration=duration, accuracy=accuracy
+            # runge_kutta5 reaches the same accuracy in ~5× fewer torque evaluations than the
+            # default runge_kutta3 on these runs (measured by the comparison study).
+            params=context.params, duration=duration, accuracy=accuracy, integrator="runge_kutta5"
         ),
     )
 
@@ -59,7 +61,7 @@ def build(context) -> SectionOutput:
             f"states, in both angle treatments: <b>unwrapped</b> (the law on the real line, continuous ζ) and "
             f"<b>wrapped</b> (x1, x2 wrapped to (−π, π] before the law, ζ by its principal closed form). Each run is "
             f"a Drake diagram (AcrobotPlant + the controller LeafSystem; {first.run.integrator}) cross-validated "
-            f"against scipy solve_ivp (DOP853, rtol = atol = 1e-10). Converged: {first.summary.criterion}. "
+            f"against scipy solve_ivp (DOP853, rtol = atol = 1e-10). Criterion — {first.summary.criterion}. "
             "Wrap crossings count passages of x1 or x2 through odd multiples of π, where the wrapped law is "
             "discontinuous; the jump is the difference of the law's one-sided limits there."
         ),

@@ -38,7 +38,9 @@ def build_domain_of_attraction(context) -> SectionOutput:
         _table(study.SUMMARY_HEADER, study.summary_rows(), caption="Fraction of the box that swings up, per controller."),
     ]
     for name, figure in figures.items():
-        blocks.append(Figure(figure, caption=f"Success map ({name}); axes in radians.", width=0.62))
+        # The unwrapped map has a second panel (where the failed runs end): give it the full width.
+        width = 0.95 if len(figure.axes) > 1 else 0.62
+        blocks.append(Figure(figure, caption=f"Success map ({name}); axes in radians.", width=width))
     equilibria = study.equilibrium_rows()
     if equilibria:
         blocks.append(Heading("Spurious closed-loop equilibria", level=2))
@@ -74,8 +76,8 @@ def build_gains(context) -> SectionOutput:
             blocks.append(Figure(figures[name], caption=name.replace("_", " ").capitalize() + ".", width=0.8))
     blocks.append(Heading("Torque limits", level=2))
     blocks.append(Anchor("study-saturation"))
-    blocks.append(_table(saturation.header(), saturation.rows(), font_size=6.5,
-                         caption="Swing-up under a torque limit: yes / no per limit."))
+    blocks.append(_table(saturation.COMPACT_HEADER, saturation.compact_rows(), font_size=7, widths=(2.2, 2.2, 4, 1.2),
+                         caption="Swing-up under a torque limit (±U saturation); 'none' in the list means no limit."))
     if "saturation" in figures:
         blocks.append(Figure(figures["saturation"], caption="Success against the torque limit.", width=0.75))
     return SectionOutput(blocks=blocks, claims=_claims(study, "study-gains"))
@@ -95,7 +97,8 @@ def build_robustness(context) -> SectionOutput:
             f"and a torque limit — with {study.repeats} seeded runs per level (seed {study.seed}) from the hanging "
             f"state. Criterion: {study.settings.criterion()}"
         ),
-        _table(study.header(), study.rows(), font_size=6.5, caption="Success rate per perturbation level."),
+        _table(study.compact_header(), study.compact_rows(), font_size=6.5, widths=(1.5, 2.6, 2.1, 2.1, 2.1),
+               caption="Success rate per perturbation level (each list in the order of the levels)."),
         _table(("controller", "score (mean success over levels that change the plant)"), study.score_rows(),
                widths=(1, 2)),
     ]
