@@ -21,13 +21,13 @@ from pathlib import Path
 from qtoolkit.comparison import (
     COMPARISON_PLANTS,
     DEFAULT_DURATION,
-    check_writable_directory,
     comparison_figures,
     format_table,
     run_comparison,
     spong_equality_study,
     write_figures,
 )
+from qtoolkit.files import check_writable_directory
 from qtoolkit.errors import InputError
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from qtoolkit.involutivity import render_text, run_study
 from qtoolkit.systems import SYSTEM_NAMES
-from qtoolkit.urdf_systems import write_atomically
+from qtoolkit.files import write_atomically
 
 
 def main(argv: list[str] | None = None) -> int:

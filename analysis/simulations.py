@@ -17,7 +17,7 @@ import json
 import sys
 from pathlib import Path
 
-from qtoolkit.closed_loop import atomic_output_path
+from qtoolkit.files import atomic_output_path
 from qtoolkit.paper_simulations import plot_treatment, reproduce_paper_simulations, table_rows
 
 

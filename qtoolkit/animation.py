@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from qtoolkit.closed_loop import atomic_output_path
+from qtoolkit.files import atomic_output_path
 from qtoolkit.errors import InputError
 from qtoolkit.params import AcrobotParams
 

@@ -19,11 +19,7 @@ Runs are returned in the paper's convention with angles *not* wrapped
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -44,6 +40,7 @@ from qtoolkit.conventions import (
     paper_to_joint_state_affine,
 )
 from qtoolkit.errors import InputError
+from qtoolkit.files import atomic_output_path
 from qtoolkit.params import AcrobotParams
 
 PlantKind = Literal["acrobot_plant", "multibody"]
@@ -631,27 +628,6 @@ def check_run_file(path: str | Path) -> Path:
     if not path.parent.is_dir():
         raise InputError(f"folder for the output file does not exist: {path.parent}")
     return path
-
-
-@contextmanager
-def atomic_output_path(path: str | Path, *, suffix: str | None = None) -> Iterator[Path]:
-    """Yield a temporary path in ``path``'s folder; on success it replaces ``path`` atomically.
-
-    The temporary file gets the permissions a plain ``open`` would give (``mkstemp`` makes it
-    0600); on failure it is removed and ``path`` is left as it was.
-    """
-    path = Path(path)
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.stem}-", suffix=suffix if suffix is not None else path.suffix, dir=path.parent)
-    os.close(descriptor)
-    umask = os.umask(0)
-    os.umask(umask)
-    os.chmod(temporary, 0o666 & ~umask)
-    try:
-        yield Path(temporary)
-        os.replace(temporary, path)
-    finally:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
 
 
 def write_run(run: ClosedLoopRun, path: str | Path, *, metadata: dict | None = None) -> Path:

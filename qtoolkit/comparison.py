@@ -26,8 +26,6 @@ run, :func:`analyse_start` asks whether the controller can leave the initial sta
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -39,6 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit.conventions import as_paper_state, drake_theta_to_paper, paper_to_drake_theta
 from qtoolkit.errors import InputError
+from qtoolkit.files import check_writable_directory, write_figure
 from qtoolkit.params import AcrobotParams
 
 #: Drake's own initial states for its Spong example, in Drake's θ, with where they are written.
@@ -934,35 +933,8 @@ def comparison_figures(result: ComparisonResult) -> dict[str, Any]:
     return figures
 
 
-def check_writable_directory(path: str | Path) -> Path:
-    """Create ``path`` if needed and make sure files can be written there (InputError otherwise).
-
-    Called before a long comparison, so that a bad ``--figures`` fails at once.
-    """
-    directory = Path(path)
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=directory, prefix=".write-test."):
-            pass
-    except OSError as error:
-        raise InputError(f"cannot write to {directory}: {error.strerror or error}") from None
-    return directory
-
-
 def write_figures(figures: dict[str, Any], out_dir: str | Path, *, format: str = "svg") -> list[Path]:
-    """Write each figure to ``out_dir/<name>.<format>`` atomically (temp file, then ``os.replace``)."""
+    """Write each figure to ``out_dir/<name>.<format>`` atomically (:mod:`qtoolkit.files`)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    written = []
-    for name, figure in figures.items():
-        target = out_dir / f"{name}.{format}"
-        handle, temporary = tempfile.mkstemp(dir=out_dir, prefix=f".{name}.", suffix=f".{format}")
-        try:
-            with os.fdopen(handle, "wb") as stream:
-                figure.savefig(stream, format=format)
-            os.replace(temporary, target)
-        except BaseException:
-            Path(temporary).unlink(missing_ok=True)
-            raise
-        written.append(target)
-    return written
+    return [write_figure(out_dir / f"{name}.{format}", figure) for name, figure in figures.items()]

@@ -19,7 +19,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from qtoolkit.backward import ANGLE_TREATMENTS, AngleTreatment
-from qtoolkit.closed_loop import ClosedLoopRun, PlantSpec, atomic_output_path, plant_from_params, simulate_closed_loop
+from qtoolkit.closed_loop import ClosedLoopRun, PlantSpec, plant_from_params, simulate_closed_loop
+from qtoolkit.files import atomic_output_path
 from qtoolkit.conventions import wrap_angle
 from qtoolkit.drake_controller import QuotientControllerSpec
 from qtoolkit.errors import InputError

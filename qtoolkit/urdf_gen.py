@@ -30,12 +30,11 @@ regenerate it with ``python -m qtoolkit.urdf_gen`` (a test checks that the file 
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from xml.sax.saxutils import escape
 
 from qtoolkit.errors import InputError
+from qtoolkit.files import write_atomically
 from qtoolkit.params import TABLE1_ASSUMPTION, AcrobotParams
 
 #: izz / I of each link (the moment about the link's own axis; irrelevant for planar motion).
@@ -157,23 +156,11 @@ def bundled_urdf_text() -> str:
 
 
 def write_urdf(path: str | Path, text: str) -> Path:
-    """Write URDF text atomically (a temporary file in the same folder, then ``os.replace``)."""
+    """Write URDF text atomically (see :mod:`qtoolkit.files`); the folder must exist."""
     path = Path(path)
     if not path.parent.is_dir():
         raise InputError(f"cannot write {path}: folder {path.parent} does not exist")
-    descriptor, temporary = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8") as stream:
-            stream.write(text)
-        # mkstemp creates the file private (0600); give it the permissions of a normal file.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
-    return path
+    return write_atomically(path, text)
 
 
 def main() -> int:

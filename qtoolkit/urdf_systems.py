@@ -18,12 +18,11 @@ The actuated joint is the one named by the file's single ``<transmission>`` (Dra
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Literal
 
 from qtoolkit.errors import InputError
+from qtoolkit.files import write_atomically
 from qtoolkit.params import TABLE1_ASSUMPTION, AcrobotParams
 from qtoolkit.systems import CartPoleParams
 
@@ -172,23 +171,6 @@ def cartpole_urdf_text(params: CartPoleParams | None = None) -> str:
 
 #: Generator of each bundled file that this module owns.
 GENERATORS = {"pendubot": pendubot_urdf_text, "cartpole": cartpole_urdf_text}
-
-
-def write_atomically(path: Path, text: str) -> None:
-    """Write text to ``path`` through a temporary file in the same folder and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    descriptor, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(descriptor, "w", encoding="utf-8") as handle:
-            handle.write(text)
-        # mkstemp creates the file 0600; give it the permissions a plain open() would.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(temporary, 0o666 & ~umask)
-        os.replace(temporary, path)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
 
 
 def write_bundled_urdfs(directory: Path = URDF_DIRECTORY) -> list[Path]:

@@ -13,7 +13,6 @@ from qtoolkit.comparison import (
     TABLE_COLUMNS,
     ControllerChoice,
     analyse_start,
-    check_writable_directory,
     comparison_figures,
     comparison_initial_states,
     default_controllers,
@@ -23,6 +22,7 @@ from qtoolkit.comparison import (
     table_cells,
     write_figures,
 )
+from qtoolkit.files import check_writable_directory
 from qtoolkit.conventions import PAPER_HANGING, drake_theta_to_paper
 from qtoolkit.errors import InputError
 

@@ -43,7 +43,9 @@ def test_every_section_and_claim_is_present_with_a_verdict(two_quick_reports) ->
     text = _text(result.path)
     for section in registry.SECTIONS:
         assert section.title in text, section.title
-    summary = text[text.index("Summary of claims"): text.index(registry.SECTIONS[0].title, text.index("Summary of claims"))]
+    # The summary starts at its count sentence (the table of contents names it too).
+    start = text.index("claims checked:")
+    summary = text[start: text.index(registry.SECTIONS[0].title, start)]
     flat = " ".join(summary.split())
     verdict_pattern = "|".join(sorted((re.escape(verdict) for verdict in VERDICTS), key=len, reverse=True))
     assert len(result.claims) >= 40

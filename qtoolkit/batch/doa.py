@@ -606,16 +606,16 @@ class DoaStudy:
     settings: IntegrationSettings
     claims: tuple[ClaimCheck, ...] = field(default=())
 
-    def summary_rows(self) -> list[tuple[str, ...]]:
-        """One row per map: controller, fraction, failures, spurious equilibria, wall time."""
+    def summary_rows(self, *, wall_time: bool = True) -> list[tuple[str, ...]]:
+        """One row per map: controller, fraction, failures, spurious equilibria (and wall time)."""
         rows = []
         for item in self.maps:
             counts = item.result.counts()
-            rows.append((
+            row = (
                 item.controller.label, item.slice.describe(), f"{item.fraction:.4f}",
                 f"{counts['not_converged'] + counts['diverged'] + counts['non_finite']}", f"{len(item.equilibria)}",
-                f"{item.wall_seconds:.1f} s",
-            ))
+            )
+            rows.append(row + ((f"{item.wall_seconds:.1f} s",) if wall_time else ()))
         return rows
 
     SUMMARY_HEADER = ("controller", "slice", "fraction that swings up", "failed runs", "spurious equilibria",

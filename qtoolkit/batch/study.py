@@ -7,8 +7,6 @@ callable taking one line (the report's progress sink, which gets one line per ba
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,6 +15,8 @@ from typing import Union
 import numpy as np
 
 from qtoolkit.errors import InputError
+from qtoolkit.files import atomic_output_path, write_atomically
+from qtoolkit.files import write_figure as save_figure
 
 Progress = Union[bool, Callable[[str], None], None]
 #: The verdicts a claim can get (the report's vocabulary).
@@ -80,34 +80,23 @@ def check_range(name: str, low: float, high: float) -> tuple[float, float]:
     return low, high
 
 
-def _write_atomically(path: Path, write: Callable[[Path], None]) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=path.suffix)
-    os.close(handle)
-    try:
-        write(Path(temporary))
-        os.replace(temporary, path)
-    finally:
-        if os.path.exists(temporary):
-            os.unlink(temporary)
-
-
 def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """``numpy.savez_compressed`` to a temporary file in the same folder, then ``os.replace``."""
-    _write_atomically(Path(path), lambda temporary: np.savez_compressed(temporary, **arrays))
+    """``numpy.savez_compressed``, atomically (:mod:`qtoolkit.files`); creates the folder."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_output_path(Path(path)) as temporary:
+        np.savez_compressed(temporary, **arrays)
 
 
 def write_figure(path: Path, figure) -> None:
-    """Save a matplotlib figure atomically (format from the suffix)."""
-    path = Path(path)
-    _write_atomically(path, lambda temporary: figure.savefig(temporary, format=path.suffix.lstrip("."),
-                                                             bbox_inches="tight"))
+    """Save a matplotlib figure atomically (format from the suffix); creates the folder."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    save_figure(path, figure, bbox_inches="tight")
 
 
 def write_json(path: Path, data) -> None:
-    """JSON (indented, UTF-8) atomically."""
-    _write_atomically(Path(path), lambda temporary: temporary.write_text(json.dumps(data, indent=2) + "\n",
-                                                                         encoding="utf-8"))
+    """JSON (indented, UTF-8) atomically; creates the folder."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    write_atomically(path, json.dumps(data, indent=2) + "\n")
 
 
 def write_outputs(out_dir: Path, *, arrays: dict[str, np.ndarray], figures: dict[str, object], stem: str,

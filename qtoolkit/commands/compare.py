@@ -58,13 +58,13 @@ def run(args: argparse.Namespace) -> int:
 
     from qtoolkit.comparison import (
         CONTROLLER_KINDS,
-        check_writable_directory,
         comparison_figures,
         default_controllers,
         format_table,
         run_comparison,
         write_figures,
     )
+    from qtoolkit.files import check_writable_directory
     from qtoolkit.errors import InputError
 
     if any(limit <= 0 for limit in args.torque_limits):

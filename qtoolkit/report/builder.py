@@ -8,7 +8,6 @@ and an existing report at the output path is replaced only at the very end, atom
 from __future__ import annotations
 
 import datetime
-import os
 import sys
 import tempfile
 import time
@@ -17,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from qtoolkit.errors import ComputationFailed, InputError
+from qtoolkit.files import write_atomically
 from qtoolkit.params import AcrobotParams
 from qtoolkit.report.blocks import Claim, SectionOutput
 
@@ -93,21 +93,6 @@ def check_output_path(out: Path) -> Path:
     return out
 
 
-def write_atomically(path: Path, data: bytes) -> None:
-    """Write ``data`` to a temporary file beside ``path``, then rename it over ``path``."""
-    handle = tempfile.NamedTemporaryFile(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp", delete=False)
-    temporary = Path(handle.name)
-    try:
-        with handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    finally:
-        if temporary.exists():
-            temporary.unlink()
-
-
 def build_report(
     out: Path = DEFAULT_OUTPUT,
     *,
@@ -127,43 +112,44 @@ def build_report(
         when a section fails; the message names it. No file is written.
     """
     from qtoolkit.report import front_matter, registry
-    from qtoolkit.report.render import PdfRenderer
+    from qtoolkit.report.render import PdfRenderer, figure_style
 
     out = check_output_path(out)
     sections = registry.SECTIONS if sections is None else sections
     context = ReportContext(
         seed=seed, quick=quick, params=AcrobotParams.table1(), date=date or datetime.date.today(), progress=progress
     )
-    started = time.perf_counter()
-    outputs: list[tuple[Section, SectionOutput]] = []
-    seconds: dict[str, float] = {}
-    mode = "quick" if quick else "full"
-    progress(f"qtoolkit report ({mode}, seed {seed}): {len(sections)} sections → {out}")
-    for number, section in enumerate(sections, start=1):
-        section_start = time.perf_counter()
-        try:
-            output = section.build(context)
-        except (KeyboardInterrupt, InputError):
-            raise
-        except Exception as error:  # noqa: BLE001 - any failure names its section
-            raise ComputationFailed(
-                f"report section '{section.title}' failed: {type(error).__name__}: {error}"
-            ) from error
-        seconds[section.key] = time.perf_counter() - section_start
-        progress(f"[{number:2d}/{len(sections)}] {section.title:<52s} {seconds[section.key]:7.1f} s")
-        outputs.append((section, output))
+    with figure_style():
+        started = time.perf_counter()
+        outputs: list[tuple[Section, SectionOutput]] = []
+        seconds: dict[str, float] = {}
+        mode = "quick" if quick else "full"
+        progress(f"qtoolkit report ({mode}, seed {seed}): {len(sections)} sections → {out}")
+        for number, section in enumerate(sections, start=1):
+            section_start = time.perf_counter()
+            try:
+                output = section.build(context)
+            except (KeyboardInterrupt, InputError):
+                raise
+            except Exception as error:  # noqa: BLE001 - any failure names its section
+                raise ComputationFailed(
+                    f"report section '{section.title}' failed: {type(error).__name__}: {error}"
+                ) from error
+            seconds[section.key] = time.perf_counter() - section_start
+            progress(f"[{number:2d}/{len(sections)}] {section.title:<52s} {seconds[section.key]:7.1f} s")
+            outputs.append((section, output))
 
-    claims = tuple(claim for _section, output in outputs for claim in output.claims)
-    _check_claims(claims, outputs)
-    typeset_start = time.perf_counter()
-    renderer = PdfRenderer(footer=f"qtoolkit validation report · seed {seed} · {mode}")
-    pdf, layout = renderer.render(
-        front=front_matter.title_page(context),
-        summary=lambda page_layout: front_matter.summary_of_claims(claims, page_layout.pages),
-        sections=[(section.title, output.blocks) for section, output in outputs],
-    )
-    seconds["typesetting"] = time.perf_counter() - typeset_start
-    progress(f"[ ✓] typeset {layout.page_count} pages{'':<37s} {seconds['typesetting']:7.1f} s")
+        claims = tuple(claim for _section, output in outputs for claim in output.claims)
+        _check_claims(claims, outputs)
+        typeset_start = time.perf_counter()
+        renderer = PdfRenderer(footer=f"qtoolkit validation report · seed {seed} · {mode}")
+        pdf, layout = renderer.render(
+            front=front_matter.title_page(context),
+            summary=lambda page_layout: front_matter.summary_of_claims(claims, page_layout.pages),
+            sections=[(section.title, output.blocks) for section, output in outputs],
+        )
+        seconds["typesetting"] = time.perf_counter() - typeset_start
+        progress(f"[ ✓] typeset {layout.page_count} pages{'':<37s} {seconds['typesetting']:7.1f} s")
     write_atomically(out, pdf)
     total = time.perf_counter() - started
     progress(f"wrote {out} ({layout.page_count} pages, {len(claims)} claims) in {total:.1f} s")

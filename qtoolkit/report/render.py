@@ -20,7 +20,7 @@ from xml.sax.saxutils import escape
 import matplotlib
 
 matplotlib.use("Agg")
-from matplotlib import rcParams  # noqa: E402
+from matplotlib import rc_context  # noqa: E402
 from reportlab.lib import colors  # noqa: E402
 from reportlab.lib.enums import TA_CENTER  # noqa: E402
 from reportlab.lib.pagesizes import A4  # noqa: E402
@@ -70,25 +70,30 @@ def _register_fonts() -> None:
     )
 
 
-def configure_matplotlib() -> None:
-    """Figure settings shared by every section: the report's font, vector text, reproducible SVG."""
-    rcParams.update(
-        {
-            "font.family": "DejaVu Sans",
-            "mathtext.fontset": "dejavusans",
-            "svg.fonttype": "path",
-            "svg.hashsalt": "qtoolkit",
-            "font.size": 9,
-            "axes.titlesize": 9,
-            "axes.labelsize": 9,
-            "legend.fontsize": 8,
-            "xtick.labelsize": 8,
-            "ytick.labelsize": 8,
-            "figure.dpi": 100,
-            "axes.grid": True,
-            "grid.alpha": 0.3,
-        }
-    )
+#: matplotlib settings of every report figure: the report's font, embedded TrueType text.
+FIGURE_STYLE = {
+    "font.family": "DejaVu Sans",
+    "mathtext.fontset": "dejavusans",
+    "pdf.fonttype": 42,
+    "font.size": 9,
+    "axes.titlesize": 9,
+    "axes.labelsize": 9,
+    "legend.fontsize": 8,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "figure.dpi": 100,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+}
+
+
+def figure_style():
+    """A context in which figures are made and saved in the report's style.
+
+    Used around the whole build, so that figures made by the sections and their saving by the
+    renderer see the same settings, and nothing leaks into the caller's matplotlib state.
+    """
+    return rc_context(FIGURE_STYLE)
 
 
 def _styles() -> dict[str, ParagraphStyle]:
@@ -173,7 +178,6 @@ class PdfRenderer:
 
     def __init__(self, *, footer: str) -> None:
         _register_fonts()
-        configure_matplotlib()
         self.footer = footer
         self.styles = _styles()
         self._figures: dict[int, bytes] = {}

@@ -35,7 +35,9 @@ def build_domain_of_attraction(context) -> SectionOutput:
             "velocities; for the unwrapped treatment the failed runs' end points are refined by root-finding on the "
             "closed-loop vector field and classified."
         ),
-        _table(study.SUMMARY_HEADER, study.summary_rows(), caption="Fraction of the box that swings up, per controller."),
+        # Wall times would make two builds with the same seed differ: they stay out of the report.
+        _table(study.SUMMARY_HEADER[:-1], study.summary_rows(wall_time=False),
+               caption="Fraction of the box that swings up, per controller."),
     ]
     for name, figure in figures.items():
         # The unwrapped map has a second panel (where the failed runs end): give it the full width.
