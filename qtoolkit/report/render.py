@@ -31,7 +31,6 @@ from reportlab.pdfbase.ttfonts import TTFont  # noqa: E402
 from reportlab.platypus import (  # noqa: E402
     CondPageBreak,
     Flowable,
-    KeepTogether,
     PageBreak as PlatypusPageBreak,
     Paragraph,
     SimpleDocTemplate,
@@ -204,11 +203,12 @@ class PdfRenderer:
         box = PdfReader(io.BytesIO(data)).pages[0].mediabox
         width = TEXT_WIDTH * block.width
         height = width * float(box.height) / float(box.width)
-        items: list[Flowable] = [_FigurePlaceholder(len(self._placement_data), width, height, self._placements)]
+        placeholder = _FigurePlaceholder(len(self._placement_data), width, height, self._placements)
         self._placement_data.append(data)
-        if block.caption:
-            items.append(self._paragraph(block.caption, "caption"))
-        return [KeepTogether(items)]
+        if not block.caption:
+            return [placeholder]
+        placeholder.keepWithNext = 1  # the caption stays with its figure
+        return [placeholder, self._paragraph(block.caption, "caption")]
 
     def _math(self, block: Math) -> list[Flowable]:
         """A formula centred in the text column, its label (if any) in a narrow right column."""
@@ -256,13 +256,13 @@ class PdfRenderer:
         for row_index, colour in block.highlights:
             style.append(("BACKGROUND", (0, row_index + 1), (-1, row_index + 1), colors.HexColor(colour)))
         table.setStyle(TableStyle(style))
-        items: list[Flowable] = [table]
-        if block.caption:
-            items.append(self._paragraph(block.caption, "caption"))
-        else:
-            items.append(Spacer(1, 8))
-        # Short tables are kept on one page with their caption; long ones split, repeating the header.
-        return [KeepTogether(items)] if len(block.rows) <= 18 else items
+        # A short table stays on one page with its caption (keepWithNext chains, unlike a nested
+        # KeepTogether, which reportlab will not keep with a preceding heading); a long one
+        # splits, repeating its header row.
+        if len(block.rows) <= 18:
+            table.keepWithNext = 1
+        caption = self._paragraph(block.caption, "caption") if block.caption else Spacer(1, 8)
+        return [table, caption]
 
     def _blocks(self, blocks: Sequence[Block], numbering: list[int], layout: _Layout,
                 toc: list[tuple[int, str, str]]) -> list[Flowable]:
