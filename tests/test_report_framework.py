@@ -14,6 +14,7 @@ from pypdf import PdfReader
 from qtoolkit.errors import ComputationFailed, InputError
 from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, Math, SectionOutput, Table, Text
 from qtoolkit.report.builder import Section, build_report
+from qtoolkit.report.figure_pdf import FigurePrinter, figure_pdf, figure_style
 
 DATE = datetime.date(2026, 1, 1)
 
@@ -117,3 +118,17 @@ def test_unwritable_out_fails_with_one_line_and_exit_2(tmp_path: Path) -> None:
     assert len(lines) == 1, completed.stderr
     assert "cannot write the report" in lines[0]
     assert "Traceback" not in completed.stderr
+
+
+def test_a_figure_saved_in_the_background_is_byte_identical_to_one_saved_in_place() -> None:
+    with figure_style():
+        figure = _figure()
+        in_place = figure_pdf(figure)
+        with FigurePrinter() as printer:
+            printer.submit([figure])
+            background = printer.pdf(figure)
+            workers = list(printer._executor._processes.values())
+            assert printer.pdf(figure) is background  # saved once
+        assert all(not process.is_alive() for process in workers)
+        assert FigurePrinter(background=False).pdf(figure) == in_place
+    assert background.startswith(b"%PDF") and background == in_place

@@ -112,14 +112,17 @@ def build_report(
         when a section fails; the message names it. No file is written.
     """
     from qtoolkit.report import front_matter, registry
-    from qtoolkit.report.render import PdfRenderer, figure_style
+    from qtoolkit.report.blocks import Figure
+    from qtoolkit.report.figure_pdf import FigurePrinter, figure_style
+    from qtoolkit.report.render import PdfRenderer
 
     out = check_output_path(out)
     sections = registry.SECTIONS if sections is None else sections
     context = ReportContext(
         seed=seed, quick=quick, params=AcrobotParams.table1(), date=date or datetime.date.today(), progress=progress
     )
-    with figure_style():
+    # Figures are saved in a second process while later sections compute (see figure_pdf).
+    with figure_style(), FigurePrinter() as figures:
         started = time.perf_counter()
         outputs: list[tuple[Section, SectionOutput]] = []
         seconds: dict[str, float] = {}
@@ -138,11 +141,12 @@ def build_report(
             seconds[section.key] = time.perf_counter() - section_start
             progress(f"[{number:2d}/{len(sections)}] {section.title:<52s} {seconds[section.key]:7.1f} s")
             outputs.append((section, output))
+            figures.submit(block.figure for block in output.blocks if isinstance(block, Figure))
 
         claims = tuple(claim for _section, output in outputs for claim in output.claims)
         _check_claims(claims, outputs)
         typeset_start = time.perf_counter()
-        renderer = PdfRenderer(footer=f"qtoolkit validation report · seed {seed} · {mode}")
+        renderer = PdfRenderer(footer=f"qtoolkit validation report · seed {seed} · {mode}", figures=figures)
         pdf, layout = renderer.render(
             front=front_matter.title_page(context),
             summary=lambda page_layout: front_matter.summary_of_claims(claims, page_layout.pages),

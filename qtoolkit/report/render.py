@@ -20,7 +20,6 @@ from xml.sax.saxutils import escape
 import matplotlib
 
 matplotlib.use("Agg")
-from matplotlib import rc_context  # noqa: E402
 from reportlab.lib import colors  # noqa: E402
 from reportlab.lib.enums import TA_CENTER  # noqa: E402
 from reportlab.lib.pagesizes import A4  # noqa: E402
@@ -41,6 +40,7 @@ from reportlab.platypus import (  # noqa: E402
 from pypdf import PdfReader, PdfWriter, Transformation  # noqa: E402
 
 from qtoolkit.report.blocks import Anchor, Block, Figure, Heading, Math, PageBreak, Table, Text
+from qtoolkit.report.figure_pdf import FigurePrinter
 
 FONT = "DejaVuSans"
 FONT_BOLD = "DejaVuSans-Bold"
@@ -67,32 +67,6 @@ def _register_fonts() -> None:
     pdfmetrics.registerFontFamily(
         FONT, normal=FONT, bold=FONT_BOLD, italic=FONT_ITALIC, boldItalic="DejaVuSans-BoldOblique"
     )
-
-
-#: matplotlib settings of every report figure: the report's font, embedded TrueType text.
-FIGURE_STYLE = {
-    "font.family": "DejaVu Sans",
-    "mathtext.fontset": "dejavusans",
-    "pdf.fonttype": 42,
-    "font.size": 9,
-    "axes.titlesize": 9,
-    "axes.labelsize": 9,
-    "legend.fontsize": 8,
-    "xtick.labelsize": 8,
-    "ytick.labelsize": 8,
-    "figure.dpi": 100,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-}
-
-
-def figure_style():
-    """A context in which figures are made and saved in the report's style.
-
-    Used around the whole build, so that figures made by the sections and their saving by the
-    renderer see the same settings, and nothing leaks into the caller's matplotlib state.
-    """
-    return rc_context(FIGURE_STYLE)
 
 
 def _styles() -> dict[str, ParagraphStyle]:
@@ -175,11 +149,12 @@ class _Document(SimpleDocTemplate):
 class PdfRenderer:
     """Render titled sections of blocks (plus a title page and summary) to PDF bytes."""
 
-    def __init__(self, *, footer: str) -> None:
+    def __init__(self, *, footer: str, figures: FigurePrinter | None = None) -> None:
+        """``figures`` saves the figures (each once, reused by every pass); by default in place."""
         _register_fonts()
         self.footer = footer
         self.styles = _styles()
-        self._figures: dict[int, bytes] = {}
+        self.figures = FigurePrinter(background=False) if figures is None else figures
         # Per pass: figure PDFs in story order, and where the drawing pass put each one.
         self._placement_data: list[bytes] = []
         self._placements: list[tuple[int, int, float, float, float, float]] = []
@@ -189,21 +164,8 @@ class PdfRenderer:
     def _paragraph(self, text: str, style: str = "body") -> Paragraph:
         return Paragraph(text, self.styles[style])
 
-    def _figure_pdf(self, block: Figure) -> bytes:
-        """The figure as a one-page vector PDF (made once per figure, reused by every pass)."""
-        key = id(block)
-        if key not in self._figures:
-            buffer = io.BytesIO()
-            # A figure with a layout engine (constrained or tight) already fits its canvas; the
-            # extra draw that bbox_inches="tight" costs (~30 % of the save, measured) is only
-            # spent on figures without one.
-            tight = None if block.figure.get_layout_engine() is not None else "tight"
-            block.figure.savefig(buffer, format="pdf", bbox_inches=tight, metadata={"CreationDate": None})
-            self._figures[key] = buffer.getvalue()
-        return self._figures[key]
-
     def _figure(self, block: Figure) -> list[Flowable]:
-        data = self._figure_pdf(block)
+        data = self.figures.pdf(block.figure)
         box = PdfReader(io.BytesIO(data)).pages[0].mediabox
         width = TEXT_WIDTH * block.width
         height = width * float(box.height) / float(box.width)

@@ -1,0 +1,122 @@
+"""Report figures as one-page vector PDFs, saved in a second process while the sections compute.
+
+Saving a figure with embedded TrueType text costs 0.25–1.4 s (font subsetting dominates); the
+14 figures of the quick report took ~10 s of its ~50 s, all on one core while the other idled
+(measured on the 2-core development machine). :class:`FigurePrinter` hands each section's
+figures, pickled, to one worker process as soon as the section is done, so the saving overlaps
+the next sections' computation. The worker saves under the same matplotlib settings
+(:data:`FIGURE_STYLE`), and a pickled-then-saved figure gives byte-identical PDF to one saved in
+place (tested), so the report does not depend on where a figure was saved.
+"""
+
+from __future__ import annotations
+
+import io
+import multiprocessing
+import pickle
+import signal
+from concurrent.futures import Future, ProcessPoolExecutor
+
+import matplotlib
+
+matplotlib.use("Agg")
+from matplotlib import rc_context  # noqa: E402
+
+#: matplotlib settings of every report figure: the report's font, embedded TrueType text.
+FIGURE_STYLE = {
+    "font.family": "DejaVu Sans",
+    "mathtext.fontset": "dejavusans",
+    "pdf.fonttype": 42,
+    "font.size": 9,
+    "axes.titlesize": 9,
+    "axes.labelsize": 9,
+    "legend.fontsize": 8,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "figure.dpi": 100,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+}
+
+
+def figure_style():
+    """A context in which figures are made and saved in the report's style.
+
+    Used around the whole build, so that figures made by the sections and their saving see the
+    same settings, and nothing leaks into the caller's matplotlib state.
+    """
+    return rc_context(FIGURE_STYLE)
+
+
+def figure_pdf(figure) -> bytes:
+    """``figure`` as a one-page vector PDF without a creation date (so the bytes are reproducible).
+
+    A figure with a layout engine (constrained or tight) already fits its canvas; the extra draw
+    that ``bbox_inches="tight"`` costs (~30 % of the save, measured) is only spent on figures
+    without one.
+    """
+    buffer = io.BytesIO()
+    tight = None if figure.get_layout_engine() is not None else "tight"
+    figure.savefig(buffer, format="pdf", bbox_inches=tight, metadata={"CreationDate": None})
+    return buffer.getvalue()
+
+
+def _pickled_figure_pdf(data: bytes) -> bytes:
+    """Worker side: unpickle and save under the report's style."""
+    with figure_style():
+        return figure_pdf(pickle.loads(data))
+
+
+def _ignore_interrupts() -> None:
+    # Ctrl-C reaches the whole process group; only the parent handles it (and shuts the worker
+    # down), so that an interrupted build ends in one place.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class FigurePrinter:
+    """Figures → PDF bytes, each saved once, in a background process unless ``background=False``.
+
+    Use as a context manager (the worker is stopped on exit, also on an error or Ctrl-C).
+    :meth:`submit` starts saving; :meth:`pdf` returns the bytes, saving in place whatever was not
+    submitted. Figures are keyed by identity, so they must stay alive (a report block holds them).
+    """
+
+    def __init__(self, *, background: bool = True) -> None:
+        self._background = background
+        self._executor: ProcessPoolExecutor | None = None
+        self._pending: dict[int, Future] = {}
+        self._done: dict[int, bytes] = {}
+
+    def __enter__(self) -> FigurePrinter:
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the worker; unfinished saves are abandoned."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True, cancel_futures=True)
+            self._executor = None
+        self._pending.clear()
+
+    def submit(self, figures) -> None:
+        """Start saving ``figures`` (in the background when enabled; otherwise nothing to do yet)."""
+        if not self._background:
+            return
+        if self._executor is None:
+            self._executor = ProcessPoolExecutor(
+                max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_ignore_interrupts
+            )
+        for figure in figures:
+            key = id(figure)
+            if key not in self._pending and key not in self._done:
+                self._pending[key] = self._executor.submit(_pickled_figure_pdf, pickle.dumps(figure))
+
+    def pdf(self, figure) -> bytes:
+        """The figure's PDF bytes (waits for a background save; saves in place if none was started)."""
+        key = id(figure)
+        if key not in self._done:
+            future = self._pending.pop(key, None)
+            self._done[key] = future.result() if future is not None else figure_pdf(figure)
+        return self._done[key]
