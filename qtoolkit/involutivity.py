@@ -65,6 +65,12 @@ class PaperClaim:
     premise: str = ""
 
 
+#: Section V's one sentence about both the pendubot and the inverted pendulum (two claims).
+_SECTION_V_NOT_INVOLUTIVE = (
+    "The pendubot and the inverted pendulum are more difficult to deal with since the "
+    "distribution Δ = span{g, [f, g]} is not involutive at the first step already."
+)
+
 #: The paper's claims, quoted. "The inverted pendulum" of Section V is read as the cart-pole.
 PAPER_CLAIMS: tuple[PaperClaim, ...] = (
     PaperClaim(
@@ -99,8 +105,7 @@ PAPER_CLAIMS: tuple[PaperClaim, ...] = (
         id="pendubot_delta1_not_involutive",
         system="pendubot",
         where="Section V",
-        quote="The pendubot and the inverted pendulum are more difficult to deal with since the "
-        "distribution Δ = span{g, [f, g]} is not involutive at the first step already.",
+        quote=_SECTION_V_NOT_INVOLUTIVE,
         property="involutive",
         distribution=1,
         expected=False,
@@ -110,8 +115,7 @@ PAPER_CLAIMS: tuple[PaperClaim, ...] = (
         id="cartpole_delta1_not_involutive",
         system="cartpole",
         where="Section V",
-        quote="The pendubot and the inverted pendulum are more difficult to deal with since the "
-        "distribution Δ = span{g, [f, g]} is not involutive at the first step already.",
+        quote=_SECTION_V_NOT_INVOLUTIVE,
         property="involutive",
         distribution=1,
         expected=False,
