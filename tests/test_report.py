@@ -93,3 +93,27 @@ def test_an_interrupted_build_leaves_no_file_and_keeps_the_previous_one(tmp_path
     assert "Traceback" not in stderr
     assert out.read_bytes() == b"the previous report"
     assert sorted(path.name for path in tmp_path.iterdir()) == ["validation-report.pdf"]
+
+
+def test_the_text_equals_the_golden_report(two_quick_reports) -> None:
+    """The quick report for seed 3 says what it said before the restructure (see
+    :func:`capture.normalised_report_text` for what is masked).
+
+    Exact on the machine the golden text was made on. On another processor (other vector units
+    can change the last digits of chaotic batch runs) only the words are compared, numbers masked,
+    and the test says so.
+    """
+    import sys as _sys
+
+    _sys.path.insert(0, str(Path(__file__).resolve().parent / "golden"))
+    import capture
+
+    golden_machine, golden = (capture.HERE / "report_quick_seed3.txt").read_text().split("\n", 1)
+    assert capture.REPORT_SEED == 3  # the seed of the module's fixture
+    text = capture.normalised_report_text(_text(two_quick_reports[0].path))
+    golden = capture.normalised_report_text(golden)
+    if golden_machine == f"machine: {capture.machine()}":
+        assert text == golden
+    else:
+        number = re.compile(r"[-−+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
+        assert number.sub("N", text) == number.sub("N", golden), f"words differ (golden made on {golden_machine})"
