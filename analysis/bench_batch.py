@@ -6,8 +6,8 @@
 Measured in one run: closed-loop RK4 state-steps per second of the batch simulator (quotient law,
 unwrapped, continuous control, both cores, early stops off); of a plain numpy-vectorised RK4 of
 the same law (``QuotientLaw.torque`` + ``AcrobotModel.xdot``, 4096 states at once); of scipy ``solve_ivp`` per
-trajectory (``qtoolkit.reference_integration``, DOP853, rtol = atol = 1e-10) and of the Drake
-diagram per trajectory (``qtoolkit.closed_loop``, runge_kutta3, accuracy 1e-9). The two adaptive
+trajectory (``qtoolkit.sim.reference``, DOP853, rtol = atol = 1e-10) and of the Drake
+diagram per trajectory (``qtoolkit.sim.closed_loop``, runge_kutta3, accuracy 1e-9). The two adaptive
 integrators take their own steps, so their figure is *RK4-equivalent*: simulated seconds per wall
 second divided by the batch step (how fast they cover the same simulated time). Last, the wall
 time of a 100 × 100 domain-of-attraction map over 30 s at the justified step, early stops on.
@@ -25,15 +25,15 @@ import time
 
 import numpy as np
 
-from qtoolkit.batch.doa import DEFAULT_STEP, ControllerChoice, StateSlice, default_settings, doa_map
-from qtoolkit.batch.simulator import (
+from qtoolkit.studies.batch.doa import DEFAULT_STEP, ControllerChoice, StateSlice, default_settings, doa_map
+from qtoolkit.studies.batch.simulator import (
     IntegrationSettings,
     make_problem,
     plant_parameter_row,
     quotient_controller_parameters,
     simulate,
 )
-from qtoolkit.params import AcrobotParams
+from qtoolkit.core.params import AcrobotParams
 
 GAINS = (10.0, 1.0, 1.0, 1.0)
 
@@ -68,8 +68,8 @@ def bench_batch(params: AcrobotParams, *, runs: int, duration: float, family: st
 
 
 def bench_numpy(params: AcrobotParams, *, runs: int, steps: int) -> dict:
-    from qtoolkit.backward import QuotientLaw
-    from qtoolkit.model import AcrobotModel
+    from qtoolkit.method.backward import QuotientLaw
+    from qtoolkit.model.dynamics import AcrobotModel
 
     law = QuotientLaw(params, GAINS, angles="unwrapped")
     model = AcrobotModel(params)
@@ -92,17 +92,17 @@ def bench_numpy(params: AcrobotParams, *, runs: int, steps: int) -> dict:
 
 
 def bench_trajectories(kind: str, params: AcrobotParams, *, count: int, duration: float) -> dict:
-    from qtoolkit.drake_controller import QuotientControllerSpec
+    from qtoolkit.control.quotient import QuotientControllerSpec
 
     controller = QuotientControllerSpec(params, GAINS, angles="unwrapped")
     states = _initial_states(count, 2)
     if kind == "scipy":
-        from qtoolkit.reference_integration import integrate_reference
+        from qtoolkit.sim.reference import integrate_reference
 
         def one(x0):
             return integrate_reference(params=params, controller=controller, x0_paper=x0, duration=duration)
     else:
-        from qtoolkit.closed_loop import plant_from_params, simulate_closed_loop
+        from qtoolkit.sim.closed_loop import plant_from_params, simulate_closed_loop
 
         plant = plant_from_params(params, name="table1")
 
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     import numba
 
-    from qtoolkit.batch.simulator import available_cores
+    from qtoolkit.studies.batch.simulator import available_cores
 
     params = AcrobotParams.table1()
     load_before = os.getloadavg()

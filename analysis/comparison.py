@@ -5,8 +5,8 @@ Spong controller equals Drake's, written to a folder (table, JSON, SVG figures).
     python analysis/comparison.py --duration 10 --plants drake --workers 2
     python analysis/comparison.py --equality-only
 
-A thin script over :func:`qtoolkit.comparison.spong_equality_study` and
-:func:`qtoolkit.comparison.run_comparison` (``qtoolkit compare`` prints the same table).
+A thin script over :func:`qtoolkit.studies.comparison.spong_equality_study` and
+:func:`qtoolkit.studies.comparison.run_comparison` (``qtoolkit compare`` prints the same table).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from qtoolkit.comparison import (
+from qtoolkit.studies.comparison import (
     COMPARISON_PLANTS,
     DEFAULT_DURATION,
     comparison_figures,
@@ -27,8 +27,8 @@ from qtoolkit.comparison import (
     spong_equality_study,
     write_figures,
 )
-from qtoolkit.files import check_writable_directory
-from qtoolkit.errors import InputError
+from qtoolkit.core.files import check_writable_directory
+from qtoolkit.core.errors import InputError
 
 
 def _write_text(path: Path, text: str) -> None:

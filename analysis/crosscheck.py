@@ -1,6 +1,6 @@
 """Cross-check the paper's Section II and the derived acrobot model against Pinocchio and Drake.
 
-A thin script over :func:`qtoolkit.crosscheck.run_crosscheck` (the same study as
+A thin script over :func:`qtoolkit.checks.crosscheck.run_crosscheck` (the same study as
 ``qtoolkit crosscheck``); by default it runs every named robot in turn and prints each table.
 
     python analysis/crosscheck.py                      # all named robots, 1000 samples each
@@ -12,9 +12,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from qtoolkit.crosscheck import DEFAULT_SAMPLES, DEFAULT_SEED, format_crosscheck_table, run_crosscheck
-from qtoolkit.errors import InputError
-from qtoolkit.pinocchio_bridge import ROBOTS
+from qtoolkit.checks.crosscheck import DEFAULT_SAMPLES, DEFAULT_SEED, format_crosscheck_table, run_crosscheck
+from qtoolkit.core.errors import InputError
+from qtoolkit.robots.pinocchio_adapter import ROBOTS
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -5,7 +5,7 @@ step-halving check, written to a folder (npz data, figures, a JSON summary).
     python analysis/domain_of_attraction.py --grid 100 --out reports/out/doa
     python analysis/domain_of_attraction.py --scheduler tcp://127.0.0.1:8786
 
-A thin script over :func:`qtoolkit.batch.doa.run_doa_study`; ``qtoolkit doa`` maps one controller.
+A thin script over :func:`qtoolkit.studies.batch.doa.run_doa_study`; ``qtoolkit doa`` maps one controller.
 """
 
 from __future__ import annotations
@@ -14,10 +14,10 @@ import argparse
 import sys
 from pathlib import Path
 
-from qtoolkit.batch.distributed import Runner
-from qtoolkit.batch.doa import run_doa_study
-from qtoolkit.batch.study import format_table, write_json, write_outputs
-from qtoolkit.errors import InputError
+from qtoolkit.studies.batch.distributed import Runner
+from qtoolkit.studies.batch.doa import run_doa_study
+from qtoolkit.studies.batch.study import format_table, write_json, write_outputs
+from qtoolkit.core.errors import InputError
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,8 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from qtoolkit.closed_loop import named_plant
-from qtoolkit.eigen import compare_eigenvalues, paper_eigenvalue_claim, place_gains, symbolic_linearization
+from qtoolkit.sim.closed_loop import named_plant
+from qtoolkit.checks.eigenvalues import compare_eigenvalues, paper_eigenvalue_claim, place_gains, symbolic_linearization
 from qtoolkit.paper.section4 import CLAIMED_EIGENVALUES, GAINS_AS_PRINTED
 
 

@@ -12,8 +12,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from qtoolkit.equations import format_table, run_equation_checks
-from qtoolkit.params import AcrobotParams
+from qtoolkit.checks.equations import format_table, run_equation_checks
+from qtoolkit.core.params import AcrobotParams
 
 PARAMETER_SETS = {
     "table1": AcrobotParams.table1,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 
-from qtoolkit.cli import main
+from qtoolkit.cli.main import main
 
 if __name__ == "__main__":
     arguments = sys.argv[1:]

@@ -14,9 +14,9 @@ import json
 import sys
 from pathlib import Path
 
-from qtoolkit.involutivity import render_text, run_study
-from qtoolkit.systems import SYSTEM_NAMES
-from qtoolkit.files import write_atomically
+from qtoolkit.lie.involutivity import render_text, run_study
+from qtoolkit.model.systems import SYSTEM_NAMES
+from qtoolkit.core.files import write_atomically
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,8 +17,8 @@ import json
 import sys
 from pathlib import Path
 
-from qtoolkit.files import atomic_output_path
-from qtoolkit.paper_simulations import plot_treatment, reproduce_paper_simulations, table_rows
+from qtoolkit.core.files import atomic_output_path
+from qtoolkit.studies.paper_runs import plot_treatment, reproduce_paper_simulations, table_rows
 
 
 def _write_atomically(path: Path, text: str) -> None:

@@ -6,7 +6,7 @@ derived dynamics in the paper's coordinates); everything else is organised by mo
 README for the layout.
 """
 
-from qtoolkit.params import AcrobotParams, LumpedConstants
+from qtoolkit.core.params import AcrobotParams, LumpedConstants
 
 __version__ = "0.1.0"
 
@@ -17,7 +17,7 @@ def __getattr__(name: str):
     # AcrobotModel compiles sympy expressions on first use; import it lazily so that
     # ``import qtoolkit`` (and ``qtoolkit --help``) stays fast.
     if name == "AcrobotModel":
-        from qtoolkit.model import AcrobotModel
+        from qtoolkit.model.dynamics import AcrobotModel
 
         return AcrobotModel
     raise AttributeError(f"module 'qtoolkit' has no attribute {name!r}")

@@ -2,6 +2,6 @@
 
 import sys
 
-from qtoolkit.cli import main
+from qtoolkit.cli.main import main
 
 sys.exit(main())

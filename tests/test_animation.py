@@ -8,10 +8,10 @@ import re
 import numpy as np
 import pytest
 
-from qtoolkit.animation import joint_positions, resample, write_run_html
-from qtoolkit.closed_loop import ClosedLoopRun
-from qtoolkit.errors import InputError
-from qtoolkit.params import AcrobotParams
+from qtoolkit.sim.animation import joint_positions, resample, write_run_html
+from qtoolkit.sim.closed_loop import ClosedLoopRun
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
 
 
 def _run(duration=1.0):

@@ -1,7 +1,7 @@
 """The batch kernel's law and plant equal the toolkit's numpy ones, Drake's LeafSystem and H5's Spong law.
 
 Everything here goes through the compiled kernel module's own lane code
-(:func:`qtoolkit.batch.simulator.closed_loop_rates` → ``closed_loop_rates_many`` →
+(:func:`qtoolkit.studies.batch.simulator.closed_loop_rates` → ``closed_loop_rates_many`` →
 ``_continuous_rates``), the code the simulations run.
 """
 
@@ -10,17 +10,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qtoolkit.backward import QuotientLaw
-from qtoolkit.batch.codegen import KERNEL_FAMILIES, kernel_module
-from qtoolkit.batch.simulator import (
+from qtoolkit.method.backward import QuotientLaw
+from qtoolkit.studies.batch.codegen import KERNEL_FAMILIES, kernel_module
+from qtoolkit.studies.batch.simulator import (
     closed_loop_rates,
     plant_parameter_row,
     quotient_controller_parameters,
     spong_controller_parameters,
 )
-from qtoolkit.conventions import paper_to_drake_theta, wrap_angle
-from qtoolkit.model import AcrobotModel
-from qtoolkit.params import AcrobotParams
+from qtoolkit.core.conventions import paper_to_drake_theta, wrap_angle
+from qtoolkit.model.dynamics import AcrobotModel
+from qtoolkit.core.params import AcrobotParams
 
 TABLE1 = AcrobotParams.table1()
 PAPER_GAINS = (10.0, 1.0, 1.0, 1.0)
@@ -146,7 +146,7 @@ def test_nan_state_gives_nan_torque_even_when_limited():
 
 @pytest.mark.parametrize("angles", ["unwrapped", "wrapped"])
 def test_quotient_law_equals_drake_leaf_system(angles):
-    drake_controller = pytest.importorskip("qtoolkit.drake_controller")
+    drake_controller = pytest.importorskip("qtoolkit.control.quotient")
     spec = drake_controller.QuotientControllerSpec(TABLE1, PAPER_GAINS, angles=angles)
     system = spec.make_system()
     context = system.CreateDefaultContext()
@@ -171,7 +171,7 @@ def _spong_states(count: int, seed: int):
 
 @pytest.mark.parametrize("design", ["table1", "drake_default"])
 def test_spong_law_equals_the_reimplementation(design):
-    spong = pytest.importorskip("qtoolkit.spong")
+    spong = pytest.importorskip("qtoolkit.control.spong")
     params = TABLE1 if design == "table1" else AcrobotParams.drake_default()
     controller = spong.SpongControllerParameters.drake_default()
     law = spong.SpongLaw(params, controller)
@@ -215,8 +215,8 @@ def test_kernel_modules_are_cached_outside_the_repository(family):
 @pytest.mark.parametrize("gains", [(10.0, 1.0, 1.0, 1.0), (3.0, 0.5, 2.0, 7.0)])
 def test_complex_step_jacobian_equals_the_exact_linearisation(gains):
     """The gain search's fast Jacobian against H4's exact one (rational arithmetic)."""
-    eigen = pytest.importorskip("qtoolkit.eigen")
-    from qtoolkit.batch.tune import upright_jacobian
+    eigen = pytest.importorskip("qtoolkit.checks.eigenvalues")
+    from qtoolkit.studies.batch.tune import upright_jacobian
 
     fast = upright_jacobian(TABLE1, np.array(gains))[0]
     exact = eigen.analytic_jacobian(TABLE1, gains)

@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from qtoolkit.backward import QuotientLaw
-from qtoolkit.batch.doa import DEFAULT_STEP, ControllerChoice, StateSlice, doa_map, step_halving_study
-from qtoolkit.batch.simulator import (
+from qtoolkit.method.backward import QuotientLaw
+from qtoolkit.studies.batch.doa import DEFAULT_STEP, ControllerChoice, StateSlice, doa_map, step_halving_study
+from qtoolkit.studies.batch.simulator import (
     STATUS_DIVERGED,
     STATUS_NON_FINITE,
     IntegrationSettings,
@@ -18,10 +18,10 @@ from qtoolkit.batch.simulator import (
     quotient_controller_parameters,
     simulate,
 )
-from qtoolkit.errors import InputError
-from qtoolkit.model import AcrobotModel
+from qtoolkit.core.errors import InputError
+from qtoolkit.model.dynamics import AcrobotModel
 from qtoolkit.paper.section4 import INITIAL_STATES_AS_PRINTED
-from qtoolkit.params import AcrobotParams
+from qtoolkit.core.params import AcrobotParams
 
 TABLE1 = AcrobotParams.table1()
 GAINS = (10.0, 1.0, 1.0, 1.0)
@@ -41,9 +41,9 @@ def _reference_states():
 @pytest.mark.parametrize("angles", ["unwrapped", "wrapped"])
 def test_same_outcome_as_the_reference_integration(angles):
     """Verdict, end state and time to upright against scipy's DOP853 (rtol 1e-10) on the derived model."""
-    from qtoolkit.drake_controller import QuotientControllerSpec
-    from qtoolkit.metrics import summarize_run
-    from qtoolkit.reference_integration import integrate_reference
+    from qtoolkit.control.quotient import QuotientControllerSpec
+    from qtoolkit.sim.metrics import summarize_run
+    from qtoolkit.sim.reference import integrate_reference
 
     states = np.array(_reference_states())
     settings = IntegrationSettings(step=DEFAULT_STEP, duration=30.0, settle_ball=0.0)
@@ -66,9 +66,9 @@ def test_same_outcome_as_the_reference_integration(angles):
 @pytest.mark.parametrize("angles, x0", [("unwrapped", (0.6, -0.4, 0.0, 0.0)), ("wrapped", (-0.575, -2.857, 0.0, 0.0))])
 def test_same_outcome_as_the_drake_diagram(angles, x0):
     """Against H4's Drake diagram (runge_kutta3, accuracy 1e-9), 15 s from a state that settles by then."""
-    from qtoolkit.closed_loop import plant_from_params, simulate_closed_loop
-    from qtoolkit.drake_controller import QuotientControllerSpec
-    from qtoolkit.metrics import summarize_run
+    from qtoolkit.sim.closed_loop import plant_from_params, simulate_closed_loop
+    from qtoolkit.control.quotient import QuotientControllerSpec
+    from qtoolkit.sim.metrics import summarize_run
 
     x0 = np.array(x0)
     settings = IntegrationSettings(step=DEFAULT_STEP, duration=15.0, settle_ball=0.0)

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from qtoolkit.cli import attach_negative_values, build_parser
+from qtoolkit.cli.main import attach_negative_values, build_parser
 
 COMMANDS = ("report", "crosscheck", "equations", "involutivity", "simulate", "eig", "compare", "doa", "tune",
             "robustness")

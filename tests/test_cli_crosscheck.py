@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from qtoolkit.urdf_gen import BUNDLED_URDF_PATH
+from qtoolkit.robots.urdf_gen import BUNDLED_URDF_PATH
 
 DATA = Path(__file__).parent / "data"
 REQUIRED_TERM_NAMES = {"c1", "c2", "c3", "c4", "c5", "gamma", "f3", "f4", "g3", "g4", "M", "h", "phi", "f", "g"}

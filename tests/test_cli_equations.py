@@ -8,7 +8,7 @@ import sys
 
 import pytest
 
-from qtoolkit.equations import CHECK_IDS
+from qtoolkit.checks.equations import CHECK_IDS
 
 COMMAND = [sys.executable, "-m", "qtoolkit", "equations"]
 
@@ -71,8 +71,9 @@ def test_bad_input_is_one_line_on_stderr_and_exit_code_2(arguments):
 
 def test_a_failing_self_consistency_exits_one(monkeypatch, capsys):
     """The exit-1 path, in-process: a report whose self-consistency check failed."""
-    from qtoolkit import cli, equations
-    from qtoolkit.params import AcrobotParams
+    from qtoolkit.cli import main as cli
+    from qtoolkit.checks import equations
+    from qtoolkit.core.params import AcrobotParams
 
     def broken(*, samples, seed):
         failing = equations.SelfCheck("phi_annihilates_g", "stand-in failure", float("inf"), 1e-9, False)

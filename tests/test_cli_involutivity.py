@@ -9,8 +9,8 @@ from functools import lru_cache
 
 import pytest
 
-from qtoolkit.params import AcrobotParams
-from qtoolkit.urdf_systems import bundled_urdf_path, two_link_urdf_text
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.robots.urdf_systems import bundled_urdf_path, two_link_urdf_text
 
 DISTRIBUTION_KEYS = {
     "name",

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq, fsolve
 
-from qtoolkit.backward import ANGLE_TREATMENTS, QuotientLaw
-from qtoolkit.closed_loop import (
+from qtoolkit.method.backward import ANGLE_TREATMENTS, QuotientLaw
+from qtoolkit.sim.closed_loop import (
     PLANT_NAMES,
     check_run_file,
     identify_multibody_params,
@@ -17,13 +17,13 @@ from qtoolkit.closed_loop import (
     simulate_closed_loop,
     write_run,
 )
-from qtoolkit.conventions import BUNDLED_URDF_MAP, DRAKE_THETA_MAP, JointAngleMap
-from qtoolkit.drake_bridge import drake_acrobot_urdf_path
-from qtoolkit.drake_controller import QuotientControllerSpec
-from qtoolkit.errors import InputError
-from qtoolkit.params import AcrobotParams
-from qtoolkit.reference_integration import cross_validate, integrate_reference, reference_for, scalar_xdot
-from qtoolkit.urdf_gen import BUNDLED_URDF_PATH
+from qtoolkit.core.conventions import BUNDLED_URDF_MAP, DRAKE_THETA_MAP, JointAngleMap
+from qtoolkit.robots.drake_adapter import drake_acrobot_urdf_path
+from qtoolkit.control.quotient import QuotientControllerSpec
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.sim.reference import cross_validate, integrate_reference, reference_for, scalar_xdot
+from qtoolkit.robots.urdf_gen import BUNDLED_URDF_PATH
 
 GAINS = (10.0, 1.0, 1.0, 1.0)
 #: A state 0.05 rad from the upright: the run settles with |u| < 100 N·m and no wrap crossing.
@@ -67,7 +67,7 @@ def test_short_run_agrees_with_solve_ivp(table1, angles):
 
 
 def test_reference_field_equals_model(table1):
-    from qtoolkit.model import AcrobotModel
+    from qtoolkit.model.dynamics import AcrobotModel
 
     params = AcrobotParams.drake_default()  # with damping
     model = AcrobotModel(params)
@@ -218,7 +218,7 @@ def test_run_file_suffix_checked(tmp_path):
 
 @pytest.mark.parametrize("angles", ANGLE_TREATMENTS)
 def test_wrap_crossing_located_and_jump_measured(table1, angles):
-    from qtoolkit.paper_simulations import LIMIT_OFFSET, locate_wrap_crossings
+    from qtoolkit.studies.paper_runs import LIMIT_OFFSET, locate_wrap_crossings
 
     controller = QuotientControllerSpec(table1.params, GAINS, angles=angles)
     # From hanging, x2 passes π within 0.4 s (measured: t ≈ 0.31 s).

@@ -1,4 +1,4 @@
-"""qtoolkit.comparison: a reduced comparison runs and keeps its table contract; start analysis."""
+"""qtoolkit.studies.comparison: a reduced comparison runs and keeps its table contract; start analysis."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from qtoolkit.closed_loop import named_plant
-from qtoolkit.comparison import (
+from qtoolkit.sim.closed_loop import named_plant
+from qtoolkit.studies.comparison import (
     DRAKE_TEST_STATES_THETA,
     TABLE_COLUMNS,
     ControllerChoice,
@@ -22,9 +22,9 @@ from qtoolkit.comparison import (
     table_cells,
     write_figures,
 )
-from qtoolkit.files import check_writable_directory
-from qtoolkit.conventions import PAPER_HANGING, drake_theta_to_paper
-from qtoolkit.errors import InputError
+from qtoolkit.core.files import check_writable_directory
+from qtoolkit.core.conventions import PAPER_HANGING, drake_theta_to_paper
+from qtoolkit.core.errors import InputError
 
 ROW_KEYS = {
     "plant", "initial_state", "x0", "controller", "kind", "angles", "design", "torque_limit", "status",

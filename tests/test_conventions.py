@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qtoolkit.conventions import (
+from qtoolkit.core.conventions import (
     BUNDLED_URDF_MAP,
     DRAKE_THETA_MAP,
     PAPER_HANGING,
@@ -19,8 +19,8 @@ from qtoolkit.conventions import (
     wrap_angle,
     wrap_paper_angles,
 )
-from qtoolkit.errors import InputError
-from qtoolkit.params import AcrobotParams
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
 
 
 def random_states(count: int, seed: int) -> np.ndarray:
@@ -105,8 +105,8 @@ def test_as_paper_state_refuses_bad_states(bad):
 def test_drake_theta_of_the_papers_hanging_state_is_drakes_rest_state():
     # Physical check of θ1 = x1 + π: Drake's AcrobotPlant has zero bias (an equilibrium) there,
     # and its gravity torque has the sign of the derived model's at a tilted state.
-    from qtoolkit.drake_bridge import DrakeAcrobotPlantEvaluator
-    from qtoolkit.model import AcrobotModel
+    from qtoolkit.robots.drake_adapter import DrakeAcrobotPlantEvaluator
+    from qtoolkit.model.dynamics import AcrobotModel
 
     params = AcrobotParams.table1()
     drake = DrakeAcrobotPlantEvaluator(params)

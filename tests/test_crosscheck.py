@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from qtoolkit import derivation
-from qtoolkit.crosscheck import (
+from qtoolkit.core import notation
+from qtoolkit.model import derivation
+from qtoolkit.checks.crosscheck import (
     DERIVED_TERMS,
     PRINTED_CONSTANTS,
     PRINTED_TERMS,
@@ -29,11 +30,11 @@ from qtoolkit.crosscheck import (
     sample_states,
     term_evidence,
 )
-from qtoolkit.errors import InputError
+from qtoolkit.core.errors import InputError
 from qtoolkit.paper import section2
-from qtoolkit.params import AcrobotParams
-from qtoolkit.pinocchio_bridge import ROBOTS, PinocchioAcrobot
-from qtoolkit.urdf_gen import acrobot_urdf_text, write_urdf
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.robots.pinocchio_adapter import ROBOTS, PinocchioAcrobot
+from qtoolkit.robots.urdf_gen import acrobot_urdf_text, write_urdf
 
 DATA = Path(__file__).parent / "data"
 SAMPLES = 300
@@ -129,7 +130,7 @@ def test_numeric_verdict_of_each_printed_constant_equals_the_symbolic_one(result
     (row,) = [t for t in result.terms if t.source == "printed" and t.name == name]
     form = corrected_form(name)
     difference = sp.sympify(form["printed_minus_derived"], locals=vars(derivation))
-    values = {symbol: getattr(result.params, str(symbol)) for symbol in derivation.PHYSICAL}
+    values = {symbol: getattr(result.params, str(symbol)) for symbol in notation.PHYSICAL}
     value = abs(float(difference.subs(values)))
     assert (row.verdict == "agrees") == (value <= TOLERANCE * abs(getattr(result.lumped_fit.constants, name)))
     flagged = row.evidence is not None and row.evidence["dependence_differs"]
@@ -143,7 +144,7 @@ def test_symbolic_difference_evaluates_to_the_numeric_residual(name):
     x = sample_states(100, seed=2)
     fit = robot.lumped_fit(x)
     difference = sp.sympify(corrected_form(name)["printed_minus_derived"], locals=vars(derivation))
-    arguments = (*derivation.STATE, *derivation.LUMPED, derivation.g)
+    arguments = (*notation.STATE, *notation.LUMPED, notation.g)
     evaluate = sp.lambdify(arguments, difference, modules="numpy")
     symbolic = np.broadcast_to(evaluate(*x.T, *fit.constants, fit.gravity), (len(x),))
     printed = printed_term_values(name, x, fit.constants, fit.gravity)
@@ -177,7 +178,7 @@ def test_fitted_factors_reproduce_the_symbolic_difference(name):
     terms = printed_term_values(f"{name}_numerator_terms", x, fit.constants, fit.gravity)
     gamma = printed_term_values("gamma", x, fit.constants, fit.gravity)
     difference = sp.sympify(evidence["corrected_form"]["printed_minus_derived"], locals=vars(derivation))
-    evaluate = sp.lambdify((*derivation.STATE, *derivation.LUMPED, derivation.g), difference, modules="numpy")
+    evaluate = sp.lambdify((*notation.STATE, *notation.LUMPED, notation.g), difference, modules="numpy")
     symbolic = np.broadcast_to(evaluate(*x.T, *fit.constants, fit.gravity), (len(x),))
     scale = np.max(np.abs(printed_term_values(name, x, fit.constants, fit.gravity)))
     np.testing.assert_allclose(terms @ (1 - factors) / gamma, symbolic, rtol=1e-9, atol=1e-9 * scale)
@@ -225,7 +226,7 @@ def test_sensitivities_equal_the_symbolic_derivatives(sensitivities, name, sourc
     """Central differences on perturbed generated URDFs (Pinocchio) and on the printed formulas vs sympy."""
     params = AcrobotParams.table1()
     symbol = getattr(derivation, name)
-    values = {s: getattr(params, str(s)) for s in derivation.PHYSICAL}
+    values = {s: getattr(params, str(s)) for s in notation.PHYSICAL}
     for parameter in sensitivities[source][name]:
         exact = float(sp.diff(formulas[symbol], getattr(derivation, parameter)).subs(values))
         np.testing.assert_allclose(sensitivities[source][name][parameter], exact, atol=1e-9, err_msg=parameter)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qtoolkit.backward import ANGLE_TREATMENTS, QuotientLaw
-from qtoolkit.conventions import (
+from qtoolkit.method.backward import ANGLE_TREATMENTS, QuotientLaw
+from qtoolkit.core.conventions import (
     BUNDLED_URDF_MAP,
     DRAKE_THETA_MAP,
     JointAngleMap,
@@ -21,9 +21,9 @@ from qtoolkit.conventions import (
     wrap_paper_angles,
     wrap_paper_angles_any_scalar,
 )
-from qtoolkit.drake_controller import QuotientController, QuotientController_, QuotientControllerSpec, controller_from_name
-from qtoolkit.errors import InputError
-from qtoolkit.params import AcrobotParams
+from qtoolkit.control.quotient import QuotientController, QuotientController_, QuotientControllerSpec, controller_from_name
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
 
 GAINS = (10.0, 1.0, 1.0, 1.0)
 
@@ -106,7 +106,7 @@ def test_controller_from_name(params):
         controller_from_name("spong", params, gains=GAINS)
 
 
-# -- the conversions added to qtoolkit.conventions -------------------------------------------------
+# -- the conversions added to qtoolkit.core.conventions -------------------------------------------------
 
 
 def test_wrap_any_scalar_equals_wrap_angle():

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from qtoolkit.derivation import b1, b2, c1, c2, c3, c4, c5, g, x1, x2, x3, x4
-from qtoolkit.eigen import (
+from qtoolkit.core.notation import b1, b2, c1, c2, c3, c4, c5, g, x1, x2, x3, x4
+from qtoolkit.checks.eigenvalues import (
     analytic_jacobian,
     compare_eigenvalues,
     drake_jacobian,
@@ -22,12 +22,12 @@ from qtoolkit.eigen import (
     place_gains,
     symbolic_linearization,
 )
-from qtoolkit.errors import InputError
-from qtoolkit.params import AcrobotParams
-from qtoolkit.paper.section3b import GAINS
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.core.notation import GAINS
 from qtoolkit.paper.section4 import GAINS_AS_PRINTED
-from qtoolkit.sweep import Zeta
-from qtoolkit.zeta import zeta_expression
+from qtoolkit.core.notation import Zeta
+from qtoolkit.method.zeta import zeta_expression
 
 TABLE1 = AcrobotParams.table1()
 #: Gains with four distinct eigenvalues for Table I (M11(0) = c1 + c2 + 2c3 there).

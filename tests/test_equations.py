@@ -1,4 +1,4 @@
-"""The equation-by-equation checks of Section III (qtoolkit.equations).
+"""The equation-by-equation checks of Section III (qtoolkit.checks.equations).
 
 These tests do not pin which printed equation is wrong (that is the toolkit's finding, not an
 input). They check that the checks run and are self-consistent, that every verdict follows from
@@ -14,20 +14,21 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from qtoolkit import equations
-from qtoolkit.derivation import x2, x3, x4
-from qtoolkit.equations import (
+from qtoolkit.checks import equations
+from qtoolkit.core.notation import x2, x3, x4
+from qtoolkit.checks.equations import (
     ATOL,
     CHECK_IDS,
     CheckContext,
     find_equilibria,
     run_equation_checks,
 )
-from qtoolkit.errors import InputError
+from qtoolkit.core.errors import InputError
 from qtoolkit.paper import section3a, section3b
-from qtoolkit.params import AcrobotParams
-from qtoolkit.sweep import forward_sweep, y2, y3, z1, z2, z3, z4
-from qtoolkit.zeta import zeta_integrand
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.method.sweep import forward_sweep
+from qtoolkit.core.notation import y2, y3, z1, z2, z3, z4
+from qtoolkit.core.notation import y3d, zeta_integrand
 
 PARAMETER_SETS = {
     "table1": AcrobotParams.table1(),
@@ -150,7 +151,7 @@ def _sweep():
 
 
 def _backward():
-    from qtoolkit.backward import backward_sweep
+    from qtoolkit.method.backward import backward_sweep
 
     return backward_sweep()
 
@@ -160,7 +161,7 @@ def _y3_rate():
 
 
 def _e1_rate():
-    return _backward().e1_rate_equation.subs(y3, section3b.y3d)
+    return _backward().e1_rate_equation.subs(y3, y3d)
 
 
 def _members(direction):

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from qtoolkit.errors import InputError
-from qtoolkit.files import atomic_output_path, check_writable_directory, write_atomically
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.files import atomic_output_path, check_writable_directory, write_atomically
 
 
 def test_text_and_bytes_are_written_whole(tmp_path: Path) -> None:

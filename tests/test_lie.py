@@ -11,11 +11,15 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from qtoolkit import jets, lie, systems
-from qtoolkit.compile import compile_expressions
-from qtoolkit.involutivity import DISTRIBUTION_DEPTH, INVOLUTIVITY_DEPTH, symbolic_engine
-from qtoolkit.jets import Jet
-from qtoolkit.params import AcrobotParams
+from qtoolkit.model import jets
+
+from qtoolkit.lie import brackets as lie
+
+from qtoolkit.model import systems
+from qtoolkit.model.codegen import compile_expressions
+from qtoolkit.lie.involutivity import DISTRIBUTION_DEPTH, INVOLUTIVITY_DEPTH, symbolic_engine
+from qtoolkit.model.jets import Jet
+from qtoolkit.core.params import AcrobotParams
 
 a, b, c = ABC = sp.symbols("a b c", real=True)
 
@@ -332,8 +336,8 @@ def test_reaction_wheel_pendulum_is_feedback_linearizable_exactly():
 
 
 def test_reaction_wheel_pendulum_is_feedback_linearizable_numerically(tmp_path):
-    from qtoolkit.rigid_body_fields import RigidBodyInputAffineSystem
-    from qtoolkit.urdf_systems import two_link_urdf_text
+    from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
+    from qtoolkit.robots.urdf_systems import two_link_urdf_text
 
     path = tmp_path / "reaction_wheel.urdf"
     path.write_text(
@@ -439,8 +443,8 @@ def test_configuration_part_of_g_fg_bracket_vanishes(name):
 
 @pytest.fixture(scope="module")
 def engine_values():
-    from qtoolkit.rigid_body_fields import RigidBodyInputAffineSystem
-    from qtoolkit.urdf_systems import bundled_urdf_path
+    from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
+    from qtoolkit.robots.urdf_systems import bundled_urdf_path
 
     out = {}
     for name in systems.SYSTEM_NAMES:

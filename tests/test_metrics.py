@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qtoolkit.closed_loop import ClosedLoopRun
-from qtoolkit.errors import InputError
-from qtoolkit.metrics import count_wrap_crossings, summarize_run, wrap_sheet_index
+from qtoolkit.sim.closed_loop import ClosedLoopRun
+from qtoolkit.core.errors import InputError
+from qtoolkit.sim.metrics import count_wrap_crossings, summarize_run, wrap_sheet_index
 
 
 def _run(t, x, u, status="ok"):

@@ -7,9 +7,10 @@ import pytest
 import sympy as sp
 from scipy.integrate import solve_ivp
 
-from qtoolkit import derivation
-from qtoolkit.model import AcrobotModel
-from qtoolkit.params import AcrobotParams
+from qtoolkit.core import notation
+from qtoolkit.model import derivation
+from qtoolkit.model.dynamics import AcrobotModel
+from qtoolkit.core.params import AcrobotParams
 
 PARAMETER_SETS = {
     "table1": AcrobotParams.table1(),
@@ -131,9 +132,9 @@ def test_lumped_structure_residual_is_zero():
 @pytest.mark.parametrize("name", list(PARAMETER_SETS))
 def test_lumped_constants_equal_the_symbolic_identification(name):
     params = PARAMETER_SETS[name]
-    values = {symbol: getattr(params, str(symbol)) for symbol in derivation.PHYSICAL}
+    values = {symbol: getattr(params, str(symbol)) for symbol in notation.PHYSICAL}
     identified = derivation.identify_lumped_constants()
-    expected = [float(identified[symbol].subs(values)) for symbol in derivation.LUMPED]
+    expected = [float(identified[symbol].subs(values)) for symbol in notation.LUMPED]
     np.testing.assert_allclose(list(params.lumped_constants()), expected, rtol=1e-15)
 
 
@@ -142,7 +143,7 @@ def test_lumped_derivation_equals_the_physical_one_numerically(name):
     params = PARAMETER_SETS[name]
     lumped = derivation.derive_lumped()
     c = params.lumped_constants()
-    arguments = (*derivation.STATE, *derivation.LUMPED_PARAMETERS)
+    arguments = (*notation.STATE, *derivation.LUMPED_PARAMETERS)
     f_lumped = sp.lambdify(arguments, list(lumped.f), modules="numpy")
     x = random_states(100, seed=11)
     values = np.array(f_lumped(*x.T, *c, params.g, params.b1, params.b2), dtype=float).T

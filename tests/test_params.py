@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from qtoolkit.errors import InputError
-from qtoolkit.params import (
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import (
     TABLE1_ASSUMPTION,
     UNITS,
     AcrobotParams,
@@ -45,7 +45,7 @@ def test_drake_default_matches_pydrake():
 
 
 def test_drake_conversion_round_trip():
-    from qtoolkit.drake_bridge import to_drake_params
+    from qtoolkit.robots.drake_adapter import to_drake_params
 
     params = AcrobotParams.table1().replace(b1=0.2, b2=0.3, g=9.8)
     assert from_drake_params(to_drake_params(params)) == params

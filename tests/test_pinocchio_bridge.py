@@ -11,19 +11,19 @@ import numpy as np
 import pinocchio
 import pytest
 
-from qtoolkit.conventions import DRAKE_THETA_MAP
-from qtoolkit.drake_bridge import drake_acrobot_urdf_path
-from qtoolkit.errors import InputError
-from qtoolkit.model import AcrobotModel
-from qtoolkit.params import AcrobotParams
-from qtoolkit.pinocchio_bridge import (
+from qtoolkit.core.conventions import DRAKE_THETA_MAP
+from qtoolkit.robots.drake_adapter import drake_acrobot_urdf_path
+from qtoolkit.core.errors import InputError
+from qtoolkit.model.dynamics import AcrobotModel
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.robots.pinocchio_adapter import (
     ROBOTS,
     PinocchioAcrobot,
     example_robot_data_urdf_path,
     robot_names,
     robot_urdf_path,
 )
-from qtoolkit.urdf_io import read_urdf, with_world_link
+from qtoolkit.robots.urdf_io import read_urdf, with_world_link
 
 DATA = Path(__file__).parent / "data"
 VALID_FIXTURES = ("flipped_elbow", "offset_frames", "tilted_plane")
@@ -139,7 +139,7 @@ def test_generalized_gravity_is_plus_the_gradient_of_the_potential(robots):
 
 
 def test_drake_gravity_force_is_minus_pinocchios_phi(robots):
-    from qtoolkit.drake_bridge import DrakeMultibodyEvaluator
+    from qtoolkit.robots.drake_adapter import DrakeMultibodyEvaluator
 
     robot = robots["drake_acrobot"]
     _, _, angles = _pinocchio_state(robot, seed=4)

@@ -11,9 +11,10 @@ import pytest
 from matplotlib.figure import Figure as MplFigure
 from pypdf import PdfReader
 
-from qtoolkit.errors import ComputationFailed, InputError
+from qtoolkit.core.errors import ComputationFailed, InputError
 from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, Math, SectionOutput, Table, Text
-from qtoolkit.report.builder import Section, build_report
+from qtoolkit.report.builder import build_report
+from qtoolkit.report.context import Section
 from qtoolkit.report.figure_pdf import FigurePrinter, figure_pdf, figure_style
 
 DATE = datetime.date(2026, 1, 1)

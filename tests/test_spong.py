@@ -1,4 +1,4 @@
-"""The re-implemented Spong swing-up (qtoolkit.spong) against Drake's AcrobotSpongController.
+"""The re-implemented Spong swing-up (qtoolkit.control.spong) against Drake's AcrobotSpongController.
 
 Drake's controller always designs on Drake's default acrobot, so equality is tested there; the
 re-implementation's reason to exist (a design on other parameters) is tested by its LQR
@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qtoolkit.comparison import DRAKE_TEST_STATES_THETA, equality_sample_states_theta
-from qtoolkit.conventions import drake_theta_to_paper, paper_to_drake_theta
-from qtoolkit.errors import InputError
-from qtoolkit.params import AcrobotParams
-from qtoolkit.spong import (
+from qtoolkit.studies.comparison import DRAKE_TEST_STATES_THETA, equality_sample_states_theta
+from qtoolkit.core.conventions import drake_theta_to_paper, paper_to_drake_theta
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.control.spong import (
     DRAKE_UPRIGHT_THETA,
     DrakeSpongControllerSpec,
     SpongControllerParameters,
@@ -128,7 +128,7 @@ def test_functional_form_and_paper_convention(mine):
 def test_closed_loop_trajectory_equals_drakes(mine, drake):
     """Drake's diagram with Drake's controller vs with the re-implementation, default plant,
     from Drake's own run_swing_up test state: the same trajectory over 2 s of swing-up."""
-    from qtoolkit.closed_loop import named_plant, simulate_closed_loop
+    from qtoolkit.sim.closed_loop import named_plant, simulate_closed_loop
 
     x0 = drake_theta_to_paper(DRAKE_TEST_STATES_THETA["Drake run_swing_up test"])
     plant = named_plant("drake")
@@ -161,7 +161,7 @@ def test_lqr_solves_the_riccati_equation(name):
 
 @pytest.mark.parametrize("name", ["drake_default", "table1"])
 def test_drake_linearisation_equals_derived_model_jacobian(name):
-    from qtoolkit.model import AcrobotModel
+    from qtoolkit.model.dynamics import AcrobotModel
 
     params = getattr(AcrobotParams, name)()
     lqr = balancing_lqr(params, SpongControllerParameters.drake_default())

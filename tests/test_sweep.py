@@ -1,4 +1,4 @@
-"""Each step of the recomputed forward sweep (qtoolkit.sweep) verified against the dynamics.
+"""Each step of the recomputed forward sweep (qtoolkit.method.sweep) verified against the dynamics.
 
 The "dynamics" are the toolkit's physical model (AcrobotModel, from the Lagrangian in m, l, I)
 and, independently, Drake's AcrobotPlant; the sweep itself runs on the lumped model in c1…c5.
@@ -14,14 +14,17 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from qtoolkit import derivation
-from qtoolkit.derivation import c1, c2, c3, c4, c5, g, u, x1, x2, x3, x4
-from qtoolkit.model import AcrobotModel
-from qtoolkit.params import AcrobotParams
-from qtoolkit.sweep import Y, Z, Zeta, forward_sweep, tidy, y3, z1, z2, z3, z4
-from qtoolkit.zeta import zeta_expression, zeta_integrand
+from qtoolkit.core import notation
+from qtoolkit.model import derivation
+from qtoolkit.core.notation import c1, c2, c3, c4, c5, g, u, x1, x2, x3, x4
+from qtoolkit.model.dynamics import AcrobotModel
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.method.sweep import forward_sweep, tidy
+from qtoolkit.core.notation import Y, Z, Zeta, y3, z1, z2, z3, z4
+from qtoolkit.method.zeta import zeta_expression
+from qtoolkit.core.notation import zeta_integrand
 
-X = derivation.STATE
+X = notation.STATE
 PARAMETER_SETS = {
     "table1": AcrobotParams.table1(),
     "drake_default_undamped": AcrobotParams.drake_default().replace(b1=0.0, b2=0.0),
@@ -107,7 +110,7 @@ def test_first_reduction_rates_equal_the_chain_rule(setting, row):
 
 
 def test_first_reduction_rates_equal_drakes_acrobot_plant():
-    from qtoolkit.drake_bridge import DrakeAcrobotPlantEvaluator
+    from qtoolkit.robots.drake_adapter import DrakeAcrobotPlantEvaluator
 
     params = PARAMETER_SETS["table1"]
     rng = np.random.default_rng(12)
@@ -203,8 +206,8 @@ def test_y2_is_the_momentum_conjugate_to_q1(setting):
 
 
 def test_undamped_premise_is_used():
-    from qtoolkit.sweep import undamped_lumped_fields
+    from qtoolkit.method.sweep import undamped_lumped_fields
 
     f, g_field = undamped_lumped_fields()
-    assert not (f.free_symbols | g_field.free_symbols) & {derivation.b1, derivation.b2}
+    assert not (f.free_symbols | g_field.free_symbols) & {notation.b1, notation.b2}
     assert {x1, x2, x3, x4} <= f.free_symbols

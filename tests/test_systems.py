@@ -15,13 +15,20 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from qtoolkit import derivation, jets, lie, systems
-from qtoolkit.compile import compile_expressions, compile_matrix
-from qtoolkit.conventions import drake_theta_to_paper
-from qtoolkit.errors import InputError
-from qtoolkit.params import AcrobotParams
-from qtoolkit.rigid_body_fields import RigidBodyInputAffineSystem
-from qtoolkit.urdf_systems import (
+from qtoolkit.core import notation
+from qtoolkit.model import derivation
+
+from qtoolkit.model import jets
+
+from qtoolkit.lie import brackets as lie
+
+from qtoolkit.model import systems
+from qtoolkit.model.codegen import compile_expressions, compile_matrix
+from qtoolkit.core.conventions import drake_theta_to_paper
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
+from qtoolkit.robots.urdf_systems import (
     BUNDLED_URDF_FILES,
     GENERATORS,
     bundled_urdf_path,
@@ -163,8 +170,8 @@ def test_general_lagrangian_reproduces_the_acrobot_derivation():
     _, _, _, drift, input_field = systems.lagrangian_input_affine(
         physical.kinetic_energy, physical.potential_energy, sp.Matrix([0, 1])
     )
-    undamped = {derivation.b1: 0, derivation.b2: 0}
-    arguments = (*derivation.STATE, *derivation.PHYSICAL_PARAMETERS[:8])
+    undamped = {notation.b1: 0, notation.b2: 0}
+    arguments = (*notation.STATE, *derivation.PHYSICAL_PARAMETERS[:8])
     values = [getattr(AcrobotParams.table1(), str(symbol)) for symbol in derivation.PHYSICAL_PARAMETERS[:8]]
     x = states("acrobot")
     for mine, theirs in ((drift, physical.f.subs(undamped)), (input_field, physical.g)):
@@ -203,13 +210,13 @@ def test_cartpole_mass_matrix_is_the_textbook_one():
         ]
     )
     model = systems.cartpole_system()
-    got = np.array(model.mass_matrix.subs(derivation.x2, theta).evalf(), dtype=float)
+    got = np.array(model.mass_matrix.subs(notation.x2, theta).evalf(), dtype=float)
     np.testing.assert_allclose(got, expected, rtol=1e-14)
 
 
 def test_exact_rational_parameters():
     assert systems.exact_rational(0.083) == sp.Rational(83, 1000)
-    assert systems.acrobot_system().parameter_values[derivation.I1] == sp.Rational(83, 1000)
+    assert systems.acrobot_system().parameter_values[notation.I1] == sp.Rational(83, 1000)
 
 
 @pytest.mark.parametrize(
@@ -235,8 +242,8 @@ def test_damped_two_link_params_are_refused_by_the_symbolic_models():
 
 
 def test_drake_acrobot_urdf_damping_enters_f():
-    from qtoolkit.drake_bridge import drake_acrobot_urdf_path
-    from qtoolkit.model import AcrobotModel
+    from qtoolkit.robots.drake_adapter import drake_acrobot_urdf_path
+    from qtoolkit.model.dynamics import AcrobotModel
 
     loaded = RigidBodyInputAffineSystem(drake_acrobot_urdf_path())
     undamped = RigidBodyInputAffineSystem(drake_acrobot_urdf_path(), include_damping=False)

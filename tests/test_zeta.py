@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qtoolkit.params import AcrobotParams
-from qtoolkit.zeta import (
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.method.zeta import (
     find_principal_jumps,
     principal_jump_size,
     principal_jump_size_symbolic,

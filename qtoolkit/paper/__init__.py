@@ -2,6 +2,6 @@
 
 "Quotient method for controlling the acrobot" (``shared/paper/quotient-method-acrobot.txt``).
 One module per section; every function names the equation it transcribes. The toolkit's own
-derivations live elsewhere (:mod:`qtoolkit.derivation`, :mod:`qtoolkit.sweep`) and are compared
+derivations live elsewhere (:mod:`qtoolkit.model.derivation`, :mod:`qtoolkit.method.sweep`) and are compared
 with these transcriptions, never mixed with them.
 """

@@ -1,6 +1,6 @@
 """Section II, "Acrobot dynamics", as printed: c1–c5, γ, f3, f4, g3, g4, the equilibria.
 
-Each expression is a sympy transcription in the symbols of :mod:`qtoolkit.derivation`
+Each expression is a sympy transcription in the symbols of :mod:`qtoolkit.model.derivation`
 (x1…x4, c1…c5, g, and m1, m2, l1, lc1, lc2, I1, I2 for the constants), typed term by term in
 the order printed. The numerators of f3 and f4 are also kept as lists of their printed additive
 terms, so that a cross-check can say which printed term is off.
@@ -8,15 +8,11 @@ terms, so that a cross-check can say which printed term is off.
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
 import sympy as sp
-from numpy.typing import ArrayLike, NDArray
 
-from qtoolkit.compile import compile_expressions
-from qtoolkit.derivation import I1, I2, c1, c2, c3, c4, c5, g, l1, lc1, lc2, m1, m2, x1, x2, x3, x4
-from qtoolkit.params import AcrobotParams, LumpedConstants
+from qtoolkit.core.notation import I1, I2, c1, c2, c3, c4, c5, g, l1, lc1, lc2, m1, m2, x1, x2, x3, x4
+from qtoolkit.core.params import AcrobotParams, LumpedConstants
 
 SOURCE = "Section II, equation (1) and the constants below it"
 
@@ -88,7 +84,8 @@ TERMS_AS_PRINTED: dict[str, sp.Expr] = {
     "g4": G4_AS_PRINTED,
 }
 
-_TERM_ARGUMENTS = (x1, x2, x3, x4, c1, c2, c3, c4, c5, g)
+#: The arguments the printed terms are functions of, in the order a compiled term takes them.
+TERM_ARGUMENTS = (x1, x2, x3, x4, c1, c2, c3, c4, c5, g)
 
 
 def lumped_constants_as_printed(params: AcrobotParams) -> LumpedConstants:
@@ -97,23 +94,3 @@ def lumped_constants_as_printed(params: AcrobotParams) -> LumpedConstants:
     return LumpedConstants(
         *(float(LUMPED_CONSTANTS_AS_PRINTED[symbol].subs(values)) for symbol in (c1, c2, c3, c4, c5))
     )
-
-
-@lru_cache(maxsize=None)
-def _compiled_terms() -> dict[str, object]:
-    compiled = {name: compile_expressions([expr], _TERM_ARGUMENTS) for name, expr in TERMS_AS_PRINTED.items()}
-    compiled["f3_numerator_terms"] = compile_expressions(F3_NUMERATOR_TERMS_AS_PRINTED, _TERM_ARGUMENTS)
-    compiled["f4_numerator_terms"] = compile_expressions(F4_NUMERATOR_TERMS_AS_PRINTED, _TERM_ARGUMENTS)
-    return compiled
-
-
-def evaluate_printed_term(
-    name: str, x: ArrayLike, constants: LumpedConstants, gravity: float
-) -> NDArray[np.float64]:
-    """Evaluate a printed term (``gamma``, ``f3``, ``f4``, ``g3``, ``g4``, or
-    ``f3_numerator_terms`` / ``f4_numerator_terms`` for the printed additive terms of the
-    numerators, last axis one per term) at paper states x (..., 4) with the given c1–c5 and g.
-    """
-    x = np.asarray(x, dtype=float)
-    result = _compiled_terms()[name](*np.moveaxis(x, -1, 0), *constants, gravity)
-    return result[..., 0] if name in TERMS_AS_PRINTED else result

@@ -1,10 +1,10 @@
 """Section III-A, "Forward sweep", as printed: Φ (4), (6), (7), (8), the second subsidiary system,
 Φ_z and its inverse, ζ, (9), (10), (11), and y1, y2 in the original variables.
 
-Each expression is typed from the paper term by term, in the symbols of :mod:`qtoolkit.derivation`
-(x1…x4, u, c1…c5 and the gravity g) and :mod:`qtoolkit.sweep` (z1…z4, y1…y3, and ζ as the sympy
-function :class:`qtoolkit.sweep.Zeta`, whose derivative is the printed integrand). Nothing here is
-corrected: :mod:`qtoolkit.equations` compares these transcriptions with the toolkit's own sweep
+Each expression is typed from the paper term by term, in the symbols of :mod:`qtoolkit.model.derivation`
+(x1…x4, u, c1…c5 and the gravity g) and :mod:`qtoolkit.method.sweep` (z1…z4, y1…y3, and ζ as the sympy
+function :class:`qtoolkit.core.notation.Zeta`, whose derivative is the printed integrand). Nothing here is
+corrected: :mod:`qtoolkit.checks.equations` compares these transcriptions with the toolkit's own sweep
 and with the dynamics.
 
 Two notational points of the paper are kept visible rather than resolved:
@@ -21,8 +21,8 @@ from __future__ import annotations
 
 import sympy as sp
 
-from qtoolkit.derivation import c1, c2, c3, c4, c5, g, u, x1, x2, x3, x4
-from qtoolkit.sweep import y1, y2, y3, z1, z2, z3, z4, zeta_of
+from qtoolkit.core.notation import c1, c2, c3, c4, c5, g, u, x1, x2, x3, x4
+from qtoolkit.core.notation import y1, y2, y3, z1, z2, z3, z4, zeta_of
 
 SOURCE = "Section III-A, Forward sweep"
 

@@ -1,19 +1,14 @@
 """Section III-B, "Backward sweep", as printed: y2d, e1, the equation for y3d, and y3d.
 
-Symbols are those of :mod:`qtoolkit.sweep` (y1, y2, y3, z4), :mod:`qtoolkit.derivation`
-(c1…c5, g) and the gains k1…k4 below; ζ is :class:`qtoolkit.sweep.Zeta`.
+Symbols are those of :mod:`qtoolkit.core.notation`: y1, y2, y3, z4, c1…c5, g, the gains k1…k4 and
+the unknown y3d; ζ is :class:`qtoolkit.core.notation.Zeta`.
 """
 
 from __future__ import annotations
 
 import sympy as sp
 
-from qtoolkit.derivation import c1, c2, c3, c4, c5, g
-from qtoolkit.sweep import y1, y2, zeta_of
-
-k1, k2, k3, k4 = GAINS = sp.symbols("k1 k2 k3 k4", positive=True)
-#: y3d as the unknown of the printed equation for ė1.
-y3d = sp.Symbol("y3d", real=True)
+from qtoolkit.core.notation import c1, c2, c3, c4, c5, g, k1, k2, y1, y2, y3d, zeta_of
 
 #: "y2d ≜ −k1 y1, with k1 any positive gain, stabilizes y1".
 Y2D_AS_PRINTED = -k1 * y1

@@ -8,62 +8,21 @@ and an existing report at the output path is replaced only at the very end, atom
 from __future__ import annotations
 
 import datetime
-import sys
 import tempfile
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
-from qtoolkit.errors import ComputationFailed, InputError
-from qtoolkit.files import write_atomically
-from qtoolkit.params import AcrobotParams
-from qtoolkit.report.blocks import Claim, SectionOutput
+from qtoolkit.core.errors import ComputationFailed, InputError
+from qtoolkit.core.files import write_atomically
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.report import front_matter, registry
+from qtoolkit.report.blocks import Claim, Figure, SectionOutput
+from qtoolkit.report.context import Progress, ReportContext, Section, print_progress
+from qtoolkit.report.figure_pdf import FigurePrinter, figure_style
+from qtoolkit.report.render import PdfRenderer
 
 DEFAULT_OUTPUT = Path("reports/out/validation-report.pdf")
-
-Progress = Callable[[str], None]
-
-
-def print_progress(line: str) -> None:
-    """Default progress sink: one line on stderr, flushed."""
-    print(line, file=sys.stderr, flush=True)
-
-
-@dataclass
-class ReportContext:
-    """What every section gets: the seed, quick mode, the parameters, and a shared cache.
-
-    ``cached(key, compute)`` runs ``compute()`` once per report, so that a result two sections
-    need (for example the paper's simulations, shown in one and compared in another) is computed
-    once.
-    """
-
-    seed: int
-    quick: bool
-    params: AcrobotParams
-    date: datetime.date
-    progress: Progress = print_progress
-    _cache: dict = field(default_factory=dict)
-
-    def cached(self, key: str, compute: Callable[[], object]) -> object:
-        if key not in self._cache:
-            self._cache[key] = compute()
-        return self._cache[key]
-
-    def choose(self, *, full, quick):
-        """The full-report value or the quick one."""
-        return quick if self.quick else full
-
-
-@dataclass(frozen=True)
-class Section:
-    """One section of the report: a key, a title, and a function that computes its content."""
-
-    key: str
-    title: str
-    build: Callable[[ReportContext], SectionOutput]
-
 
 @dataclass(frozen=True)
 class ReportResult:
@@ -111,11 +70,6 @@ def build_report(
     ComputationFailed
         when a section fails; the message names it. No file is written.
     """
-    from qtoolkit.report import front_matter, registry
-    from qtoolkit.report.blocks import Figure
-    from qtoolkit.report.figure_pdf import FigurePrinter, figure_style
-    from qtoolkit.report.render import PdfRenderer
-
     out = check_output_path(out)
     sections = registry.SECTIONS if sections is None else sections
     context = ReportContext(

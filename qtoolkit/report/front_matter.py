@@ -5,7 +5,7 @@ from __future__ import annotations
 import platform
 from importlib import metadata
 
-from qtoolkit.params import TABLE1_ASSUMPTION, parameter_table_rows
+from qtoolkit.core.params import TABLE1_ASSUMPTION, parameter_table_rows
 from qtoolkit.report.blocks import Block, Claim, Heading, Table, Text
 
 PAPER_TITLE = "Quotient method for controlling the acrobot"

@@ -7,7 +7,8 @@ The contract has three parts, each checked by ``tests/test_golden_contract.py``:
 * ``report_quick_seed3.txt``: the text pypdf extracts from the quick report for seed 3, the
   date and qtoolkit's module paths masked, with the machine it was made on (numbers may differ in their last digits on a
   processor with other vector units, so the exact comparison applies on that machine only);
-* ``urdf_sha256.json``: the bytes of the bundled URDFs.
+* ``urdf_sha256.json``: the bytes of the bundled URDFs, with qtoolkit's module paths masked (the
+  generated files name their generator in a comment, and a restructure moves it).
 
 Usage: ``python tests/golden/capture.py [json|report|urdf ...]``.
 """
@@ -89,12 +90,19 @@ def machine() -> str:
     return f"{model} / {vector}"
 
 
-def mask_date(text: str) -> str:
-    """The date masked, and qtoolkit's module paths (the layout is what a restructure changes)."""
+def mask_module_paths(text: str) -> str:
+    """qtoolkit's module paths (``qtoolkit.robots.urdf_gen``, ``qtoolkit/core/conventions.py``)
+    replaced by one token: the layout is what a restructure changes."""
     import re
 
-    text = re.sub(r"\b\d{4}-\d{2}-\d{2}\b", "YYYY-MM-DD", text)
     return re.sub(r"qtoolkit(?:[./][A-Za-z_]+)+(?:\.py)?", "<qtoolkit module>", text)
+
+
+def mask_date(text: str) -> str:
+    """The date masked, and qtoolkit's module paths (:func:`mask_module_paths`)."""
+    import re
+
+    return mask_module_paths(re.sub(r"\b\d{4}-\d{2}-\d{2}\b", "YYYY-MM-DD", text))
 
 
 def normalised_report_text(text: str) -> str:
@@ -120,7 +128,9 @@ def report_text(seed: int = REPORT_SEED) -> str:
 
 
 def urdf_digests() -> dict[str, str]:
-    return {path.name: hashlib.sha256(path.read_bytes()).hexdigest() for path in sorted((ROOT / "urdf").glob("*.urdf"))}
+    """sha256 of each bundled URDF's text, its generator's module path masked (:func:`mask_module_paths`)."""
+    return {path.name: hashlib.sha256(mask_module_paths(path.read_text(encoding="utf-8")).encode()).hexdigest()
+            for path in sorted((ROOT / "urdf").glob("*.urdf"))}
 
 
 def main(parts: list[str]) -> None:

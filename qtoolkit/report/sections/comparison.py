@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from qtoolkit import comparison
+from qtoolkit.studies import comparison
 from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
 
@@ -71,7 +71,7 @@ def build(context) -> SectionOutput:
             "pydrake.examples.AcrobotSpongController (partial feedback linearisation of the elbow, energy pumping, "
             "LQR balancing near the upright, ±20 N·m) builds its LQR and energy target from an internal acrobot with "
             "Drake's default parameters, whatever plant it drives. The toolkit re-implements the same algorithm for "
-            "any parameters (qtoolkit.spong) and proves it equal to Drake's on Drake's defaults: "
+            "any parameters (qtoolkit.control.spong) and proves it equal to Drake's on Drake's defaults: "
             f"max |Δu| = {equality.max_abs_du:.1e} N·m over {equality.states} seeded states "
             f"(branches: {', '.join(f'{name} {count}' for name, count in equality.branch_counts.items())}), and the "
             f"same closed-loop trajectory over {equality.horizon:g} s from Drake's test state "

@@ -6,7 +6,7 @@ import numpy as np
 from matplotlib.figure import Figure as MplFigure
 from matplotlib.patches import Arc
 
-from qtoolkit.params import TABLE1_ASSUMPTION
+from qtoolkit.core.params import TABLE1_ASSUMPTION
 from qtoolkit.report.blocks import Anchor, Figure, Heading, SectionOutput, Table, Text
 
 
@@ -67,7 +67,7 @@ def build(context) -> SectionOutput:
         Anchor("conventions"),
         Text(
             "Three angle conventions meet in this report. They are converted in one place "
-            "(<i>qtoolkit/conventions.py</i>), and every table names the one it uses. Positive angles turn "
+            "(<i>qtoolkit/core/conventions.py</i>), and every table names the one it uses. Positive angles turn "
             "about the joint axis +y, the same in all three; x2 is the elbow angle relative to link 1 everywhere."
         ),
         Table(

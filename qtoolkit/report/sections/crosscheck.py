@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from qtoolkit import crosscheck
+from qtoolkit.checks import crosscheck
 from qtoolkit.report.blocks import Anchor, Heading, Math, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
 

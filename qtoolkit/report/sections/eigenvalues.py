@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import sympy as sp
 
-from qtoolkit import eigen
-from qtoolkit.backward import QuotientLaw
-from qtoolkit.conventions import PAPER_HANGING
-from qtoolkit.model import AcrobotModel
+from qtoolkit.checks import eigenvalues as eigen
+from qtoolkit.method.backward import QuotientLaw
+from qtoolkit.core.conventions import PAPER_HANGING
+from qtoolkit.model.dynamics import AcrobotModel
 from qtoolkit.paper.section4 import CLAIMED_EIGENVALUES, GAINS_AS_PRINTED
 from qtoolkit.report.blocks import Anchor, Claim, Heading, Math, SectionOutput, Table, Text
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from qtoolkit import involutivity
+from qtoolkit.lie import involutivity
 from qtoolkit.report.blocks import Anchor, Claim, Heading, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from qtoolkit import paper_simulations
-from qtoolkit.backward import ANGLE_TREATMENTS
+from qtoolkit.studies import paper_runs as paper_simulations
+from qtoolkit.method.backward import ANGLE_TREATMENTS
 from qtoolkit.paper.section4 import INITIAL_STATES_AS_PRINTED, OBSERVATIONS_AS_PRINTED, SIMULATION_DURATION
 from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS

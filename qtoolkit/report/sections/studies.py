@@ -1,6 +1,6 @@
-"""Batch studies: domain of attraction, gains and saturation, robustness (qtoolkit.batch).
+"""Batch studies: domain of attraction, gains and saturation, robustness (qtoolkit.studies.batch).
 
-Each study module of :mod:`qtoolkit.batch` has a ``run_<study>_for_report(quick=, seed=,
+Each study module of :mod:`qtoolkit.studies.batch` has a ``run_<study>_for_report(quick=, seed=,
 progress=)`` hook returning the study (with ``claims``) and its figures; the functions below only
 typeset them.
 """
@@ -23,7 +23,7 @@ def _table(header, rows, *, caption: str = "", font_size: float = 7.0, widths=No
 
 
 def build_domain_of_attraction(context) -> SectionOutput:
-    from qtoolkit.batch.doa import run_doa_for_report
+    from qtoolkit.studies.batch.doa import run_doa_for_report
 
     study, figures = run_doa_for_report(quick=context.quick, seed=context.seed, progress=False)
     blocks: list = [
@@ -55,7 +55,7 @@ def build_domain_of_attraction(context) -> SectionOutput:
 
 
 def build_gains(context) -> SectionOutput:
-    from qtoolkit.batch.tune import run_tune_for_report
+    from qtoolkit.studies.batch.tune import run_tune_for_report
 
     study, figures = run_tune_for_report(quick=context.quick, seed=context.seed, progress=False)
     search, saturation = study.search, study.saturation
@@ -86,7 +86,7 @@ def build_gains(context) -> SectionOutput:
 
 
 def build_robustness(context) -> SectionOutput:
-    from qtoolkit.batch.robustness import run_robustness_for_report
+    from qtoolkit.studies.batch.robustness import run_robustness_for_report
 
     study, figures = run_robustness_for_report(quick=context.quick, seed=context.seed, progress=False)
     blocks: list = [

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import sympy as sp
 
-from qtoolkit import equations
+from qtoolkit.checks import equations
 from qtoolkit.report.blocks import Anchor, Claim, Heading, Math, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
-from qtoolkit.sweep import Zeta
+from qtoolkit.core.notation import Zeta
 
 #: Left-hand sides for the rows of printed vectors (mathtext has no matrix environment).
 _ROW_NAMES = {

@@ -6,7 +6,7 @@ import numpy as np
 from matplotlib.figure import Figure as MplFigure
 
 from qtoolkit.report.blocks import Anchor, Figure, Heading, SectionOutput, Table, Text
-from qtoolkit.zeta import zeta, zeta_by_quadrature, zeta_findings
+from qtoolkit.method.zeta import zeta, zeta_by_quadrature, zeta_findings
 
 
 def zeta_figure(c1: float, c2: float, c3: float, *, periods: int, points: int) -> MplFigure:

@@ -1,0 +1,1 @@
+"""The ``qtoolkit`` command line: thin layers over the library."""

@@ -1,0 +1,95 @@
+"""Options shared by ``qtoolkit doa``, ``tune`` and ``robustness`` (argparse types give one-line errors)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+from qtoolkit.cli.commands._arguments import non_negative_int, positive_float
+
+STATE_NAMES = ("x1", "x2", "x3", "x4")
+
+
+def grid_size(text: str) -> tuple[int, int]:
+    """``N`` or ``N1,N2``: grid points along each axis; each an integer ≥ 1."""
+    parts = [part.strip() for part in text.split(",")]
+    if len(parts) not in (1, 2):
+        raise argparse.ArgumentTypeError(f"grid: expected N or N1,N2, got {text!r}")
+    try:
+        values = [int(part) for part in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"grid: expected integers, got {text!r}") from None
+    if any(value < 1 for value in values):
+        raise argparse.ArgumentTypeError(f"grid: every size must be at least 1, got {text!r} (a grid of zero size)")
+    return (values[0], values[-1])
+
+
+def interval(text: str) -> tuple[float, float]:
+    """``LOW,HIGH``: two finite numbers (emptiness is checked by the library, with the axis named).
+
+    A negative lower end must be attached with ``=`` (``--range-a=-3,3``), or argparse takes it
+    for an option.
+    """
+    parts = [part.strip() for part in text.split(",")]
+    try:
+        values = [float(part) for part in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"range: expected LOW,HIGH, got {text!r}") from None
+    if len(values) != 2 or not all(math.isfinite(value) for value in values):
+        raise argparse.ArgumentTypeError(f"range: expected two finite numbers LOW,HIGH, got {text!r}")
+    return (values[0], values[1])
+
+
+def axes_pair(text: str) -> tuple[int, int]:
+    """``xi,xj``: two distinct state components."""
+    parts = [part.strip().lower() for part in text.split(",")]
+    if len(parts) != 2 or any(part not in STATE_NAMES for part in parts) or parts[0] == parts[1]:
+        raise argparse.ArgumentTypeError(f"axes: expected two distinct names of x1,x2,x3,x4, got {text!r}")
+    return (STATE_NAMES.index(parts[0]), STATE_NAMES.index(parts[1]))
+
+
+def limits_list(text: str) -> tuple[float, ...]:
+    """Comma-separated positive numbers; ``inf`` (or ``none``) for no limit."""
+    values = []
+    for part in text.split(","):
+        part = part.strip().lower()
+        value = math.inf if part in ("inf", "none") else None
+        if value is None:
+            try:
+                value = float(part)
+            except ValueError:
+                raise argparse.ArgumentTypeError(f"limits: expected numbers or inf, got {part!r}") from None
+        if math.isnan(value) or value <= 0:
+            raise argparse.ArgumentTypeError(f"limits: every limit must be positive, got {part!r}")
+        values.append(value)
+    if not values:
+        raise argparse.ArgumentTypeError("limits: the list is empty")
+    return tuple(values)
+
+
+def add_common(parser: argparse.ArgumentParser, *, default_seed: int = 0) -> None:
+    """--step, --duration, --out, --figure-format, --scheduler, --seed, --json, --no-progress."""
+    from qtoolkit.studies.batch.doa import DEFAULT_DURATION, DEFAULT_STEP
+
+    parser.add_argument("--step", type=positive_float, default=DEFAULT_STEP, metavar="H",
+                        help=f"RK4 step [s] (default {DEFAULT_STEP:g}, justified by the step-halving study)")
+    parser.add_argument("--duration", type=positive_float, default=DEFAULT_DURATION, metavar="T",
+                        help=f"horizon of every run [s] (default {DEFAULT_DURATION:g})")
+    parser.add_argument("--out", metavar="DIR", help="write the data (npz) and the figures to this folder")
+    parser.add_argument("--figure-format", choices=("pdf", "svg", "png"), default="pdf",
+                        help="format of the figures written to --out (default pdf)")
+    parser.add_argument("--scheduler", metavar="ADDRESS",
+                        help="run on an existing Dask cluster (tcp://host:port) instead of locally")
+    parser.add_argument("--seed", type=non_negative_int, default=default_seed, metavar="S",
+                        help=f"random seed (default {default_seed})")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of tables")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
+
+
+def print_json(data) -> None:
+    """One JSON object on stdout, non-finite numbers as null."""
+    import json
+
+    from qtoolkit.studies.batch.study import json_ready
+
+    print(json.dumps(json_ready(data), indent=2, allow_nan=False, ensure_ascii=False))

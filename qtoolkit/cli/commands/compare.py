@@ -1,0 +1,98 @@
+"""``qtoolkit compare``: the quotient controller against Drake's energy swing-up (Spong).
+
+Runs :func:`qtoolkit.studies.comparison.run_comparison` (every run in a Drake diagram, cross-validated
+with solve_ivp) and prints the table, or with ``--json`` a JSON list of row objects. One progress
+line per run goes to stderr. Exit codes: 0 when the comparison ran (a controller that fails to
+swing up is a finding in the table), 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from qtoolkit.cli.commands._arguments import float_list, positive_float, positive_int
+
+NAME = "compare"
+HELP = "compare the quotient controller with Drake's energy swing-up (Spong) on Table I and Drake's plants"
+ORDER = 52
+
+
+def _name_list(text: str) -> list[str]:
+    names = [part.strip() for part in text.split(",") if part.strip()]
+    if not names:
+        raise argparse.ArgumentTypeError(f"expected comma-separated names, got {text!r}")
+    return names
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``[--duration T] [--plants A,B] [--controllers A,B] [--torque-limits U1,U2]
+    [--limited-plants A,B] [--x0 X1,X2,X3,X4 ...] [--workers N] [--figures DIR] [--json]``."""
+    from qtoolkit.studies.comparison import COMPARISON_PLANTS, DEFAULT_DURATION, LIMITED_PLANTS, QUOTIENT_TORQUE_LIMITS
+
+    parser.add_argument("--duration", type=positive_float, default=DEFAULT_DURATION, metavar="T",
+                        help=f"simulated time of each run [s] (default {DEFAULT_DURATION:g})")
+    parser.add_argument("--plants", type=_name_list, default=list(COMPARISON_PLANTS), metavar="A,B",
+                        help=f"plants to run on (default {','.join(COMPARISON_PLANTS)})")
+    parser.add_argument("--controllers", type=_name_list, default=["quotient", "spong", "drake_spong"],
+                        metavar="A,B", help="controller kinds: quotient (unwrapped, wrapped and torque-limited), "
+                        "spong (the re-implementation), drake_spong (Drake's own); default all three")
+    parser.add_argument("--torque-limits", type=float_list(name="--torque-limits"),
+                        default=list(QUOTIENT_TORQUE_LIMITS), metavar="U1,U2",
+                        help="torque limits [N·m] for the extra quotient runs (default "
+                        f"{','.join(f'{limit:g}' for limit in QUOTIENT_TORQUE_LIMITS)})")
+    parser.add_argument("--limited-plants", type=_name_list, default=list(LIMITED_PLANTS), metavar="A,B",
+                        help="plants on which the torque-limited quotient runs are made (default "
+                        f"{','.join(LIMITED_PLANTS)})")
+    parser.add_argument("--x0", type=float_list(4, name="--x0"), action="append", metavar="X1,X2,X3,X4",
+                        help="an initial state in the paper's coordinates, instead of the default ones "
+                        "(the paper's three and Drake's two); repeatable")
+    parser.add_argument("--workers", type=positive_int, default=1, metavar="N",
+                        help="processes to spread the runs over (default 1)")
+    parser.add_argument("--figures", metavar="DIR", help="also write the comparison figures (SVG) to DIR")
+    parser.add_argument("--json", action="store_true", help="print a JSON list of row objects instead of the table")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+    import sys
+
+    from qtoolkit.studies.comparison import (
+        CONTROLLER_KINDS,
+        comparison_figures,
+        default_controllers,
+        format_table,
+        run_comparison,
+        write_figures,
+    )
+    from qtoolkit.core.files import check_writable_directory
+    from qtoolkit.core.errors import InputError
+
+    if any(limit <= 0 for limit in args.torque_limits):
+        raise InputError(f"--torque-limits must be positive, got {args.torque_limits}")
+    unknown = sorted(set(args.controllers) - set(CONTROLLER_KINDS))
+    if unknown:
+        raise InputError(f"unknown controller(s) {', '.join(unknown)}; expected some of {', '.join(CONTROLLER_KINDS)}")
+    controllers = [choice for choice in default_controllers(torque_limits=args.torque_limits)
+                   if choice.kind in args.controllers]
+    if args.figures is not None:
+        check_writable_directory(args.figures)
+    initial_states = None
+    if args.x0:
+        initial_states = {f"x0 = ({', '.join(f'{value:g}' for value in x0)})": x0 for x0 in args.x0}
+    result = run_comparison(
+        duration=args.duration,
+        plants=args.plants,
+        initial_states=initial_states,
+        controllers=controllers,
+        limited_plants=args.limited_plants,
+        workers=args.workers,
+        progress=lambda line: print(line, file=sys.stderr, flush=True),
+    )
+    if args.figures is not None:
+        for path in write_figures(comparison_figures(result), args.figures):
+            print(f"wrote {path}", file=sys.stderr)
+    if args.json:
+        print(json.dumps(result.table_rows(), indent=2, allow_nan=False))
+    else:
+        print(format_table(result))
+    return 0

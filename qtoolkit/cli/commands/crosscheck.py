@@ -1,0 +1,44 @@
+"""``qtoolkit crosscheck``: the paper's Section II and the derived model against Pinocchio and Drake.
+
+Exit codes: 0 when the derived model agrees with every reference (printed disagreements are
+findings, reported in the output), 1 when the derived model disagrees with a reference (for
+example a URDF outside the paper's model class), 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from qtoolkit.cli.commands._arguments import non_negative_int, positive_int
+
+NAME = "crosscheck"
+HELP = "cross-check the paper's printed model and the derived model against Pinocchio and Drake"
+ORDER = 10
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """``[--urdf PATH | --robot NAME] [--samples N] [--seed S] [--json]``."""
+    source = parser.add_mutually_exclusive_group()
+    source.add_argument("--urdf", metavar="PATH", help="a planar two-link acrobot URDF")
+    source.add_argument(
+        "--robot",
+        metavar="NAME",
+        help="a named robot: bundled (alias table1), drake_acrobot, double_pendulum, "
+        "double_pendulum_continuous, double_pendulum_simple (default: bundled)",
+    )
+    parser.add_argument("--samples", type=positive_int, default=1000, metavar="N", help="random states (default 1000)")
+    parser.add_argument("--seed", type=non_negative_int, default=0, metavar="S", help="random seed (default 0)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+
+
+def run(args: argparse.Namespace) -> int:
+    import json
+
+    from qtoolkit.checks.crosscheck import format_crosscheck_table, result_json_ready, run_crosscheck
+
+    result = run_crosscheck(args.urdf, robot=args.robot, samples=args.samples, seed=args.seed)
+    if args.json:
+        print(json.dumps(result_json_ready(result), indent=2, allow_nan=False))
+    else:
+        print(format_crosscheck_table(result))
+    return result.exit_code

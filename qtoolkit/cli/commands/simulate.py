@@ -1,0 +1,148 @@
+"""``qtoolkit simulate``: one closed-loop run in a Drake diagram, cross-validated with solve_ivp.
+
+Exit codes: 0 when the run finished (converged or not: not converging is a result), 1 when it
+diverged or the integrator failed (the summary and any ``--out`` file hold what was computed up
+to then), 2 on bad input.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from qtoolkit.cli.commands._arguments import float_list, positive_float
+
+NAME = "simulate"
+HELP = "simulate the quotient (or Spong) controller on an acrobot from a paper-coordinate initial state"
+ORDER = 50
+
+CONTROLLERS = ("quotient", "spong")
+PLANTS = ("table1", "drake", "drake_undamped")
+ANGLES = ("unwrapped", "wrapped")
+DEFAULT_DURATION = 30.0
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``qtoolkit simulate``."""
+    parser.add_argument("--x0", type=float_list(4, name="--x0"), required=True, metavar="X1,X2,X3,X4",
+                        help="initial state in the paper's coordinates (x1 from the upward vertical; "
+                        "hanging is 3.14159,0,0,0) [rad, rad, rad/s, rad/s]")
+    parser.add_argument("--controller", choices=CONTROLLERS, default="quotient",
+                        help="quotient (default) or spong (the energy swing-up re-implemented on the plant's parameters)")
+    plant = parser.add_mutually_exclusive_group()
+    plant.add_argument("--plant", choices=PLANTS, default="table1",
+                       help="pydrake.examples.AcrobotPlant with Table I (default), Drake's default "
+                       "parameters (damping 0.1 N·m·s/rad), or Drake's without damping")
+    plant.add_argument("--urdf", type=Path, metavar="PATH", help="a MultibodyPlant parsed from this URDF instead")
+    parser.add_argument("--angles", choices=ANGLES, default=None,
+                        help="angle treatment of the quotient law: unwrapped (continuous ζ, no wrapping; "
+                        "the default) or wrapped (angles wrapped to (−π, π], principal-branch ζ)")
+    parser.add_argument("--gains", type=float_list(4, name="--gains"), default=None, metavar="K1,K2,K3,K4",
+                        help="quotient gains k1..k4 (default the paper's 10,1,1,1)")
+    parser.add_argument("--torque-limit", type=positive_float, default=None, metavar="U",
+                        help="saturate the torque to ±U N·m (default: no limit)")
+    parser.add_argument("--duration", type=positive_float, default=DEFAULT_DURATION, metavar="T",
+                        help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
+    parser.add_argument("--integrator", default="runge_kutta3", metavar="NAME",
+                        help="Drake integration scheme (default runge_kutta3, error-controlled)")
+    parser.add_argument("--accuracy", type=positive_float, default=1e-9, metavar="A",
+                        help="target accuracy of an error-controlled integrator (default 1e-9)")
+    parser.add_argument("--max-step", type=positive_float, default=0.01, metavar="H",
+                        help="maximum (or fixed) step [s] (default 0.01)")
+    parser.add_argument("--out", type=Path, metavar="FILE", help="write t, x, u to FILE.npz or FILE.csv (atomically)")
+    parser.add_argument("--html", type=Path, metavar="FILE", help="write a self-contained Meshcat animation")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def _check_html(path: Path) -> None:
+    from qtoolkit.core.errors import InputError
+
+    if not path.parent.is_dir():
+        raise InputError(f"folder for the HTML does not exist: {path.parent}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the simulation; see the module docstring for exit codes."""
+    import json
+    import sys
+
+    from qtoolkit.sim.closed_loop import (
+        check_integrator,
+        check_run_file,
+        named_plant,
+        plant_from_urdf,
+        simulate_closed_loop,
+        write_run,
+    )
+    from qtoolkit.control.quotient import controller_from_name
+    from qtoolkit.core.errors import ComputationFailed
+    from qtoolkit.sim.reference import cross_validate, reference_for
+
+    # Everything that can be checked is checked before the (slow) law is compiled.
+    check_integrator(args.integrator)
+    if args.out is not None:
+        check_run_file(args.out)
+    if args.html is not None:
+        _check_html(args.html)
+    plant = plant_from_urdf(args.urdf) if args.urdf is not None else named_plant(args.plant)
+    controller = controller_from_name(args.controller, plant.params, gains=args.gains, angles=args.angles)
+    run_ = simulate_closed_loop(
+        plant=plant, controller=controller, x0_paper=args.x0, duration=args.duration,
+        integrator=args.integrator, accuracy=args.accuracy, max_step=args.max_step, torque_limit=args.torque_limit,
+    )
+    validation = cross_validate(run_, reference_for(run_, plant=plant, controller=controller))
+    summary = validation.drake
+    result = {
+        **summary.as_dict(),
+        "integrator": run_.integrator,
+        "cross_validation": validation.as_dict(),
+        "status": run_.status,
+        "message": run_.message,
+        "controller": controller.name,
+        "plant": plant.name,
+        "x0": list(args.x0),
+        "duration": args.duration,
+        "simulated_until": float(run_.t[-1]),
+        "torque_limit": args.torque_limit,
+        **{key: value for key, value in getattr(controller, "extras", {}).items()},
+    }
+    written = []
+    if args.out is not None:
+        written.append(write_run(run_, args.out, metadata={"x0": list(args.x0), **getattr(controller, "extras", {})}))
+    if args.html is not None:
+        from qtoolkit.sim.animation import write_run_html
+
+        written.append(write_run_html(run_, plant.params, args.html))
+    if args.json:
+        print(json.dumps(result, indent=2, allow_nan=False))
+    else:
+        print(_readable(result, summary))
+    for path in written:
+        print(f"wrote {path}", file=sys.stderr)
+    if run_.status != "ok":
+        raise ComputationFailed(run_.message)
+    return 0
+
+
+def _readable(result: dict, summary) -> str:
+    def vector(values) -> str:
+        return "(" + ", ".join(f"{value:.6g}" for value in values) + ")"
+
+    settings = f"{result['controller']}" + (f", angles {result['angles']}, gains {result['gains']}" if "angles" in result else "")
+    lines = [
+        f"controller: {settings}",
+        f"plant: {result['plant']}; torque limit: "
+        + (f"±{result['torque_limit']:g} N·m" if result["torque_limit"] else "none"),
+        f"integrator: {result['integrator']}",
+        f"x0 = {vector(result['x0'])} (paper coordinates), simulated {result['simulated_until']:g} of {result['duration']:g} s"
+        + ("" if result["status"] == "ok" else f" — {result['status']}: {result['message']}"),
+        f"final state {vector(result['final_state'])} (unwrapped), {vector(result['final_state_wrapped'])} (angles mod 2π)",
+        f"converged: {'yes' if result['converged'] else 'no'} ({summary.criterion})",
+        f"time to upright (enter and stay in the 0.1 ball): "
+        + (f"{result['time_to_upright']:.3f} s" if result["time_to_upright"] is not None else "—"),
+        f"peak |x3| = {result['peak_abs_x3']:.4g} rad/s, peak |x4| = {result['peak_abs_x4']:.4g} rad/s, "
+        f"peak |u| = {result['peak_abs_u']:.4g} N·m, ∫u² dt = {result['integral_u_squared']:.4g} N²·m²·s",
+        f"wrap crossings (x1 or x2 through an odd multiple of π): {result['wrap_crossings']}",
+        f"cross-validation with solve_ivp: {result['cross_validation']['explanation']}",
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,1 @@
+"""Controllers as Drake systems: the quotient law, Spong's swing-up."""

@@ -1,0 +1,541 @@
+r"""Drake's energy-based swing-up (Spong) for the acrobot, re-implemented for any :class:`AcrobotParams`.
+
+``pydrake.examples.AcrobotSpongController`` (Drake v1.51.1,
+``examples/acrobot/spong_controller.h``) designs its balancing LQR and its energy target on an
+*internal* ``AcrobotPlant`` with Drake's default parameters, whatever plant it is connected to.
+This module re-implements the same algorithm with the design model as an argument, so that it
+can be designed on the paper's Table I acrobot, and wraps Drake's own controller for comparison.
+
+The algorithm, in Drake's state θ = (θ1, θ2, θ̇1, θ̇2) (θ1 from the *downward* vertical; see
+:mod:`qtoolkit.core.conventions`), with θ° = (π, 0, 0, 0) the upright:
+
+1. Wrap the angles as Drake's ``math::wrap_to`` does: θ1 to [0, 2π), θ2 to [−π, π) (half-open
+   on the *right*, unlike :func:`qtoolkit.core.conventions.wrap_angle`'s (−π, π]); call the result θ̄.
+2. Balancing cost :math:`J = (\bar\theta - \theta^\circ)^T S (\bar\theta - \theta^\circ)`, with S
+   the Riccati solution of the LQR problem for the plant linearised at θ° with
+   :math:`Q = \mathrm{diag}(10, 10, 1, 1)`, :math:`R = 1`.
+3. If :math:`J <` ``balancing_threshold``: :math:`u = K (\theta^\circ - \bar\theta)`.
+4. Otherwise, partial feedback linearisation of the elbow plus energy pumping, evaluated at the
+   *unwrapped* θ (Drake uses the raw θ2 in the PD term, so an elbow that has turned by 2π is
+   driven back, not to the nearest multiple of 2π):
+
+   .. math::
+
+       y = -k_p \theta_2 - k_d \dot\theta_2,\qquad
+       u_p = \frac{a_2 b_1 + y}{a_3} + b_2,\qquad
+       u_e = -k_e (E - E_\mathrm{up}) \dot\theta_2,\qquad u = u_p + u_e,
+
+   where :math:`[a_1, a_2; a_2, a_3] = M^{-1}`, :math:`b = C(q, \dot q)\dot q - \tau_g(q) + B_d
+   \dot q` is Drake's ``DynamicsBiasTerm`` (damping included), E the total energy and
+   :math:`E_\mathrm{up}` its value at rest upright.
+5. Saturate to ±20 N·m (hard-coded in Drake).
+
+The design model's dynamics (M, bias, energy) are the toolkit's own Lagrangian equations
+(:func:`qtoolkit.model.derivation.derive_physical`, which other tests check against ``AcrobotPlant``),
+assembled symbolically by :func:`swing_up_expressions` and compiled; the LQR comes from Drake's
+``Linearize`` and ``LinearQuadraticRegulator`` on an ``AcrobotPlant`` with the design parameters
+set. States are converted only by :func:`qtoolkit.core.conventions.drake_theta_to_paper` and
+:func:`qtoolkit.core.conventions.paper_to_drake_theta`.
+
+Two facts of the algorithm that the comparison study measures (:mod:`qtoolkit.studies.comparison`):
+at the exact hanging equilibrium u = 0, so that state is an equilibrium of the closed loop; and
+when the design model is the plant, the set θ2 = θ̇2 = 0 is invariant under the swing-up branch
+(the PD term and the energy pumping both vanish there), so from a state with a straight elbow at
+rest only rounding errors start the swing-up.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from qtoolkit.core.conventions import PAPER_UPRIGHT, drake_theta_to_paper, paper_to_drake_theta
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
+
+#: Where the algorithm and the constants below were read.
+DRAKE_SOURCE = "Drake v1.51.1, examples/acrobot/spong_controller.h (AcrobotSpongController)"
+#: Diagonal of the LQR state weight Q, hard-coded in AcrobotSpongController's constructor.
+DRAKE_LQR_STATE_WEIGHTS: tuple[float, float, float, float] = (10.0, 10.0, 1.0, 1.0)
+#: The LQR input weight R (a 1×1 matrix), hard-coded likewise.
+DRAKE_LQR_INPUT_WEIGHT = 1.0
+#: |u| bound of the final saturation in CalcControlTorque [N·m], hard-coded likewise.
+DRAKE_TORQUE_BOUND = 20.0
+#: Drake's upright state θ° (the linearisation point and the LQR set point).
+DRAKE_UPRIGHT_THETA = paper_to_drake_theta(PAPER_UPRIGHT)
+
+
+@dataclass(frozen=True)
+class SpongControllerParameters:
+    """Gains of the Spong swing-up and its balancing switch.
+
+    The first four are Drake's ``SpongControllerParams`` (same names); the rest are constants
+    that Drake hard-codes (:data:`DRAKE_LQR_STATE_WEIGHTS`, ...), kept as fields so that the
+    design is visible, never changed silently.
+
+    Parameters
+    ----------
+    k_e : float
+        Energy-shaping gain [s] (u_e = −k_e (E − E_up) θ̇2).
+    k_p, k_d : float
+        PD gains of the elbow's partial feedback linearisation [s⁻², s⁻¹].
+    balancing_threshold : float
+        The LQR takes over where the cost-to-go (θ̄ − θ°)ᵀ S (θ̄ − θ°) is below this value
+        (dimensionless in Drake's documentation; S's units follow Q's).
+    lqr_state_weights : 4 floats
+        Diagonal of Q.
+    lqr_input_weight : float
+        R.
+    torque_bound : float
+        The output is saturated to ±torque_bound [N·m].
+    """
+
+    k_e: float
+    k_p: float
+    k_d: float
+    balancing_threshold: float
+    lqr_state_weights: tuple[float, float, float, float] = DRAKE_LQR_STATE_WEIGHTS
+    lqr_input_weight: float = DRAKE_LQR_INPUT_WEIGHT
+    torque_bound: float = DRAKE_TORQUE_BOUND
+
+    def __post_init__(self) -> None:
+        weights = tuple(float(value) for value in self.lqr_state_weights)
+        object.__setattr__(self, "lqr_state_weights", weights)
+        if len(weights) != 4:
+            raise InputError(f"lqr_state_weights must be 4 numbers, got {len(weights)}")
+        scalars = {name: getattr(self, name) for name in ("k_e", "k_p", "k_d", "balancing_threshold",
+                                                           "lqr_input_weight", "torque_bound")}
+        for name, value in {**scalars, "lqr_state_weights": weights}.items():
+            values = value if isinstance(value, tuple) else (value,)
+            if not all(math.isfinite(float(item)) for item in values):
+                raise InputError(f"SpongControllerParameters.{name} must be finite, got {value!r}")
+        for name in ("k_e", "k_p", "k_d"):
+            if scalars[name] < 0:  # Drake's documented domain is [0, +Inf]
+                raise InputError(f"SpongControllerParameters.{name} must not be negative, got {scalars[name]!r}")
+        for name in ("balancing_threshold", "lqr_input_weight", "torque_bound"):
+            if scalars[name] <= 0:
+                raise InputError(f"SpongControllerParameters.{name} must be positive, got {scalars[name]!r}")
+        if any(weight < 0 for weight in weights):
+            raise InputError(f"lqr_state_weights must not be negative, got {weights}")
+        for name, value in scalars.items():
+            object.__setattr__(self, name, float(value))
+
+    @classmethod
+    def drake_default(cls) -> "SpongControllerParameters":
+        """Drake's defaults: the gains read from ``pydrake.examples.SpongControllerParams()``."""
+        from pydrake.examples import SpongControllerParams
+
+        defaults = SpongControllerParams()
+        return cls(
+            k_e=defaults.k_e(),
+            k_p=defaults.k_p(),
+            k_d=defaults.k_d(),
+            balancing_threshold=defaults.balancing_threshold(),
+        )
+
+    def drake_vector(self) -> NDArray[np.float64]:
+        """The four values in the order of Drake's ``SpongControllerParams`` vector."""
+        return np.array([self.k_e, self.k_p, self.k_d, self.balancing_threshold])
+
+
+@dataclass(frozen=True)
+class BalancingLqr:
+    """The balancing LQR: ``u = K (θ° − θ)`` near the upright, cost-to-go ``(θ − θ°)ᵀ S (θ − θ°)``.
+
+    ``A`` and ``B`` are Drake's linearisation of ``AcrobotPlant`` at θ° with u = 0, in Drake's θ
+    (so K and S act on θ deviations; the same matrices act on paper-x deviations since the two
+    differ by a constant offset only).
+    """
+
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    Q: NDArray[np.float64]
+    R: NDArray[np.float64]
+    K: NDArray[np.float64]
+    S: NDArray[np.float64]
+
+
+def _read_only(array: ArrayLike) -> NDArray[np.float64]:
+    array = np.array(array, dtype=float)
+    array.setflags(write=False)
+    return array
+
+
+@lru_cache(maxsize=None)
+def balancing_lqr(params: AcrobotParams, controller_parameters: SpongControllerParameters) -> BalancingLqr:
+    """Drake's ``Linearize`` of an ``AcrobotPlant`` with ``params`` at the upright, then
+    ``LinearQuadraticRegulator`` with the controller's Q and R (cached; the arrays are read-only)."""
+    from pydrake.examples import AcrobotPlant
+    from pydrake.systems.controllers import LinearQuadraticRegulator
+    from pydrake.systems.primitives import Linearize
+
+    from qtoolkit.robots.drake_adapter import set_acrobot_plant_parameters
+
+    plant = AcrobotPlant()
+    context = plant.CreateDefaultContext()
+    set_acrobot_plant_parameters(plant, context, params)
+    context.SetContinuousState(DRAKE_UPRIGHT_THETA)
+    plant.get_input_port(0).FixValue(context, [0.0])
+    linear = Linearize(plant, context)
+    Q = np.diag(controller_parameters.lqr_state_weights)
+    R = np.array([[controller_parameters.lqr_input_weight]])
+    K, S = LinearQuadraticRegulator(linear.A(), linear.B(), Q, R)
+    return BalancingLqr(A=_read_only(linear.A()), B=_read_only(linear.B()), Q=_read_only(Q),
+                        R=_read_only(R), K=_read_only(K), S=_read_only(S))
+
+
+def drake_wrap_to(value: ArrayLike, low: float, high: float) -> NDArray[np.float64]:
+    """Drake's ``math::wrap_to``: value + k (high − low) in the half-open [low, high).
+
+    Kept here, not in :mod:`qtoolkit.core.conventions`, because it is part of the Spong algorithm
+    (its interval differs from the toolkit's (−π, π] on purpose: the comparison must be with
+    Drake's arithmetic, including its floor formula).
+    """
+    value = np.asarray(value, dtype=float)
+    span = high - low
+    return value - span * np.floor((value - low) / span)
+
+
+def drake_wrap_theta(theta: ArrayLike) -> NDArray[np.float64]:
+    """θ̄: θ1 wrapped to [0, 2π), θ2 to [−π, π), rates untouched (step 1 of the algorithm)."""
+    wrapped = np.array(theta, dtype=float, copy=True)
+    wrapped[..., 0] = drake_wrap_to(wrapped[..., 0], 0.0, 2.0 * np.pi)
+    wrapped[..., 1] = drake_wrap_to(wrapped[..., 1], -np.pi, np.pi)
+    return wrapped
+
+
+_SPONG_GAIN_SYMBOLS = ("k_e", "k_p", "k_d")
+
+
+@lru_cache(maxsize=None)
+def swing_up_expressions():
+    """The swing-up terms (u_p, u_e) as sympy expressions, from the toolkit's derived model.
+
+    Built from :func:`qtoolkit.model.derivation.derive_physical` (M, h, φ, B q̇, T, V in the paper's
+    x, physical parameters), with θ2 = x2 and θ̇2 = x4, and written in Drake's arrangement
+    ``(a2 b1 + y) / a3 + b2`` with a2 = (M⁻¹)12 = −M12/det M and a3 = (M⁻¹)22 = M11/det M.
+    E_up is V at the upright, x = 0. Returns ``(expressions, arguments)`` with arguments
+    ``(x1, x2, x3, x4, m1, ..., b2, k_e, k_p, k_d)``.
+    """
+    import sympy as sp
+
+    from qtoolkit.core import notation
+
+    from qtoolkit.model import derivation
+
+    model = derivation.derive_physical()
+    k_e, k_p, k_d = sp.symbols(_SPONG_GAIN_SYMBOLS, nonnegative=True)
+    x1, x2, x3, x4 = notation.STATE
+    mass = model.mass_matrix
+    bias = model.bias + model.gravity + model.damping  # Drake's DynamicsBiasTerm
+    determinant = mass[0, 0] * mass[1, 1] - mass[0, 1] * mass[1, 0]
+    a2 = -mass[0, 1] / determinant
+    a3 = mass[0, 0] / determinant
+    elbow_acceleration = -k_p * x2 - k_d * x4
+    partial_feedback_linearisation = (a2 * bias[0] + elbow_acceleration) / a3 + bias[1]
+    energy = model.kinetic_energy + model.potential_energy
+    upright_energy = model.potential_energy.subs({x1: 0, x2: 0})
+    energy_pumping = -k_e * (energy - upright_energy) * x4
+    arguments = (*notation.STATE, *derivation.PHYSICAL_PARAMETERS, k_e, k_p, k_d)
+    return (partial_feedback_linearisation, energy_pumping), arguments
+
+
+@lru_cache(maxsize=None)
+def _compiled_swing_up():
+    import sympy as sp
+
+    from qtoolkit.model.codegen import compile_expressions
+
+    expressions, arguments = swing_up_expressions()
+    vectorised = compile_expressions(list(expressions), arguments)
+    # One state at a time (inside a Drake system) plain ``math`` is ~20× faster than numpy.
+    scalar = sp.lambdify(arguments, list(expressions), modules="math", cse=True)
+    return vectorised, scalar
+
+
+class SpongLaw:
+    """The Spong swing-up + LQR balancing law designed on one acrobot model.
+
+    Parameters
+    ----------
+    params : AcrobotParams
+        The design model: it gives M, the bias (damping included, as Drake's
+        ``DynamicsBiasTerm``), the energy, the energy target and the LQR.
+    controller_parameters : SpongControllerParameters
+        Gains, threshold, LQR weights and torque bound.
+
+    The ``*_theta`` methods take Drake's θ of shape (..., 4), unwrapped, and are vectorised;
+    :meth:`torque_theta_single` is the same law for one state in plain Python (what the Drake
+    system calls at every step).
+    """
+
+    def __init__(self, params: AcrobotParams, controller_parameters: SpongControllerParameters) -> None:
+        from qtoolkit.model import derivation
+
+        if not isinstance(params, AcrobotParams):
+            raise InputError(f"SpongLaw needs AcrobotParams, got {type(params).__name__}")
+        if not isinstance(controller_parameters, SpongControllerParameters):
+            raise InputError(
+                f"SpongLaw needs SpongControllerParameters, got {type(controller_parameters).__name__}"
+            )
+        self.params = params
+        self.controller_parameters = controller_parameters
+        self.lqr = balancing_lqr(params, controller_parameters)
+        self._swing_up_vectorised, self._swing_up_scalar = _compiled_swing_up()
+        self._constants = (
+            *(getattr(params, str(symbol)) for symbol in derivation.PHYSICAL_PARAMETERS),
+            controller_parameters.k_e,
+            controller_parameters.k_p,
+            controller_parameters.k_d,
+        )
+        self._upright = tuple(float(value) for value in DRAKE_UPRIGHT_THETA)
+        self._gain_row = tuple(float(value) for value in self.lqr.K[0])
+        self._cost_rows = tuple(tuple(float(value) for value in row) for row in self.lqr.S)
+
+    def __repr__(self) -> str:
+        return f"SpongLaw({self.params!r}, {self.controller_parameters!r})"
+
+    @staticmethod
+    def _theta(theta: ArrayLike) -> NDArray[np.float64]:
+        theta = np.asarray(theta, dtype=float)
+        if theta.ndim == 0 or theta.shape[-1] != 4:
+            raise InputError(f"Drake θ states of shape (..., 4) expected, got shape {theta.shape}")
+        return theta
+
+    def balancing_cost_theta(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """(θ̄ − θ°)ᵀ S (θ̄ − θ°), shape (...)."""
+        deviation = drake_wrap_theta(self._theta(theta)) - DRAKE_UPRIGHT_THETA
+        return np.einsum("...i,ij,...j->...", deviation, self.lqr.S, deviation)
+
+    def balancing_theta(self, theta: ArrayLike) -> NDArray[np.bool_]:
+        """True where the LQR branch is active (cost below the threshold)."""
+        return self.balancing_cost_theta(theta) < self.controller_parameters.balancing_threshold
+
+    def lqr_torque_theta(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """The balancing branch K (θ° − θ̄) [N·m], before saturation, shape (...)."""
+        deviation = DRAKE_UPRIGHT_THETA - drake_wrap_theta(self._theta(theta))
+        return deviation @ self.lqr.K[0]
+
+    def swing_up_terms_theta(self, theta: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The two terms of the swing-up branch, (u_p, u_e) [N·m], each of shape (...).
+
+        u_p is the elbow's partial feedback linearisation, u_e the energy pumping; their sum can
+        be much smaller than either (which sets the rounding error of the sum).
+        """
+        x = drake_theta_to_paper(self._theta(theta))
+        terms = self._swing_up_vectorised(*np.moveaxis(x, -1, 0), *self._constants)
+        return terms[..., 0], terms[..., 1]
+
+    def swing_up_torque_theta(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """The swing-up branch u_p + u_e [N·m], before saturation, shape (...)."""
+        partial_feedback_linearisation, energy_pumping = self.swing_up_terms_theta(theta)
+        return partial_feedback_linearisation + energy_pumping
+
+    def torque_theta(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """u [N·m] at Drake states θ (..., 4): the switched law, saturated; shape (...)."""
+        theta = self._theta(theta)
+        unsaturated = np.where(self.balancing_theta(theta), self.lqr_torque_theta(theta),
+                               self.swing_up_torque_theta(theta))
+        bound = self.controller_parameters.torque_bound
+        return np.clip(unsaturated, -bound, bound)  # NaN passes through, as in Drake's if-chain
+
+    def torque_paper(self, x: ArrayLike) -> NDArray[np.float64]:
+        """u [N·m] at paper states x (..., 4)."""
+        return self.torque_theta(paper_to_drake_theta(np.asarray(x, dtype=float)))
+
+    def torque_theta_single(self, theta: Sequence[float]) -> float:
+        """u [N·m] at one Drake state θ (4 floats): :meth:`torque_theta` in plain Python.
+
+        The Drake system calls this at every derivative evaluation; numpy's per-call overhead
+        on 4-vectors made the vectorised path ~3× slower there (measured), hence the unrolled
+        arithmetic. A test checks that both paths agree.
+        """
+        theta1, theta2, rate1, rate2 = theta
+        two_pi = 2.0 * math.pi
+        # drake_wrap_to (the same floor formula), minus the upright θ°.
+        d1 = theta1 - two_pi * math.floor(theta1 / two_pi) - self._upright[0]
+        d2 = theta2 - two_pi * math.floor((theta2 + math.pi) / two_pi) - self._upright[1]
+        d3 = rate1 - self._upright[2]
+        d4 = rate2 - self._upright[3]
+        (s11, s12, s13, s14), (s21, s22, s23, s24), (s31, s32, s33, s34), (s41, s42, s43, s44) = self._cost_rows
+        cost = (
+            d1 * (s11 * d1 + s12 * d2 + s13 * d3 + s14 * d4)
+            + d2 * (s21 * d1 + s22 * d2 + s23 * d3 + s24 * d4)
+            + d3 * (s31 * d1 + s32 * d2 + s33 * d3 + s34 * d4)
+            + d4 * (s41 * d1 + s42 * d2 + s43 * d3 + s44 * d4)
+        )
+        if cost < self.controller_parameters.balancing_threshold:
+            k1, k2, k3, k4 = self._gain_row
+            torque = -(k1 * d1 + k2 * d2 + k3 * d3 + k4 * d4)
+        else:
+            x = drake_theta_to_paper(theta).tolist()
+            partial_feedback_linearisation, energy_pumping = self._swing_up_scalar(*x, *self._constants)
+            torque = partial_feedback_linearisation + energy_pumping
+        bound = self.controller_parameters.torque_bound
+        if torque >= bound:
+            return bound
+        if torque <= -bound:
+            return -bound
+        return float(torque)
+
+
+@lru_cache(maxsize=32)
+def _cached_law(params: AcrobotParams, controller_parameters: SpongControllerParameters) -> SpongLaw:
+    return SpongLaw(params, controller_parameters)
+
+
+def spong_torque_theta(
+    theta: ArrayLike, params: AcrobotParams, controller_params: SpongControllerParameters
+) -> NDArray[np.float64]:
+    """The Spong law u(θ) [N·m] designed on ``params``, at Drake states θ of shape (..., 4).
+
+    A functional form of :meth:`SpongLaw.torque_theta` (the law for each (params,
+    controller_params) is built once and cached).
+    """
+    return _cached_law(params, controller_params).torque_theta(theta)
+
+
+def _spong_system_class():
+    from pydrake.systems.framework import BasicVector, LeafSystem
+
+    class SpongControllerSystem(LeafSystem):
+        """A Drake system evaluating :class:`SpongLaw`: input ``acrobot_state`` (Drake θ, 4),
+        output ``elbow_torque`` (1) [N·m], the same port names as Drake's controller."""
+
+        def __init__(self, law: SpongLaw) -> None:
+            super().__init__()
+            self.law = law
+            self.DeclareVectorInputPort("acrobot_state", 4)
+            self.DeclareVectorOutputPort("elbow_torque", 1, self._calc_torque)
+
+        def _calc_torque(self, context, output: BasicVector) -> None:
+            theta = self.get_input_port(0).Eval(context)
+            output.SetAtIndex(0, self.law.torque_theta_single(theta.tolist()))
+
+    return SpongControllerSystem
+
+
+class SpongControllerSpec:
+    """The re-implemented Spong controller, designed on ``params`` (ControllerSpec protocol).
+
+    Parameters
+    ----------
+    params : AcrobotParams
+        The design model (see :class:`SpongLaw`).
+    controller_parameters : SpongControllerParameters, optional
+        Defaults to :meth:`SpongControllerParameters.drake_default` (Drake's gains, Q, R,
+        threshold and ±20 N·m), which is what makes this the same algorithm as Drake's.
+    name : str
+        Label in tables, default ``"spong"``.
+    """
+
+    def __init__(
+        self,
+        params: AcrobotParams,
+        *,
+        controller_parameters: SpongControllerParameters | None = None,
+        name: str = "spong",
+    ) -> None:
+        if controller_parameters is None:
+            controller_parameters = SpongControllerParameters.drake_default()
+        self.name = name
+        self.params = params
+        self.controller_parameters = controller_parameters
+        self.law = _cached_law(params, controller_parameters)
+
+    def __repr__(self) -> str:
+        return f"SpongControllerSpec(name={self.name!r}, params={self.params!r})"
+
+    def make_system(self):
+        """A new Drake LeafSystem (input Drake θ, output elbow torque)."""
+        return _spong_system_class()(self.law)
+
+    def torque_theta(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """u at Drake states θ (..., 4)."""
+        return self.law.torque_theta(theta)
+
+    def torque_paper(self, x: ArrayLike) -> NDArray[np.float64]:
+        """u at paper states x (..., 4) (the ±torque_bound saturation is part of the law)."""
+        return self.law.torque_paper(x)
+
+    def scalar_torque_paper(self, x1: float, x2: float, x3: float, x4: float) -> float:
+        """u at one paper state: the fast path that :mod:`qtoolkit.sim.reference` uses."""
+        return self.law.torque_theta_single(paper_to_drake_theta((x1, x2, x3, x4)).tolist())
+
+    @property
+    def extras(self) -> dict:
+        """What a run records about this controller."""
+        return {"design": "re-implementation", "design_params": self.params.as_dict(),
+                "spong_parameters": _parameters_dict(self.controller_parameters)}
+
+
+class DrakeSpongControllerSpec:
+    """Drake's own ``pydrake.examples.AcrobotSpongController`` (ControllerSpec protocol).
+
+    Its design model is always Drake's default acrobot (``params`` records it:
+    :meth:`AcrobotParams.drake_default`), with its default ``SpongControllerParams``.
+    :meth:`torque_theta` evaluates the controller's output port with the input port fixed,
+    one state at a time.
+    """
+
+    name = "drake_spong"
+
+    def __init__(self) -> None:
+        from pydrake.examples import AcrobotSpongController
+
+        self.params = AcrobotParams.drake_default()
+        self.controller_parameters = SpongControllerParameters.drake_default()
+        self._controller = AcrobotSpongController()
+        self._context = self._controller.CreateDefaultContext()
+        self._input = self._controller.get_input_port(0)
+        self._output = self._controller.get_output_port(0)
+
+    def __repr__(self) -> str:
+        return "DrakeSpongControllerSpec()"
+
+    def make_system(self):
+        """A new ``AcrobotSpongController`` (input ``acrobot_state`` θ, output ``elbow_torque``)."""
+        from pydrake.examples import AcrobotSpongController
+
+        return AcrobotSpongController()
+
+    def torque_theta(self, theta: ArrayLike) -> NDArray[np.float64]:
+        """u at Drake states θ (..., 4), through the controller's output port."""
+        theta = SpongLaw._theta(theta)
+        out = np.empty(theta.shape[:-1])
+        for index in np.ndindex(theta.shape[:-1]):
+            self._input.FixValue(self._context, theta[index])
+            out[index] = self._output.Eval(self._context)[0]
+        return out
+
+    def torque_paper(self, x: ArrayLike) -> NDArray[np.float64]:
+        """u at paper states x (..., 4)."""
+        return self.torque_theta(paper_to_drake_theta(np.asarray(x, dtype=float)))
+
+    def scalar_torque_paper(self, x1: float, x2: float, x3: float, x4: float) -> float:
+        """u at one paper state (through the output port)."""
+        return float(self.torque_theta(paper_to_drake_theta((x1, x2, x3, x4))))
+
+    @property
+    def extras(self) -> dict:
+        """What a run records about this controller."""
+        return {"design": "Drake's AcrobotSpongController (internal default acrobot)",
+                "design_params": self.params.as_dict(),
+                "spong_parameters": _parameters_dict(self.controller_parameters)}
+
+
+def _parameters_dict(parameters: SpongControllerParameters) -> dict:
+    return {
+        "k_e": parameters.k_e,
+        "k_p": parameters.k_p,
+        "k_d": parameters.k_d,
+        "balancing_threshold": parameters.balancing_threshold,
+        "lqr_state_weights": list(parameters.lqr_state_weights),
+        "lqr_input_weight": parameters.lqr_input_weight,
+        "torque_bound": parameters.torque_bound,
+    }

@@ -1,0 +1,1 @@
+"""The bottom of the pipeline: parameters, angle conventions, errors, atomic files."""

@@ -1,0 +1,1 @@
+"""Lie brackets, distributions Δ_k and involutivity, by two engines."""

@@ -1,0 +1,749 @@
+r"""The involutivity study: Δ0 … Δ3 of the acrobot, the pendubot and the cart-pole, and the paper's claims.
+
+For a system ẋ = f(x) + g(x) u on ℝ⁴ the study computes Δ_k = span{g, ad_f g, …, ad_f^k g} for
+k ≤ 3 (rank) and the involutivity of Δ0, Δ1, Δ2, by
+
+``symbolic``
+    :class:`qtoolkit.lie.brackets.SymbolicLieEngine` on the model of :mod:`qtoolkit.model.systems`: generic rank
+    and involutivity decided *exactly* over the rational function field, then every vector
+    evaluated exactly at the sample states;
+``numeric``
+    :class:`qtoolkit.lie.brackets.NumericLieEngine` on the jets of the URDF model loaded by
+    :class:`qtoolkit.robots.rigid_body_fields.RigidBodyInputAffineSystem` (Pinocchio), at the same
+    states.
+
+At the states both are judged by :func:`qtoolkit.lie.brackets.assess_distribution` (σ ≤ 1e-9 σ_1 counts
+as zero) and their vectors are compared entry by entry (:data:`AGREEMENT_TOLERANCE`). For a named
+system the symbolic engine also decides Δ0 and Δ1 with the parameters as *symbols* (lumped
+c1–c5 for the two-link arms): "involutive" is then an identity valid for every parameter
+value, "not involutive" holds for generic values.
+
+The feedback-linearizability test (one input, n = 4) is rank Δ3 = 4 and Δ2 involutive. The
+paper's claims about these distributions are transcribed in :data:`PAPER_CLAIMS` and receive a
+verdict each.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from qtoolkit.lie import brackets as lie
+
+from qtoolkit.model import systems
+from qtoolkit.core.errors import ComputationFailed, InputError
+from qtoolkit.paper.section2 import NOT_FEEDBACK_LINEARIZABLE_CLAIM
+
+#: Δ_k computed for k ≤ this (n − 1 for n = 4: the rank condition of feedback linearization).
+DISTRIBUTION_DEPTH = 3
+#: Involutivity decided for k ≤ this (n − 2).
+INVOLUTIVITY_DEPTH = 2
+#: Largest relative difference allowed between the two engines' vectors. The engines share no
+#: code; both are exact up to rounding and measured at ~1e-14.
+AGREEMENT_TOLERANCE = 1e-9
+#: Methods, in the order results are listed.
+METHODS = ("symbolic", "numeric")
+
+Method = Literal["symbolic", "numeric"]
+
+
+@dataclass(frozen=True)
+class PaperClaim:
+    """A claim of the paper about a distribution (``property`` "involutive", Δ_k) or about
+    feedback linearizability (``distribution`` None), with the value the paper asserts."""
+
+    id: str
+    system: str
+    where: str
+    quote: str
+    property: Literal["involutive", "feedback_linearizable"]
+    distribution: int | None
+    expected: bool
+    premise: str = ""
+
+
+#: Section V's one sentence about both the pendubot and the inverted pendulum (two claims).
+_SECTION_V_NOT_INVOLUTIVE = (
+    "The pendubot and the inverted pendulum are more difficult to deal with since the "
+    "distribution Δ = span{g, [f, g]} is not involutive at the first step already."
+)
+
+#: The paper's claims, quoted. "The inverted pendulum" of Section V is read as the cart-pole.
+PAPER_CLAIMS: tuple[PaperClaim, ...] = (
+    PaperClaim(
+        id="acrobot_delta1_involutive",
+        system="acrobot",
+        where="Section III-A, after (7)",
+        quote="the diffeomorphism has eliminated the quadratic terms in f_z(z), which was possible "
+        "because the distribution Δ = span{g, [f, g]} is involutive",
+        property="involutive",
+        distribution=1,
+        expected=True,
+    ),
+    PaperClaim(
+        id="acrobot_delta2_not_involutive",
+        system="acrobot",
+        where="Section II",
+        quote="the distribution Δ = span{g, [f, g], [f, [f, g]]} is not involutive",
+        property="involutive",
+        distribution=2,
+        expected=False,
+    ),
+    PaperClaim(
+        id="acrobot_not_feedback_linearizable",
+        system="acrobot",
+        where="Section II",
+        quote=f"The system is {NOT_FEEDBACK_LINEARIZABLE_CLAIM}",
+        property="feedback_linearizable",
+        distribution=None,
+        expected=False,
+    ),
+    PaperClaim(
+        id="pendubot_delta1_not_involutive",
+        system="pendubot",
+        where="Section V",
+        quote=_SECTION_V_NOT_INVOLUTIVE,
+        property="involutive",
+        distribution=1,
+        expected=False,
+        premise="the pendubot with the Table I links (lc = l/2), shoulder actuated",
+    ),
+    PaperClaim(
+        id="cartpole_delta1_not_involutive",
+        system="cartpole",
+        where="Section V",
+        quote=_SECTION_V_NOT_INVOLUTIVE,
+        property="involutive",
+        distribution=1,
+        expected=False,
+        premise="'the inverted pendulum' read as the cart-pole (force on the cart, pole unactuated)",
+    ),
+)
+
+
+# -- results -------------------------------------------------------------------------------------
+
+
+def _float_or_none(value: float | None) -> float | None:
+    return None if value is None else float(value)
+
+
+@dataclass(frozen=True)
+class DistributionResult:
+    """Δ_k by one method.
+
+    ``rank`` and ``involutive`` are the method's decision: exact (over the function field) for
+    ``symbolic``, from the singular values at every sample for ``numeric``. The singular-value
+    figures are at the sample states for both (see :class:`qtoolkit.lie.brackets.DistributionAssessment`).
+    ``involutive`` of Δ3 is True when its rank is n (the whole tangent space) and None when its
+    brackets were not computed. ``samples_agree`` (symbolic only) says whether the decisions at
+    the samples equal the exact ones.
+    """
+
+    name: str
+    k: int
+    method: Method
+    generators: tuple[str, ...]
+    brackets: tuple[str, ...]
+    rank: int
+    involutive: bool | None
+    exact: bool
+    constant_rank: bool
+    augmented_rank: int | None
+    assessment: lie.DistributionAssessment
+    samples_agree: bool | None
+    bracket_in_span: dict[str, bool] = field(default_factory=dict)
+
+    def to_json(self) -> dict:
+        """The JSON object of ``qtoolkit involutivity --json``."""
+        retained, discarded = self.assessment.generator_gap
+        augmented_retained, augmented_discarded = self.assessment.augmented_gap
+        augmented = self.assessment.augmented_singular_values
+        return {
+            "name": self.name,
+            "generators": list(self.generators),
+            "brackets": list(self.brackets),
+            "method": self.method,
+            "rank": self.rank,
+            "involutive": self.involutive,
+            "exact": self.exact,
+            "constant_rank": self.constant_rank,
+            "augmented_rank": self.augmented_rank,
+            "brackets_in_span": self.bracket_in_span,
+            "min_singular_value": self.assessment.min_singular_value,
+            "min_relative_singular_value": self.assessment.min_relative_singular_value,
+            "smallest_retained_relative": _float_or_none(retained),
+            "largest_discarded_relative": _float_or_none(discarded),
+            "augmented_smallest_retained_relative": _float_or_none(augmented_retained),
+            "augmented_largest_discarded_relative": _float_or_none(augmented_discarded),
+            "samples_agree_with_exact": self.samples_agree,
+            "singular_values": self.assessment.singular_values.tolist(),
+            "augmented_singular_values": None if augmented is None else augmented.tolist(),
+        }
+
+
+@dataclass(frozen=True)
+class GeneralParameterResult:
+    """Δ_k decided exactly with the parameters as symbols.
+
+    Involutive means the bracket lies in the span identically in the parameters (for every
+    value); not involutive means for generic values (all but a lower-dimensional set).
+    ``span`` writes each bracket on the generators when involutive.
+    """
+
+    name: str
+    k: int
+    parameters: tuple[str, ...]
+    rank: int
+    involutive: bool
+    span: tuple[str, ...]
+
+    def to_json(self) -> dict:
+        return {
+            "name": self.name,
+            "parameters": list(self.parameters),
+            "rank": self.rank,
+            "involutive": self.involutive,
+            "span": list(self.span),
+        }
+
+
+@dataclass(frozen=True)
+class EngineAgreement:
+    """Largest relative difference, per vector, between the symbolic and the numeric values.
+
+    For each of ad_f^k g and the brackets: max over samples and components of |a − b| divided by
+    the largest |b| (symbolic value) over the samples.
+    """
+
+    tolerance: float
+    differences: dict[str, float]
+
+    @property
+    def max_relative_difference(self) -> float:
+        return max(self.differences.values())
+
+    @property
+    def agree(self) -> bool:
+        return self.max_relative_difference <= self.tolerance
+
+    def to_json(self) -> dict:
+        return {
+            "tolerance": self.tolerance,
+            "max_relative_difference": self.max_relative_difference,
+            "agree": self.agree,
+            "per_vector": self.differences,
+        }
+
+
+@dataclass(frozen=True)
+class ClaimVerdict:
+    """A paper claim and what each method found: ``holds``, ``fails``, ``engines disagree``,
+    ``undecided``."""
+
+    claim: PaperClaim
+    found: dict[str, bool | None]
+    verdict: str
+
+    def to_json(self) -> dict:
+        return {
+            "id": self.claim.id,
+            "where": self.claim.where,
+            "quote": self.claim.quote,
+            "premise": self.claim.premise,
+            "property": self.claim.property,
+            "distribution": None if self.claim.distribution is None else f"Delta{self.claim.distribution}",
+            "expected": self.claim.expected,
+            "found": self.found,
+            "verdict": self.verdict,
+        }
+
+
+@dataclass(frozen=True)
+class InvolutivityStudy:
+    """Everything ``qtoolkit involutivity`` prints, and the report typesets.
+
+    ``states`` are the sample states (N, 4) in the system's coordinates (for a named system, the
+    coordinates of :mod:`qtoolkit.model.systems`, which are its URDF's joint coordinates).
+    """
+
+    system: str
+    title: str
+    urdf: str | None
+    methods: tuple[str, ...]
+    samples: int
+    seed: int
+    rank_tolerance: float
+    state_kinds: tuple[str, ...]
+    states: NDArray[np.float64]
+    distributions: tuple[DistributionResult, ...]
+    feedback_linearizable_by_method: dict[str, bool | None]
+    agreement: EngineAgreement | None
+    claims: tuple[ClaimVerdict, ...]
+    general_parameters: tuple[GeneralParameterResult, ...]
+    numeric_model: dict | None = None
+    problems: tuple[str, ...] = field(default=())
+
+    @property
+    def feedback_linearizable(self) -> bool | None:
+        """The methods' common verdict (None if they differ or none decided)."""
+        verdicts = set(self.feedback_linearizable_by_method.values())
+        return verdicts.pop() if len(verdicts) == 1 else None
+
+    @property
+    def self_consistent(self) -> bool:
+        """No disagreement between the engines, nor between the symbolic exact and sample decisions."""
+        return not self.problems
+
+    def distribution(self, name: str, method: str) -> DistributionResult:
+        """The result for ``name`` ("Delta1") by ``method``."""
+        for result in self.distributions:
+            if result.name == name and result.method == method:
+                return result
+        raise KeyError((name, method))
+
+    def to_json_dict(self) -> dict:
+        """The JSON object of ``qtoolkit involutivity --json``."""
+        return {
+            "system": self.system,
+            "title": self.title,
+            "urdf": self.urdf,
+            "methods": list(self.methods),
+            "samples": self.samples,
+            "seed": self.seed,
+            "sampling": "angles uniform in [-pi, pi], positions uniform in [-1, 1] m, rates normal "
+            "with standard deviation 1 (rad/s or m/s)",
+            "state_kinds": list(self.state_kinds),
+            "rank_tolerance": self.rank_tolerance,
+            "rank_rule": "singular values <= rank_tolerance * largest singular value count as zero",
+            "distributions": [result.to_json() for result in self.distributions],
+            "feedback_linearizable": self.feedback_linearizable,
+            "feedback_linearizable_by_method": self.feedback_linearizable_by_method,
+            "feedback_linearizability_test": "rank Delta3 = 4 and Delta2 involutive",
+            "agreement": None if self.agreement is None else self.agreement.to_json(),
+            "claims": [verdict.to_json() for verdict in self.claims],
+            "general_parameters": [result.to_json() for result in self.general_parameters],
+            "numeric_model": self.numeric_model,
+            "self_consistent": self.self_consistent,
+            "problems": list(self.problems),
+        }
+
+
+# -- the computation -------------------------------------------------------------------------------
+
+
+def _names(k: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    generators = tuple(lie.ad_label(index) for index in range(k + 1))
+    brackets = tuple(lie.bracket_label(i, j) for i, j in lie.bracket_pairs(k)) if k <= INVOLUTIVITY_DEPTH else ()
+    return generators, brackets
+
+
+@lru_cache(maxsize=None)
+def symbolic_engine(name: str) -> lie.SymbolicLieEngine:
+    """The exact engine on a named system's model (cached per process)."""
+    model = systems.named_system(name)
+    return lie.SymbolicLieEngine(model.drift, model.input_field, model.states, angle_states=model.angle_states)
+
+
+@lru_cache(maxsize=None)
+def general_parameter_results(name: str) -> tuple[GeneralParameterResult, ...]:
+    """Δ0 and Δ1 of a named system with its parameters as symbols (cached)."""
+    model = systems.named_system(name, parameters="symbols")
+    parameters = model.parameter_symbols
+    engine = lie.SymbolicLieEngine(
+        model.drift, model.input_field, model.states, angle_states=model.angle_states, parameters=parameters
+    )
+    results = []
+    for k in (0, 1):
+        exact = engine.exact_distribution(k)
+        span = []
+        for (i, j), coefficients in exact.span_coefficients.items():
+            terms = " + ".join(
+                f"({expression})·{lie.ad_label(index)}"
+                for index, expression in enumerate(engine.describe_coefficients(coefficients))
+                if expression != 0
+            )
+            span.append(f"{lie.bracket_label(i, j)} = {terms or '0'}")
+        results.append(
+            GeneralParameterResult(
+                name=f"Delta{k}",
+                k=k,
+                parameters=tuple(map(str, parameters)),
+                rank=exact.rank,
+                involutive=bool(exact.involutive),
+                span=tuple(span),
+            )
+        )
+    return tuple(results)
+
+
+def _involutive_of_full_space(k: int, rank: int, n: int, involutive: bool | None) -> bool | None:
+    if k > INVOLUTIVITY_DEPTH:
+        return True if rank == n else None
+    return involutive
+
+
+def _require_finite(values: lie.FieldValues, method: str) -> None:
+    arrays = [values.generators, *values.brackets.values()]
+    if not all(np.all(np.isfinite(array)) for array in arrays):
+        rows = sorted({int(row) for array in arrays for row in np.nonzero(~np.isfinite(array))[0]})
+        raise ComputationFailed(
+            f"{method}: the vector fields are singular at sample state(s) {rows}; change --seed"
+        )
+
+
+def _symbolic_results(
+    name: str, states: NDArray[np.float64], rank_tolerance: float
+) -> tuple[list[DistributionResult], lie.FieldValues, list[str]]:
+    engine = symbolic_engine(name)
+    values = engine.values(states, depth=DISTRIBUTION_DEPTH, involutivity_depth=INVOLUTIVITY_DEPTH)
+    _require_finite(values, "symbolic")
+    results, problems = [], []
+    for k in range(DISTRIBUTION_DEPTH + 1):
+        test_involutivity = k <= INVOLUTIVITY_DEPTH
+        exact = engine.exact_distribution(k, involutivity=test_involutivity)
+        assessment = lie.assess_distribution(values, k, rank_tolerance=rank_tolerance, involutivity=test_involutivity)
+        samples_agree = bool(
+            np.all(assessment.ranks == exact.rank)
+            and (not test_involutivity or assessment.involutive == exact.involutive)
+            and assessment.bracket_in_span == exact.bracket_in_span
+        )
+        if not samples_agree:
+            problems.append(
+                f"symbolic Δ{k}: the decisions at the samples differ from the exact ones "
+                f"(ranks {sorted(set(assessment.ranks.tolist()))} vs {exact.rank})"
+            )
+        generators, brackets = _names(k)
+        results.append(
+            DistributionResult(
+                name=f"Delta{k}",
+                k=k,
+                method="symbolic",
+                generators=generators,
+                brackets=brackets,
+                rank=exact.rank,
+                involutive=_involutive_of_full_space(k, exact.rank, engine.dimension, exact.involutive),
+                exact=True,
+                constant_rank=assessment.constant_rank,
+                augmented_rank=exact.augmented_rank,
+                assessment=assessment,
+                samples_agree=samples_agree,
+                bracket_in_span={lie.bracket_label(*pair): value for pair, value in exact.bracket_in_span.items()},
+            )
+        )
+    return results, values, problems
+
+
+def _numeric_results(
+    body, states: NDArray[np.float64], rank_tolerance: float
+) -> tuple[list[DistributionResult], lie.FieldValues]:
+    engine = lie.NumericLieEngine(body.taylor_jets)
+    values = engine.values(states, depth=DISTRIBUTION_DEPTH, involutivity_depth=INVOLUTIVITY_DEPTH)
+    _require_finite(values, "numeric")
+    results = []
+    for k in range(DISTRIBUTION_DEPTH + 1):
+        test_involutivity = k <= INVOLUTIVITY_DEPTH
+        assessment = lie.assess_distribution(values, k, rank_tolerance=rank_tolerance, involutivity=test_involutivity)
+        generators, brackets = _names(k)
+        augmented = None if assessment.augmented_ranks is None else int(assessment.augmented_ranks.max())
+        results.append(
+            DistributionResult(
+                name=f"Delta{k}",
+                k=k,
+                method="numeric",
+                generators=generators,
+                brackets=brackets,
+                rank=assessment.rank,
+                involutive=_involutive_of_full_space(k, assessment.rank, 4, assessment.involutive),
+                exact=False,
+                constant_rank=assessment.constant_rank,
+                augmented_rank=augmented,
+                assessment=assessment,
+                samples_agree=None,
+                bracket_in_span={
+                    lie.bracket_label(*pair): value for pair, value in assessment.bracket_in_span.items()
+                },
+            )
+        )
+    return results, values
+
+
+def compare_engines(symbolic: lie.FieldValues, numeric: lie.FieldValues, *, tolerance: float) -> EngineAgreement:
+    """Relative differences of every vector (see :class:`EngineAgreement`)."""
+    differences: dict[str, float] = {}
+
+    def relative(a: NDArray[np.float64], b: NDArray[np.float64]) -> float:
+        return float(np.abs(a - b).max() / max(np.abs(b).max(), np.finfo(float).tiny))
+
+    for k in range(symbolic.generators.shape[-1]):
+        differences[lie.ad_label(k)] = relative(numeric.generators[..., k], symbolic.generators[..., k])
+    for (i, j), value in symbolic.brackets.items():
+        differences[lie.bracket_label(i, j)] = relative(numeric.brackets[(i, j)], value)
+    return EngineAgreement(tolerance=tolerance, differences=differences)
+
+
+def _claim_verdicts(name: str, results: list[DistributionResult], linearizable: dict[str, bool | None]) -> list[ClaimVerdict]:
+    verdicts = []
+    for claim in PAPER_CLAIMS:
+        if claim.system != name:
+            continue
+        found: dict[str, bool | None] = {}
+        for method in linearizable:
+            if claim.property == "feedback_linearizable":
+                found[method] = linearizable[method]
+            else:
+                found[method] = next(
+                    result.involutive for result in results if result.method == method and result.k == claim.distribution
+                )
+        values = set(found.values())
+        if None in values:
+            verdict = "undecided"
+        elif len(values) > 1:
+            verdict = "engines disagree"
+        else:
+            verdict = "holds" if values.pop() == claim.expected else "fails"
+        verdicts.append(ClaimVerdict(claim=claim, found=found, verdict=verdict))
+    return verdicts
+
+
+def _methods(system: str | None, urdf: Path | None, methods: tuple[str, ...] | None) -> tuple[str, ...]:
+    if methods is None:
+        return ("numeric",) if urdf is not None else METHODS
+    unknown = [method for method in methods if method not in METHODS]
+    if unknown or not methods:
+        raise InputError(f"unknown method(s) {unknown or list(methods)} (choose from {', '.join(METHODS)})")
+    if urdf is not None and "symbolic" in methods:
+        raise InputError("the symbolic method needs a named system (--system); a URDF is analysed numerically")
+    return tuple(method for method in METHODS if method in methods)
+
+
+def run_study(
+    system: str | None = None,
+    *,
+    urdf: str | Path | None = None,
+    methods: tuple[str, ...] | None = None,
+    samples: int = 20,
+    seed: int = 0,
+    rank_tolerance: float = lie.RANK_TOLERANCE,
+    include_damping: bool = True,
+    general_parameters: bool = True,
+) -> InvolutivityStudy:
+    """The involutivity study of a named system (both methods) or of a URDF (numeric).
+
+    Parameters
+    ----------
+    system : {"acrobot", "pendubot", "cartpole"}, optional
+        A named system: its symbolic model (:mod:`qtoolkit.model.systems`) and its bundled URDF.
+    urdf : path, optional
+        Any URDF accepted by :class:`~qtoolkit.robots.rigid_body_fields.RigidBodyInputAffineSystem`
+        instead (numeric only). Exactly one of ``system`` and ``urdf``.
+    methods : tuple of {"symbolic", "numeric"}, optional
+        Default: both for a named system, numeric for a URDF.
+    samples, seed : int
+        Number of seeded sample states (see :func:`qtoolkit.lie.brackets.sample_states`).
+    rank_tolerance : float
+        Relative singular-value threshold (default :data:`qtoolkit.lie.brackets.RANK_TOLERANCE`).
+    include_damping : bool
+        Whether a URDF's joint damping enters f (the bundled URDFs have none).
+    general_parameters : bool
+        Whether to decide Δ0 and Δ1 also with the parameters as symbols (named systems,
+        symbolic method; about 2 s).
+    """
+    if (system is None) == (urdf is None):
+        raise InputError("give exactly one of a system name and a URDF path")
+    if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
+        raise InputError(f"samples must be a positive integer, got {samples!r}")
+    if not 0.0 < rank_tolerance < 1.0:
+        raise InputError(f"rank_tolerance must lie in (0, 1), got {rank_tolerance!r}")
+    urdf_path = None if urdf is None else Path(urdf)
+    chosen = _methods(system, urdf_path, methods)
+
+    from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
+    from qtoolkit.robots.urdf_systems import bundled_urdf_path
+
+    body = None
+    if system is not None:
+        model = systems.named_system(system)
+        title, kinds = model.title, model.state_kinds
+        if "numeric" in chosen:
+            urdf_path = bundled_urdf_path(system)
+            body = RigidBodyInputAffineSystem(urdf_path, include_damping=include_damping)
+    else:
+        body = RigidBodyInputAffineSystem(urdf_path, include_damping=include_damping)
+        title, kinds = body.description, body.state_kinds
+    states = lie.sample_states(kinds, samples, seed=seed)
+
+    results: list[DistributionResult] = []
+    problems: list[str] = []
+    symbolic_values = numeric_values = None
+    if "symbolic" in chosen:
+        symbolic_results, symbolic_values, symbolic_problems = _symbolic_results(system, states, rank_tolerance)
+        results += symbolic_results
+        problems += symbolic_problems
+    numeric_model = None
+    if body is not None:
+        numeric_results, numeric_values = _numeric_results(body, states, rank_tolerance)
+        results += numeric_results
+        numeric_model = {
+            "description": body.description,
+            "joints": list(body.joint_names),
+            "joint_kinds": list(body.joint_kinds),
+            "actuated_joint": body.actuated_joint,
+            "damping": body.damping.tolist(),
+            "gravity": body.gravity,
+            "interpolation_residual": body.interpolation_residual,
+            "first_order_consistency": body.first_order_consistency,
+        }
+
+    linearizable: dict[str, bool | None] = {}
+    for method in chosen:
+        ranks = {result.k: result.rank for result in results if result.method == method}
+        involutive = {result.k: result.involutive for result in results if result.method == method}
+        linearizable[method] = lie.feedback_linearizable(4, ranks, involutive)
+
+    agreement = None
+    if symbolic_values is not None and numeric_values is not None:
+        agreement = compare_engines(symbolic_values, numeric_values, tolerance=AGREEMENT_TOLERANCE)
+        if not agreement.agree:
+            problems.append(
+                f"the symbolic and numeric brackets differ by {agreement.max_relative_difference:.2e} "
+                f"(relative) > {AGREEMENT_TOLERANCE:.0e}"
+            )
+        for k in range(DISTRIBUTION_DEPTH + 1):
+            a, b = (next(r for r in results if r.method == m and r.k == k) for m in METHODS)
+            if (a.rank, a.involutive, a.bracket_in_span) != (b.rank, b.involutive, b.bracket_in_span):
+                problems.append(
+                    f"Δ{k}: symbolic (rank {a.rank}, involutive {a.involutive}) and numeric "
+                    f"(rank {b.rank}, involutive {b.involutive}) disagree"
+                )
+    if len(set(linearizable.values())) > 1:
+        problems.append(f"the methods disagree on feedback linearizability: {linearizable}")
+
+    general = general_parameter_results(system) if (system and "symbolic" in chosen and general_parameters) else ()
+    return InvolutivityStudy(
+        system=system if system is not None else "urdf",
+        title=title,
+        urdf=None if urdf_path is None else str(urdf_path),
+        methods=chosen,
+        samples=samples,
+        seed=seed,
+        rank_tolerance=rank_tolerance,
+        state_kinds=tuple(kinds),
+        states=states,
+        distributions=tuple(results),
+        feedback_linearizable_by_method=linearizable,
+        agreement=agreement,
+        claims=tuple(_claim_verdicts(system, results, linearizable)) if system else (),
+        general_parameters=tuple(general),
+        numeric_model=numeric_model,
+        problems=tuple(problems),
+    )
+
+
+# -- text ------------------------------------------------------------------------------------------
+
+
+def _format(value: float | None) -> str:
+    return "—" if value is None else f"{value:.2e}"
+
+
+def _yes_no(value: bool | None) -> str:
+    return "—" if value is None else ("yes" if value else "no")
+
+
+def render_text(study: InvolutivityStudy) -> str:
+    """The readable report of ``qtoolkit involutivity``."""
+    lines = [f"System: {study.system} — {study.title}"]
+    if study.urdf:
+        lines.append(f"URDF: {study.urdf}")
+    if study.numeric_model:
+        model = study.numeric_model
+        lines.append(
+            f"Numeric model: Pinocchio, joints {', '.join(model['joints'])} "
+            f"({', '.join(model['joint_kinds'])}), actuated {model['actuated_joint']}, damping "
+            f"{model['damping']}; interpolant residual {model['interpolation_residual']:.1e}, "
+            f"first-order consistency {model['first_order_consistency']:.1e}"
+        )
+    lines.append(
+        f"{study.samples} seeded states (seed {study.seed}; angles uniform in [−π, π], positions in "
+        f"[−1, 1] m, rates normal σ = 1). Rank: σ ≤ {study.rank_tolerance:.0e} σ₁ counts as zero."
+    )
+    lines.append(
+        "Relative singular values (σ/σ₁): smallest retained / largest discarded, minimum / maximum over the samples."
+    )
+    lines.append("")
+    header = (
+        f"{'':7} {'method':9} {'rank':>4} {'invol.':>6} {'exact':>5}  {'σ_min':>9}  "
+        f"{'generators: kept / dropped':>27}  {'with brackets: kept / dropped':>30}"
+    )
+    lines.append(header)
+    lines.append("-" * len(header))
+    for result in study.distributions:
+        retained, discarded = result.assessment.generator_gap
+        augmented_retained, augmented_discarded = result.assessment.augmented_gap
+        lines.append(
+            f"{result.name:7} {result.method:9} {result.rank:>4} {_yes_no(result.involutive):>6} "
+            f"{_yes_no(result.exact):>5}  {result.assessment.min_singular_value:9.2e}  "
+            f"{_format(retained):>13} / {_format(discarded):<11}  "
+            f"{_format(augmented_retained):>14} / {_format(augmented_discarded):<13}"
+        )
+    lines.append("")
+    names = {result.name: result for result in study.distributions}
+    for name, result in names.items():
+        brackets = ""
+        if result.bracket_in_span:
+            brackets = "; " + ", ".join(
+                f"{label} {'∈' if inside else '∉'} {name}" for label, inside in result.bracket_in_span.items()
+            )
+        lines.append(f"{name} = span{{{', '.join(result.generators)}}}{brackets}")
+    lines.append(
+        f"(Delta{DISTRIBUTION_DEPTH}: rank only; 'involutive' is yes when the rank is 4, the whole tangent space.)"
+    )
+    lines.append("")
+    for method, verdict in study.feedback_linearizable_by_method.items():
+        lines.append(f"Feedback linearizable ({method}; rank Δ3 = 4 and Δ2 involutive): {_yes_no(verdict)}")
+    if study.agreement is not None:
+        agreement = study.agreement
+        lines.append(
+            f"Engines agree: {_yes_no(agreement.agree)} (largest relative difference "
+            f"{agreement.max_relative_difference:.1e}, tolerance {agreement.tolerance:.0e})"
+        )
+    if study.general_parameters:
+        lines.append("")
+        lines.append(
+            "Exact, with the parameters as symbols (involutive: an identity, so for every parameter "
+            "value; not involutive: for generic values):"
+        )
+        for result in study.general_parameters:
+            lines.append(
+                f"  {result.name}: rank {result.rank}, involutive {_yes_no(result.involutive)} "
+                f"(parameters {', '.join(result.parameters)})"
+            )
+            for span in result.span:
+                lines.append(f"    {span}")
+    if study.claims:
+        lines.append("")
+        lines.append("The paper's claims:")
+        for verdict in study.claims:
+            claim = verdict.claim
+            found = ", ".join(f"{method}: {_yes_no(value)}" for method, value in verdict.found.items())
+            subject = (
+                f"Δ{claim.distribution} involutive" if claim.property == "involutive" else "feedback linearizable"
+            )
+            lines.append(
+                f"  [{verdict.verdict}] {claim.where}: {subject} = {_yes_no(claim.expected)} "
+                f"(found {found})"
+            )
+            lines.append(f"      “{claim.quote}”")
+            if claim.premise:
+                lines.append(f"      premise: {claim.premise}")
+    if study.problems:
+        lines.append("")
+        lines.append("SELF-CONSISTENCY PROBLEMS:")
+        lines.extend(f"  {problem}" for problem in study.problems)
+    return "\n".join(lines)

@@ -1,0 +1,1 @@
+"""The quotient method: ζ, the forward and backward sweeps, the compiled control law."""

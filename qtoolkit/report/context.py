@@ -1,0 +1,55 @@
+"""What every report section gets (:class:`ReportContext`) and what a section is (:class:`Section`)."""
+
+from __future__ import annotations
+
+import datetime
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.report.blocks import SectionOutput
+
+__all__ = ["Progress", "ReportContext", "Section", "print_progress"]
+
+Progress = Callable[[str], None]
+
+
+def print_progress(line: str) -> None:
+    """Default progress sink: one line on stderr, flushed."""
+    print(line, file=sys.stderr, flush=True)
+
+
+@dataclass
+class ReportContext:
+    """What every section gets: the seed, quick mode, the parameters, and a shared cache.
+
+    ``cached(key, compute)`` runs ``compute()`` once per report, so that a result two sections
+    need (for example the paper's simulations, shown in one and compared in another) is computed
+    once.
+    """
+
+    seed: int
+    quick: bool
+    params: AcrobotParams
+    date: datetime.date
+    progress: Progress = print_progress
+    _cache: dict = field(default_factory=dict)
+
+    def cached(self, key: str, compute: Callable[[], object]) -> object:
+        if key not in self._cache:
+            self._cache[key] = compute()
+        return self._cache[key]
+
+    def choose(self, *, full, quick):
+        """The full-report value or the quick one."""
+        return quick if self.quick else full
+
+
+@dataclass(frozen=True)
+class Section:
+    """One section of the report: a key, a title, and a function that computes its content."""
+
+    key: str
+    title: str
+    build: Callable[[ReportContext], SectionOutput]

@@ -1,0 +1,1 @@
+"""Robots and plants by name, URDF read/generate/validate, one adapter per engine (Pinocchio, Drake)."""

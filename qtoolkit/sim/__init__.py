@@ -1,0 +1,1 @@
+"""Closed-loop diagrams, simulation, the independent integration, run metrics and files."""

@@ -1,0 +1,315 @@
+"""The same closed loop integrated independently of Drake, and the comparison of the two.
+
+:func:`integrate_reference` integrates ẋ = f(x) + g(x) sat(u(x)) with scipy's ``solve_ivp``
+(DOP853, rtol = atol = 1e-10 by default) on the toolkit's own derived model
+(:mod:`qtoolkit.model.derivation`, the equations :class:`qtoolkit.model.dynamics.AcrobotModel` compiles) and
+the controller's numpy law (``torque_paper``, or its ``scalar_torque_paper`` fast path when the
+controller has one). Nothing of Drake's enters: not the plant, not the diagram's state
+conversion, not its integrator.
+
+:func:`cross_validate` then compares a Drake run with the reference run. Swing-up phases are
+chaotic (tiny differences grow exponentially until the arm settles), so the comparison is:
+the same outcome (converged or not, by :func:`qtoolkit.sim.metrics.summarize_run`), and final states
+close (angles compared modulo 2π), with the largest deviation over time reported alongside.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+from numpy.typing import ArrayLike, NDArray
+
+from qtoolkit.core import notation
+from qtoolkit.model import derivation
+from qtoolkit.sim.closed_loop import ClosedLoopRun, ControllerSpec, PlantSpec
+from qtoolkit.core.conventions import as_paper_state, wrap_angle
+from qtoolkit.core.errors import InputError
+from qtoolkit.sim.metrics import RunSummary, summarize_run
+from qtoolkit.core.params import AcrobotParams
+
+#: Final-state tolerance of :func:`cross_validate` [rad, rad/s], on the angle-wrapped difference.
+#: Both integrators run at ≤ 1e-9 local accuracy; once a run has settled (or stopped at an
+#: equilibrium) its final state is attracting, so the two finals agree far better than this.
+#: A disagreement larger than 1e-4 means the runs went to different places.
+FINAL_STATE_TOLERANCE = 1e-4
+
+
+@lru_cache(maxsize=None)
+def _scalar_closed_loop_field():
+    """ẋ(x, u; physical parameters) lambdified with ``math`` (one state at a time).
+
+    The same symbolic equations as :class:`qtoolkit.model.dynamics.AcrobotModel` (derive_physical, damping
+    included); ~5 µs a call against ~300 µs for the broadcasting ``AcrobotModel.xdot``, measured
+    on this project's machine — it is what makes a 1e-10 DOP853 integration of a 30 s swing-up
+    take seconds rather than minutes.
+    """
+    symbolic = derivation.derive_physical()
+    field = list(symbolic.f + symbolic.g * notation.u)
+    arguments = (*notation.STATE, notation.u, *derivation.PHYSICAL_PARAMETERS)
+    return sp.lambdify(arguments, field, modules="math", cse=True)
+
+
+def scalar_xdot(params: AcrobotParams):
+    """``xdot(x1, x2, x3, x4, u) -> list`` of the derived model for ``params`` (paper convention)."""
+    field = _scalar_closed_loop_field()
+    values = tuple(getattr(params, str(symbol)) for symbol in derivation.PHYSICAL_PARAMETERS)
+
+    def xdot(x1: float, x2: float, x3: float, x4: float, u: float) -> list[float]:
+        return field(x1, x2, x3, x4, u, *values)
+
+    return xdot
+
+
+def _scalar_controller(controller: ControllerSpec):
+    fast = getattr(controller, "scalar_torque_paper", None)
+    if fast is not None:
+        return fast
+    return lambda x1, x2, x3, x4: float(controller.torque_paper(np.array([x1, x2, x3, x4])))
+
+
+def integrate_reference(
+    *,
+    params: AcrobotParams,
+    controller: ControllerSpec,
+    x0_paper: ArrayLike,
+    duration: float,
+    sample_times: ArrayLike | None = None,
+    log_period: float = 0.01,
+    torque_limit: float | None = None,
+    method: str = "DOP853",
+    rtol: float = 1e-10,
+    atol: float = 1e-10,
+    divergence_bound: float = 1e4,
+    plant_name: str = "",
+) -> ClosedLoopRun:
+    """Integrate the closed loop with ``solve_ivp`` on the derived model of ``params``.
+
+    Parameters
+    ----------
+    params : AcrobotParams
+        The simulated plant (damping included).
+    controller : ControllerSpec
+        Its ``torque_paper`` (or ``scalar_torque_paper``) law; ``torque_limit`` clips it.
+    x0_paper, duration : the initial paper state and the horizon [s]
+    sample_times : array, optional
+        Where to report the state (dense output); default every ``log_period`` and the end.
+    method, rtol, atol : solve_ivp's
+    divergence_bound : float
+        A terminal event stops the integration when any |x_i| reaches it (status "diverged").
+
+    Returns
+    -------
+    ClosedLoopRun
+        with ``extras["simulator"] = "scipy"`` and the evaluation count.
+    """
+    from scipy.integrate import solve_ivp
+
+    x0 = as_paper_state(x0_paper, name="initial state")
+    if not (math.isfinite(duration) and duration > 0):
+        raise InputError(f"duration must be positive and finite, got {duration!r} s")
+    xdot = scalar_xdot(params)
+    law = _scalar_controller(controller)
+    limit = None if torque_limit is None else float(torque_limit)
+
+    def torque(x: NDArray[np.float64]) -> float:
+        value = law(x[0], x[1], x[2], x[3])
+        return value if limit is None else min(max(value, -limit), limit)
+
+    def rhs(_time: float, x: NDArray[np.float64]) -> list[float]:
+        return xdot(x[0], x[1], x[2], x[3], torque(x))
+
+    def escaped(_time: float, x: NDArray[np.float64]) -> float:
+        return divergence_bound - float(np.max(np.abs(x)))
+
+    escaped.terminal = True
+    if sample_times is None:
+        count = int(math.floor(duration / log_period + 1e-9))
+        sample_times = np.append(np.arange(count + 1) * log_period, duration)
+        sample_times = np.unique(sample_times[sample_times <= duration])
+    sample_times = np.asarray(sample_times, dtype=float)
+    started = time.perf_counter()
+    status, message = "ok", ""
+    with np.errstate(divide="raise", invalid="raise", over="raise"):
+        try:
+            solution = solve_ivp(
+                rhs, (0.0, duration), x0, method=method, rtol=rtol, atol=atol, dense_output=True, events=escaped
+            )
+        except (FloatingPointError, ZeroDivisionError, OverflowError, ValueError) as error:
+            solution = None
+            status, message = "integrator_failed", f"integrator failed: solve_ivp raised {type(error).__name__}: {error}"
+    wall_time = time.perf_counter() - started
+    if solution is None:
+        t, x = np.array([0.0]), x0[None, :]
+    else:
+        end = float(solution.t[-1])
+        if solution.status == 1:
+            status, message = "diverged", f"diverged: the state reached |x_i| = {divergence_bound:g} at t = {end:.6g} s"
+        elif solution.status < 0:
+            status, message = "integrator_failed", f"integrator failed: solve_ivp stopped at t = {end:.6g} s: {solution.message}"
+        t = sample_times[sample_times <= end]
+        if len(t) == 0 or t[-1] < end:
+            t = np.append(t, end)
+        x = solution.sol(t).T
+    u = np.array([torque(state) for state in x])
+    return ClosedLoopRun(
+        t=t,
+        x=x,
+        u=u,
+        controller=controller.name,
+        plant=plant_name,
+        integrator=f"scipy solve_ivp {method} (rtol {rtol:g}, atol {atol:g})",
+        torque_limit=limit,
+        status=status,
+        message=message,
+        extras={
+            **dict(getattr(controller, "extras", {}) or {}),
+            "simulator": "scipy",
+            "derivative_evaluations": int(solution.nfev) if solution is not None else 0,
+            "wall_time_s": wall_time,
+        },
+    )
+
+
+def reference_for(run: ClosedLoopRun, *, plant: PlantSpec, controller: ControllerSpec, **options) -> ClosedLoopRun:
+    """The reference integration of the same plant, controller, initial state, horizon and limit.
+
+    ``plant.params`` must be known (AcrobotPlant specs always have it; URDF specs carry the
+    parameters identified from the plant). The requested horizon is the Drake run's
+    ``extras["requested_duration"]`` when present (a diverged Drake run stops early), else its
+    last time; the samples are the Drake run's times.
+    """
+    if plant.params is None:
+        raise InputError(f"plant {plant.name!r} has no parameters for the reference integration")
+    duration = float(run.extras.get("requested_duration", run.t[-1]))
+    samples = np.asarray(run.t, dtype=float)
+    if run.status == "ok":
+        sample_times = samples
+    else:
+        # Sample past the Drake run's stop, on its own period, so that both stories are complete.
+        period = float(np.median(np.diff(samples))) if len(samples) > 1 else 0.01
+        sample_times = np.unique(np.concatenate([samples, np.arange(samples[-1], duration, period), [duration]]))
+    return integrate_reference(
+        params=plant.params,
+        controller=controller,
+        x0_paper=run.x[0],
+        duration=duration,
+        sample_times=sample_times,
+        torque_limit=run.torque_limit,
+        plant_name=plant.name,
+        **options,
+    )
+
+
+@dataclass(frozen=True)
+class CrossValidation:
+    """Drake run vs reference run.
+
+    Attributes
+    ----------
+    agree : bool
+        ``same_outcome and final_state_difference <= tolerance`` (and the same status).
+    same_outcome : bool
+        Both converged, or neither did (criterion of :func:`qtoolkit.sim.metrics.summarize_run`).
+    same_status : bool
+        The same run status ("ok", "diverged", ...).
+    final_state_difference : float
+        ‖x_drake(T) − x_ref(T)‖₂ at the common final time, angle differences wrapped to (−π, π].
+    tolerance : float
+        The final-state tolerance used (:data:`FINAL_STATE_TOLERANCE` by default).
+    max_deviation : float
+        max over the common sample times of ‖x_drake − x_ref‖₂ (angles unwrapped).
+    separation_time : float or None
+        The first common sample time at which that deviation exceeds 1e-3 (None: never), a
+        measure of how long the two integrations follow the same path before chaos separates them.
+    drake, reference : RunSummary
+    explanation : str
+    """
+
+    agree: bool
+    same_outcome: bool
+    same_status: bool
+    final_state_difference: float
+    tolerance: float
+    max_deviation: float
+    separation_time: float | None
+    drake: RunSummary
+    reference: RunSummary
+    explanation: str
+
+    def as_dict(self) -> dict:
+        """JSON-ready values (without the two summaries)."""
+        return {
+            "agree": bool(self.agree),
+            "same_outcome": bool(self.same_outcome),
+            "same_status": bool(self.same_status),
+            "final_state_difference": float(self.final_state_difference),
+            "tolerance": float(self.tolerance),
+            "max_deviation": float(self.max_deviation),
+            "separation_time": None if self.separation_time is None else float(self.separation_time),
+            "reference_converged": bool(self.reference.converged),
+            "explanation": self.explanation,
+        }
+
+
+SEPARATION_THRESHOLD = 1e-3
+
+
+def cross_validate(
+    run: ClosedLoopRun,
+    reference: ClosedLoopRun,
+    *,
+    tolerance: float = FINAL_STATE_TOLERANCE,
+    ball: float = 0.1,
+    hold: float = 2.0,
+) -> CrossValidation:
+    """Compare a Drake run with the reference integration of the same closed loop."""
+    drake_summary = summarize_run(run, ball=ball, hold=hold)
+    reference_summary = summarize_run(reference, ball=ball, hold=hold)
+    common_end = min(float(run.t[-1]), float(reference.t[-1]))
+    times = np.asarray(run.t, dtype=float)
+    times = times[times <= common_end]
+    drake_x = _interpolate(run, times)
+    reference_x = _interpolate(reference, times)
+    deviation = np.linalg.norm(drake_x - reference_x, axis=1)
+    finite = np.isfinite(deviation)
+    max_deviation = float(np.max(deviation[finite])) if finite.any() else float("nan")
+    separated = np.flatnonzero(deviation > SEPARATION_THRESHOLD)
+    separation_time = float(times[separated[0]]) if len(separated) else None
+    final_difference = drake_x[-1] - reference_x[-1]
+    final_difference[:2] = wrap_angle(final_difference[:2])
+    final_norm = float(np.linalg.norm(final_difference))
+    same_outcome = drake_summary.converged == reference_summary.converged
+    same_status = run.status == reference.status
+    agree = bool(same_outcome and same_status and final_norm <= tolerance)
+    explanation = (
+        f"{'agree' if agree else 'DISAGREE'}: outcome {'same' if same_outcome else 'different'} "
+        f"(Drake {'converged' if drake_summary.converged else 'not converged'}, reference "
+        f"{'converged' if reference_summary.converged else 'not converged'}), final states "
+        f"{final_norm:.2e} apart at t = {common_end:g} s (tolerance {tolerance:g}, angles mod 2π); "
+        f"largest deviation along the way {max_deviation:.2e}"
+        + (f", paths separate by > {SEPARATION_THRESHOLD:g} at t = {separation_time:g} s" if separation_time is not None else "")
+    )
+    return CrossValidation(
+        agree=agree,
+        same_outcome=same_outcome,
+        same_status=same_status,
+        final_state_difference=final_norm,
+        tolerance=tolerance,
+        max_deviation=max_deviation,
+        separation_time=separation_time,
+        drake=drake_summary,
+        reference=reference_summary,
+        explanation=explanation,
+    )
+
+
+def _interpolate(run: ClosedLoopRun, times: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The run's states at ``times`` (exact where the samples coincide, linear otherwise)."""
+    t = np.asarray(run.t, dtype=float)
+    x = np.asarray(run.x, dtype=float)
+    return np.column_stack([np.interp(times, t, x[:, column]) for column in range(4)])

@@ -1,0 +1,21 @@
+"""Batch closed-loop simulation at scale: many initial states × gain and parameter sets at once.
+
+Layout (imports point down the list, never up):
+
+``codegen``
+    numba source generated from the toolkit's sympy expressions — the quotient law
+    (:func:`qtoolkit.method.backward.law_expression`, both angle treatments), the Spong law (the
+    algorithm of :mod:`qtoolkit.control.spong`) and the plant (:func:`qtoolkit.model.derivation.derive_physical`)
+    — assembled with ``kernel_template`` into one module per controller family, compiled once
+    and cached in the user's cache (never in the repository).
+``simulator``
+    :class:`BatchProblem` (every per-run input as an array) and :func:`simulate` (fixed-step RK4,
+    continuous or zero-order-hold control, torque limit, delay, noise, early stop), with the
+    success criterion of :mod:`qtoolkit.sim.metrics`.
+``distributed``
+    :func:`run_batch`: local on all cores by default, or chunked over a Dask cluster
+    (``scheduler=ADDRESS``), with the same results whatever the chunking.
+``doa``, ``tune``, ``robustness``
+    The studies: domain-of-attraction maps and spurious equilibria, the gain search and the
+    saturation study, the RealAIGym-style robustness table.
+"""

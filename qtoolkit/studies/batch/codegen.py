@@ -1,0 +1,590 @@
+r"""numba source generated from the toolkit's sympy expressions, compiled once and cached.
+
+Three *controller families* share one hand-written kernel (:mod:`qtoolkit.studies.batch.kernel_template`):
+
+``quotient_unwrapped``, ``quotient_wrapped``
+    u(x; k1…k4, c1…c5, g) of :func:`qtoolkit.method.backward.law_expression` on the treatment's ζ branch;
+    the wrapped family first wraps x1, x2 to (−π, π] with exactly
+    :func:`qtoolkit.core.conventions.wrap_angle`'s formula π − mod(π − x, 2π).
+``spong``
+    the energy swing-up with LQR balancing of :mod:`qtoolkit.control.spong` (Drake's algorithm),
+    expressed here with the toolkit's symbolic M, bias, gravity, damping and energy of the
+    *design* model, so every design constant is a run parameter.
+
+Every family also carries the plant: f3, f4, g3, g4 of :func:`qtoolkit.model.derivation.derive_physical`
+with its ten physical parameters (m1, m2, l1, lc1, lc2, I1, I2, g, b1, b2) as run parameters, so
+each run may simulate a different (perturbed, damped) plant. Three lane functions are generated
+per family: ``controller_torque_lane`` (zero-order hold), ``plant_terms_lane`` (zero-order hold)
+and ``closed_loop_lane`` (law and plant together, continuous control).
+
+Why generated source and hand-written sin, cos and atan (measured on this project's 2-core
+machine, numba 0.68 without SVML): a per-state loop calling libm reached 0.9 × 10⁶ RK4
+state-steps/s per core; evaluating :data:`LANES` runs in lock-step with branch-free polynomial
+sin/cos/atan lets LLVM vectorise the whole law with AVX2 (2.0 × 10⁶ per core, CPU time);
+hoisting the parameter-only subexpressions out of the stages (:func:`split_parameter_subexpressions`),
+fused multiply-adds (2.4 × 10⁶) and evaluating law and plant in one function that shares their
+trigonometry and inertia terms (``closed_loop_lane``) brought it to ≈ 3.9 × 10⁶ per core. The polynomials are Taylor
+series whose coefficients are computed exactly here (mpmath) and whose degree is chosen so that
+the truncation error is below 2⁻⁵⁶ on the reduced interval; their accuracy against numpy is
+tested (``tests/test_batch_law.py``).
+
+The generated module is written to :func:`cache_directory` (the virtual environment's, or the
+user's cache) under a name hashed from every source it depends on, and imported from there, so
+numba's ``cache=True`` keeps the compiled machine code next to it — never in the repository.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.util
+import os
+import sys
+import tempfile
+import threading
+from functools import lru_cache
+from pathlib import Path
+from types import ModuleType
+
+import sympy as sp
+from sympy.printing.pycode import PythonCodePrinter
+
+from qtoolkit.core import notation
+from qtoolkit.core.errors import ComputationFailed, InputError
+
+#: Runs evaluated in lock-step by one vectorised loop (4 doubles = one AVX2 register; 8 and 16
+#: were measured slower on this machine because the law's temporaries no longer fit in registers).
+LANES = 4
+#: The controller families (one compiled module each).
+KERNEL_FAMILIES: tuple[str, ...] = ("quotient_unwrapped", "quotient_wrapped", "spong")
+#: Plant parameters of every run, in this order (those of :data:`qtoolkit.model.derivation.PHYSICAL_PARAMETERS`).
+PLANT_PARAMETER_NAMES: tuple[str, ...] = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2", "g", "b1", "b2")
+#: Quotient-law parameters: the gains, then the design constants (see :data:`qtoolkit.method.backward.LAW_PARAMETERS`).
+QUOTIENT_PARAMETER_NAMES: tuple[str, ...] = ("k1", "k2", "k3", "k4", "c1", "c2", "c3", "c4", "c5", "g_design")
+#: Spong-law parameters: gains, switch, bound, the LQR K (1×4) and S (4×4, row-major) in Drake's
+#: θ, and the design model's physical parameters.
+SPONG_PARAMETER_NAMES: tuple[str, ...] = (
+    "k_e", "k_p", "k_d", "balancing_threshold", "torque_bound",
+    *(f"K{i}" for i in range(1, 5)),
+    *(f"S{i}{j}" for i in range(1, 5) for j in range(1, 5)),
+    *(f"{name}_design" for name in PLANT_PARAMETER_NAMES),
+)
+
+_STATE_NAMES = ("x1", "x2", "x3", "x4")
+_THIS_DIRECTORY = Path(__file__).resolve().parent
+_PACKAGE_DIRECTORY = _THIS_DIRECTORY.parents[1]
+#: The files whose content determines the generated module (its cache key).
+_SOURCES = (
+    _PACKAGE_DIRECTORY / "model" / "derivation.py",
+    _PACKAGE_DIRECTORY / "method" / "sweep.py",
+    _PACKAGE_DIRECTORY / "method" / "backward.py",
+    _PACKAGE_DIRECTORY / "method" / "zeta.py",
+    _PACKAGE_DIRECTORY / "paper" / "section3b.py",
+    _THIS_DIRECTORY / "codegen.py",
+    _THIS_DIRECTORY / "kernel_template.py",
+)
+
+
+def controller_parameter_names(family: str) -> tuple[str, ...]:
+    """The run parameters of a controller family, in kernel order."""
+    check_family(family)
+    return SPONG_PARAMETER_NAMES if family == "spong" else QUOTIENT_PARAMETER_NAMES
+
+
+def check_family(family: str) -> None:
+    """InputError unless ``family`` is one of :data:`KERNEL_FAMILIES`."""
+    if family not in KERNEL_FAMILIES:
+        raise InputError(f"unknown controller family {family!r}; expected one of {', '.join(KERNEL_FAMILIES)}")
+
+
+# -- printing sympy as vectorisable numba source ---------------------------------------------------
+
+
+class _LanePrinter(PythonCodePrinter):
+    """Python source that numba compiles to branch-free, vectorisable code.
+
+    Integer powers become products (numba's ``**`` loops), square roots ``math.sqrt`` (an LLVM
+    intrinsic), atan the polynomial ``_atan``; sin, cos and tan must have been replaced by
+    precomputed names (:func:`_replace_trigonometry`) and are refused here.
+    """
+
+    def __init__(self) -> None:
+        super().__init__({"fully_qualified_modules": True, "standard": "python3"})
+
+    def _print_Pow(self, expr: sp.Pow) -> str:  # noqa: N802 - sympy hook
+        base, exponent = expr.args
+        if exponent.is_Integer and 1 <= abs(int(exponent)) <= 8:
+            factor = self.parenthesize(base, 1000)
+            product = "*".join([factor] * abs(int(exponent)))
+            return f"({product})" if exponent > 0 else f"(1.0/({product}))"
+        if exponent == sp.Rational(1, 2):
+            return f"math.sqrt({self._print(base)})"
+        if exponent == -sp.Rational(1, 2):
+            return f"(1.0/math.sqrt({self._print(base)}))"
+        raise NotImplementedError(f"no vectorisable form for the power {expr}")
+
+    def _print_atan(self, expr: sp.atan) -> str:  # noqa: N802 - sympy hook
+        return f"_atan({self._print(expr.args[0])})"
+
+    def _print_Rational(self, expr: sp.Rational) -> str:  # noqa: N802 - sympy hook
+        return f"({float(expr)!r})"
+
+    def _print_trigonometric(self, expr: sp.Expr) -> str:
+        raise NotImplementedError(f"{expr} should have been replaced by a precomputed sin/cos pair")
+
+    _print_sin = _print_cos = _print_tan = _print_trigonometric
+
+
+def _replace_trigonometry(expressions: list[sp.Expr]) -> tuple[list[sp.Expr], list[tuple[str, str, sp.Expr]]]:
+    """Replace sin(a), cos(a), tan(a) by names of one ``_sincos(a)`` per distinct argument a."""
+    atoms = set()
+    for expression in expressions:
+        atoms |= expression.atoms(sp.sin, sp.cos, sp.tan)
+    arguments = sorted({atom.args[0] for atom in atoms}, key=sp.default_sort_key)
+    replacements: dict[sp.Expr, sp.Expr] = {}
+    pairs = []
+    for index, argument in enumerate(arguments):
+        sine, cosine = sp.Symbol(f"sin_{index}", real=True), sp.Symbol(f"cos_{index}", real=True)
+        replacements[sp.sin(argument)] = sine
+        replacements[sp.cos(argument)] = cosine
+        replacements[sp.tan(argument)] = sine / cosine
+        pairs.append((sine.name, cosine.name, argument))
+    replaced = [expression.xreplace(replacements) for expression in expressions]
+    for expression in replaced:
+        if expression.atoms(sp.sin, sp.cos, sp.tan):
+            raise NotImplementedError("nested trigonometric functions are not supported by the batch codegen")
+    return replaced, pairs
+
+
+def function_source(
+    name: str, arguments: tuple[str, ...], outputs: list[sp.Expr], *, prologue: tuple[str, ...] = ()
+) -> str:
+    """Source of ``@njit(inline="always") def name(*arguments): return outputs`` (CSE applied).
+
+    ``prologue`` lines run first (e.g. angle wrapping that rebinds an argument).
+    """
+    printer = _LanePrinter()
+    replaced, pairs = _replace_trigonometry([sp.sympify(output) for output in outputs])
+    assignments, reduced = sp.cse(replaced, symbols=sp.numbered_symbols("t"))
+    lines = [
+        '@njit(inline="always", error_model="numpy", fastmath={"contract"})',
+        f"def {name}({', '.join(arguments)}):",
+        *(f"    {line}" for line in prologue),
+    ]
+    lines += [f"    {sine}, {cosine} = _sincos({printer.doprint(argument)})" for sine, cosine, argument in pairs]
+    lines += [f"    {symbol} = {printer.doprint(value)}" for symbol, value in assignments]
+    results = ", ".join(printer.doprint(value) for value in reduced)
+    lines.append(f"    return {results}")
+    return "\n".join(lines) + "\n"
+
+
+def split_parameter_subexpressions(
+    expressions: list[sp.Expr], state: tuple[sp.Symbol, ...]
+) -> tuple[list[sp.Expr], list[tuple[sp.Symbol, sp.Expr]]]:
+    """Replace every maximal subexpression free of the state by a symbol ``q<i>``.
+
+    For a sum or product with some state-free terms, those terms are grouped into one. The
+    state-free part depends only on a run's parameters, so the kernel evaluates it once per run
+    instead of at every RK4 stage (LLVM cannot hoist it: the parameters are loads from a buffer the
+    loop writes to). Measured: about a third of the law's operations and most of its divisions
+    and square roots.
+    """
+    state_set = set(state)
+    found: dict[sp.Expr, sp.Symbol] = {}
+
+    def name(expression: sp.Expr) -> sp.Expr:
+        if expression.is_Atom:
+            return expression
+        if expression not in found:
+            found[expression] = sp.Symbol(f"q{len(found)}", real=True)
+        return found[expression]
+
+    def visit(expression):
+        if expression.is_Atom or not isinstance(expression, sp.Basic):
+            return expression
+        if not (expression.free_symbols & state_set):
+            return name(expression) if isinstance(expression, sp.Expr) else expression
+        arguments = expression.args
+        if isinstance(expression, sp.Add):
+            # Group the terms by their state-dependent factor: Σ c_i·s → (Σ c_i)·s, one invariant.
+            groups: dict[sp.Expr, list[sp.Expr]] = {}
+            constants = []
+            for term in arguments:
+                if not (term.free_symbols & state_set):
+                    constants.append(term)
+                    continue
+                factors = term.args if isinstance(term, sp.Mul) else (term,)
+                coefficient = sp.Mul(*(f for f in factors if not (f.free_symbols & state_set)))
+                varying = sp.Mul(*(f for f in factors if f.free_symbols & state_set))
+                groups.setdefault(varying, []).append(coefficient)
+            terms = []
+            for varying, coefficients in groups.items():
+                coefficient = name(sp.Add(*coefficients))
+                visited = visit(varying)
+                terms.append(visited if coefficient == 1 else sp.Mul(coefficient, visited, evaluate=False))
+            if constants:
+                terms.append(name(sp.Add(*constants)))
+            return sp.Add(*terms, evaluate=False) if len(terms) > 1 else terms[0]
+        if isinstance(expression, sp.Mul):
+            fixed = [argument for argument in arguments if not (argument.free_symbols & state_set)]
+            varying = [visit(argument) for argument in arguments if argument.free_symbols & state_set]
+            if fixed:
+                varying.append(name(sp.Mul(*fixed)))
+            return sp.Mul(*varying, evaluate=False) if len(varying) > 1 else varying[0]
+        return expression.func(*(visit(argument) for argument in arguments))
+
+    reduced = [visit(expression) for expression in expressions]
+    return reduced, [(symbol, expression) for expression, symbol in found.items()]
+
+
+def lane_function_sources(
+    name: str,
+    groups: tuple[tuple[str, tuple[str, ...]], ...],
+    outputs: list[sp.Expr],
+    *,
+    prologue: tuple[str, ...] = (),
+) -> tuple[str, int]:
+    """``name(B, <bases>, derived_base, j, x1, x2, x3, x4)`` and ``<name>_precompute(B, <bases>, derived_base, j)``.
+
+    ``groups`` pairs a base name with its parameter names: parameter i of a group, lane j, is
+    ``B[base + i * LANES + j]``. The precompute function writes the state-free subexpressions
+    (:func:`split_parameter_subexpressions`) to ``B[derived_base + i * LANES + j]`` once per run,
+    and the lane function reads them back. Reading the parameters inside the functions keeps every
+    call short: CPython 3.11 compiles calls with more than 30 arguments to ``f(*args)``, which numba
+    cannot inline. Returns the sources and the number of derived rows.
+    """
+    from qtoolkit.core import notation
+
+    reduced, derived = split_parameter_subexpressions([sp.sympify(output) for output in outputs], notation.STATE)
+    bases = tuple(base for base, _ in groups)
+    reads = tuple(f"{parameter} = B[{base} + {index} * LANES + j]"
+                  for base, parameters in groups for index, parameter in enumerate(parameters))
+    derived_reads = tuple(f"{symbol} = B[derived_base + {index} * LANES + j]" for index, (symbol, _) in enumerate(derived))
+    lane = function_source(name, ("B", *bases, "derived_base", "j", *_STATE_NAMES), reduced,
+                           prologue=(*reads, *derived_reads, *prologue))
+    printer = _LanePrinter()
+    assignments, values = sp.cse([expression for _, expression in derived], symbols=sp.numbered_symbols("p"))
+    lines = [
+        '@njit(error_model="numpy", fastmath={"contract"})',
+        f"def {name}_precompute(B, {', '.join(bases)}, derived_base, j):",
+        *(f"    {line}" for line in reads),
+        *(f"    {symbol} = {printer.doprint(value)}" for symbol, value in assignments),
+        *(f"    B[derived_base + {index} * LANES + j] = {printer.doprint(value)}" for index, value in enumerate(values)),
+        "    return",
+    ]
+    return lane + "\n\n" + "\n".join(lines) + "\n", len(derived)
+
+
+# -- the expressions --------------------------------------------------------------------------------
+
+
+def _plant_symbols():
+    from qtoolkit.model import derivation
+
+    return derivation.PHYSICAL_PARAMETERS
+
+
+def plant_terms() -> list[sp.Expr]:
+    """[f3, f4, g3, g4] of the derived plant (damping included), in x1…x4 and the physical parameters."""
+    from qtoolkit.model import derivation
+
+    symbolic = derivation.derive_physical()
+    return [symbolic.f[2], symbolic.f[3], symbolic.g[2], symbolic.g[3]]
+
+
+def quotient_law(angles: str) -> sp.Expr:
+    """u(x; k, c, g_design) on the treatment's ζ branch, the design g renamed ``g_design``."""
+    from qtoolkit.method.backward import law_expression
+
+    return law_expression(angles).xreplace({notation.g: sp.Symbol("g_design", positive=True)})
+
+
+def spong_law() -> sp.Expr:
+    r"""The Spong law of :mod:`qtoolkit.control.spong` as one expression in paper x and :data:`SPONG_PARAMETER_NAMES`.
+
+    Drake's θ = (x1 + π, x2, x3, x4); θ̄ wraps θ1 to [0, 2π) and θ2 to [−π, π) by Drake's
+    floor formula; d = θ̄ − θ°; the LQR branch −K d where dᵀ S d < threshold, else
+    (a2 b1 + y)/a3 + b2 − k_e (E − E_up) θ̇2 with y = −k_p θ2 − k_d θ̇2 (raw θ2),
+    [a1 a2; a2 a3] = M⁻¹ and b = h + φ + B q̇ of the design model; saturated to ±torque_bound.
+    """
+    from qtoolkit.model import derivation
+
+    names = {name: sp.Symbol(name, real=True) for name in SPONG_PARAMETER_NAMES}
+    design = {symbol: sp.Symbol(f"{symbol.name}_design", positive=True) for symbol in _plant_symbols()}
+    model = derivation.derive_physical()
+    x1, x2, x3, x4 = notation.STATE
+    two_pi = 2 * sp.pi
+    theta1 = x1 + sp.pi
+    wrapped_theta1 = theta1 - two_pi * sp.floor(theta1 / two_pi)
+    wrapped_theta2 = x2 - two_pi * sp.floor((x2 + sp.pi) / two_pi)
+    deviation = [wrapped_theta1 - sp.pi, wrapped_theta2, x3, x4]
+    cost = sum(
+        deviation[i] * names[f"S{i + 1}{j + 1}"] * deviation[j] for i in range(4) for j in range(4)
+    )
+    lqr = -sum(names[f"K{i + 1}"] * deviation[i] for i in range(4))
+
+    mass = model.mass_matrix.xreplace(design)
+    determinant = mass[0, 0] * mass[1, 1] - mass[0, 1] * mass[1, 0]
+    a2 = -mass[0, 1] / determinant
+    a3 = mass[0, 0] / determinant
+    bias = (model.bias + model.gravity + model.damping).xreplace(design)
+    elbow_acceleration = -names["k_p"] * x2 - names["k_d"] * x4
+    feedback_linearisation = (a2 * bias[0] + elbow_acceleration) / a3 + bias[1]
+    energy = (model.kinetic_energy + model.potential_energy).xreplace(design)
+    upright_energy = energy.subs({x1: 0, x2: 0, x3: 0, x4: 0})
+    pumping = -names["k_e"] * (energy - upright_energy) * x4
+    unsaturated = sp.Piecewise(
+        (lqr, cost < names["balancing_threshold"]), (feedback_linearisation + pumping, True)
+    )
+    bound = names["torque_bound"]
+    return sp.Piecewise((bound, unsaturated > bound), (-bound, unsaturated < -bound), (unsaturated, True))
+
+
+def _controller_expression(family: str) -> sp.Expr:
+    if family == "spong":
+        return spong_law()
+    return quotient_law(family.removeprefix("quotient_"))
+
+
+# -- the module -------------------------------------------------------------------------------------
+
+
+def _exact_constants_source() -> str:
+    """π/2 in three parts (Cody–Waite) and the Taylor polynomials, from exact arithmetic."""
+    import mpmath
+
+    with mpmath.workdps(60):
+        half_pi = mpmath.pi / 2
+
+        def head(value, bits: int) -> float:
+            mantissa, exponent = mpmath.frexp(value)
+            return float(mpmath.ldexp(mpmath.floor(mpmath.ldexp(mantissa, bits)), exponent - bits))
+
+        # 30-bit heads keep k·head exact for |k| < 2²³, i.e. |x| < 1.3e7 rad.
+        high = head(half_pi, 30)
+        middle = head(half_pi - high, 30)
+        low = float(half_pi - high - middle)
+        limit = mpmath.mpf(2) ** -56
+        quarter_pi = mpmath.pi / 4
+        sixteenth_tan = mpmath.tan(mpmath.pi / 16)
+
+        def count(error) -> int:
+            terms = 1
+            while error(terms) > limit:
+                terms += 1
+            return terms
+
+        sine_terms = count(lambda n: quarter_pi ** (2 * n) / mpmath.factorial(2 * n + 1))
+        cosine_terms = count(lambda n: quarter_pi ** (2 * n) / mpmath.factorial(2 * n))
+        atan_terms = count(lambda n: sixteenth_tan ** (2 * n) / (2 * n + 1))
+        sine = [float(mpmath.mpf(-1) ** n / mpmath.factorial(2 * n + 1)) for n in range(sine_terms)]
+        cosine = [float(mpmath.mpf(-1) ** n / mpmath.factorial(2 * n)) for n in range(cosine_terms)]
+        arctangent = [float(mpmath.mpf(-1) ** n / (2 * n + 1)) for n in range(atan_terms)]
+        two_over_pi = float(2 / mpmath.pi)
+        pi_over_2 = float(half_pi)
+
+    def horner(variable: str, coefficients: list[float]) -> str:
+        text = repr(coefficients[-1])
+        for coefficient in reversed(coefficients[:-1]):
+            text = f"({coefficient!r} + {variable}*{text})"
+        return text
+
+    return "\n".join(
+        [
+            f"_HALF_PI_HIGH = {high!r}",
+            f"_HALF_PI_MIDDLE = {middle!r}",
+            f"_HALF_PI_LOW = {low!r}",
+            f"_TWO_OVER_PI = {two_over_pi!r}",
+            f"_HALF_PI = {pi_over_2!r}",
+            "",
+            '@njit(inline="always", error_model="numpy", fastmath={"contract"})',
+            "def _sine_series(r, r2):",
+            f"    # Σ (−1)ⁿ r²ⁿ⁺¹/(2n+1)!, {sine_terms} terms",
+            f"    return r*{horner('r2', sine)}",
+            "",
+            '@njit(inline="always", error_model="numpy", fastmath={"contract"})',
+            "def _cosine_series(r2):",
+            f"    # Σ (−1)ⁿ r²ⁿ/(2n)!, {cosine_terms} terms",
+            f"    return {horner('r2', cosine)}",
+            "",
+            '@njit(inline="always", error_model="numpy", fastmath={"contract"})',
+            "def _arctangent_series(a, a2):",
+            f"    # Σ (−1)ⁿ a²ⁿ⁺¹/(2n+1), {atan_terms} terms (|a| ≤ tan(π/16))",
+            f"    return a*{horner('a2', arctangent)}",
+            "",
+        ]
+    )
+
+
+def generate_module_source(family: str) -> str:
+    """The complete source of a family's module: constants, generated functions, the kernel."""
+    check_family(family)
+    controller_names = controller_parameter_names(family)
+    plant_names = PLANT_PARAMETER_NAMES
+    controller = _controller_expression(family)
+    plant = plant_terms()
+    prologue: tuple[str, ...] = ()
+    if family == "quotient_wrapped":
+        prologue = ("x1 = _wrap_angle(x1)", "x2 = _wrap_angle(x2)")
+    controller_group = (("controller_base", controller_names),)
+    plant_group = (("plant_base", plant_names),)
+    controller_source, controller_derived = lane_function_sources(
+        "controller_torque_lane", controller_group, [controller], prologue=prologue)
+    plant_source, plant_derived = lane_function_sources("plant_terms_lane", plant_group, plant)
+    # Continuous control evaluates law and plant at the same stage state: one function shares their
+    # sines, cosines and inertia terms (for the wrapped family the plant, 2π-periodic in x1 and x2,
+    # then sees the wrapped angles too).
+    fused_source, fused_derived = lane_function_sources(
+        "closed_loop_lane", controller_group + plant_group, [controller, *plant], prologue=prologue)
+    header = [
+        f'"""Generated by qtoolkit.studies.batch.codegen for the {family!r} family; do not edit (regenerated',
+        'when any source it depends on changes)."""',
+        "import math",
+        "",
+        "import numpy as np",
+        "from numba import njit",
+        "",
+        f"FAMILY = {family!r}",
+        f"LANES = {LANES}",
+        f"CONTROLLER_PARAMETER_COUNT = {len(controller_names)}",
+        f"PLANT_PARAMETER_COUNT = {len(plant_names)}",
+        f"CONTROLLER_DERIVED_COUNT = {max(controller_derived, 1)}",
+        f"PLANT_DERIVED_COUNT = {max(plant_derived, 1)}",
+        f"FUSED_DERIVED_COUNT = {max(fused_derived, 1)}",
+        f"CONTROLLER_PARAMETER_NAMES = {controller_names!r}",
+        f"PLANT_PARAMETER_NAMES = {plant_names!r}",
+        "",
+    ]
+    pieces = [
+        "\n".join(header),
+        _exact_constants_source(),
+        _read_template_part("helpers"),
+        controller_source,
+        plant_source,
+        fused_source,
+        _read_template_part("kernel"),
+    ]
+    return "\n\n".join(pieces)
+
+
+def _read_template_part(part: str) -> str:
+    """The template's section between ``# <part> begins`` and ``# <part> ends`` markers."""
+    text = (_THIS_DIRECTORY / "kernel_template.py").read_text(encoding="utf-8")
+    begin, end = f"# ---- {part} begins ----", f"# ---- {part} ends ----"
+    start = text.index(begin) + len(begin)
+    return text[start : text.index(end)].strip("\n") + "\n"
+
+
+def cache_directory() -> Path:
+    """Where generated modules and numba's machine code live (created on demand).
+
+    Inside the active virtual environment (``<venv>/var/cache/qtoolkit-batch``) when Python runs
+    in one, else ``$XDG_CACHE_HOME/qtoolkit/batch`` (default ``~/.cache``); never the repository.
+    """
+    if sys.prefix != sys.base_prefix:
+        return Path(sys.prefix) / "var" / "cache" / "qtoolkit-batch"
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "qtoolkit" / "batch"
+
+
+def cache_key(family: str) -> str:
+    """Hash of every input of the generated module: sources, library versions, lanes, family."""
+    import llvmlite
+    import numba
+    import numpy
+
+    digest = hashlib.sha256()
+    for path in _SOURCES:
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    for text in (family, str(LANES), numba.__version__, llvmlite.__version__, sp.__version__, numpy.__version__,
+                 sys.version):
+        digest.update(text.encode())
+    return digest.hexdigest()[:16]
+
+
+_LOCK = threading.Lock()
+
+
+def _remove_other_generations(directory: Path, family: str, *, keep: str) -> None:
+    """Delete modules (and their numba caches) of the family generated from older sources."""
+    prefix = f"qtoolkit_batch_{family}_"
+    for old in directory.glob(f"{prefix}*.py"):
+        if old.stem != keep:
+            for cached in (directory / "__pycache__").glob(f"{old.stem}.*"):
+                cached.unlink(missing_ok=True)
+            old.unlink(missing_ok=True)
+
+
+@lru_cache(maxsize=None)
+def _load(family: str) -> ModuleType:
+    directory = cache_directory()
+    key = cache_key(family)
+    module_name = f"qtoolkit_batch_{family}_{key}"
+    path = directory / f"{module_name}.py"
+    if not path.exists():
+        directory.mkdir(parents=True, exist_ok=True)
+        _remove_other_generations(directory, family, keep=module_name)
+        source = generate_module_source(family)
+        # Atomic, and never replacing an existing file: numba invalidates its cache on a new mtime.
+        handle, temporary = tempfile.mkstemp(dir=directory, prefix=f".{module_name}.", suffix=".tmp")
+        try:
+            with os.fdopen(handle, "w", encoding="utf-8") as stream:
+                stream.write(source)
+            try:
+                os.link(temporary, path)
+            except FileExistsError:
+                pass
+            except OSError:  # a file system without hard links
+                if not path.exists():
+                    os.replace(temporary, path)
+        finally:
+            if os.path.exists(temporary):
+                os.unlink(temporary)
+    if not os.environ.get(_COMPILING_CHILD) and not _numba_index_exists(directory, module_name):
+        _compile_in_a_child(family)
+    spec = importlib.util.spec_from_file_location(module_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[module_name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+#: Set in the child process that compiles a family's kernels (see :func:`_compile_in_a_child`).
+_COMPILING_CHILD = "QTOOLKIT_BATCH_COMPILING_CHILD"
+
+
+def _numba_index_exists(directory: Path, module_name: str) -> bool:
+    """Whether numba has cached the compiled ``simulate_runs`` of the module."""
+    return any((directory / "__pycache__").glob(f"{module_name}.simulate_runs-*.nbi"))
+
+
+def _compile_in_a_child(family: str) -> None:
+    """Compile the family's kernels in a child process, which writes numba's cache.
+
+    numba optimises freshly compiled code and the code it loads from its cache differently, and
+    the two can differ in the last bit of a step; a chaotic run (the Spong swing-up over 30 s)
+    amplifies that into another verdict. Compiled in a child, every process runs the cache-loaded
+    code, so the same inputs give the same bits whether the cache was cold or warm.
+    """
+    import subprocess
+
+    environment = dict(os.environ, **{_COMPILING_CHILD: "1"})
+    completed = subprocess.run(
+        [sys.executable, "-c", f"from qtoolkit.studies.batch.simulator import compile_kernels; compile_kernels({family!r})"],
+        env=environment, capture_output=True, text=True,
+    )
+    if completed.returncode != 0:
+        lines = (completed.stderr.strip() or "no message").splitlines()
+        raise ComputationFailed(f"compiling the {family} batch kernel failed: {lines[-1]}")
+
+
+def kernel_module(family: str) -> ModuleType:
+    """The compiled module of a controller family (generated and cached on first use).
+
+    The module provides ``simulate_runs`` (see
+    :mod:`qtoolkit.studies.batch.kernel_template`), ``closed_loop_rates_many``,
+    ``elementary_functions_many`` and ``normal_draws`` (evaluations for tests).
+    """
+    check_family(family)
+    with _LOCK:
+        return _load(family)

@@ -1,0 +1,376 @@
+r"""Robustness in the manner of the RealAIGym acrobot robustness benchmark.
+
+Each controller is designed on the nominal Table I model (:meth:`AcrobotParams.table1`) and the
+*plant* is perturbed, one perturbation at a time (:data:`DEFAULT_PERTURBATIONS`):
+
+* model: each of m1, m2, l1, l2, lc1, lc2, I1, I2 scaled by a factor (the design keeps the
+  nominal value; l2 does not enter the equations of motion, so its rows repeat the nominal runs
+  — shown, not assumed);
+* unmodelled viscous damping b1 = b2 = b [N·m·s/rad];
+* Gaussian measurement noise on the positions x1, x2 [rad], on the velocities x3, x4 [rad/s];
+* Gaussian torque noise [N·m], a control delay [s] (a whole number of steps), a torque limit [N·m].
+
+All runs use zero-order-hold control at the integration step (the controller samples the
+measured state once per step), so that noise and delay have their meaning; the nominal level of
+every perturbation is therefore the same sampled-data closed loop. Each level is run from
+``repeats`` initial states: the hanging state (π, 0, 0, 0) itself and ``repeats − 1`` seeded
+draws around it (each component N(0, 0.05²) [rad, rad/s]), the same draws for every level and
+controller (common random numbers); noise streams differ per run (seeded from (seed, run index)).
+The success rate of a level is the fraction of its runs that meet the study's criterion; the
+*robustness score* of a controller is the mean success rate over all perturbed levels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from numpy.typing import NDArray
+
+from qtoolkit.studies.batch.distributed import Runner
+from qtoolkit.studies.batch.doa import DEFAULT_DURATION, DEFAULT_STEP, ControllerChoice
+from qtoolkit.studies.batch.simulator import IntegrationSettings, make_problem, plant_parameter_row
+from qtoolkit.studies.batch.study import ClaimCheck, Progress, announce, bars_enabled, check_grid_size
+from qtoolkit.core.conventions import PAPER_HANGING
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
+
+#: Standard deviation of the initial-state offsets of the repeats [rad, rad/s].
+INITIAL_OFFSET_STD = 0.05
+MODEL_PARAMETERS = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2")
+#: Scale factors of the model parameters: 0.5 … 1.5, denser near 1 (where the quotient law's
+#: success changes: a 10 % error in a gravity parameter already destabilises its upright).
+DEFAULT_SCALES = (0.5, 0.75, 0.9, 0.95, 0.98, 0.99, 1.0, 1.01, 1.02, 1.05, 1.1, 1.25, 1.5)
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """One perturbation family and its levels.
+
+    ``kind`` is ``"scale"`` (a model parameter multiplied by the level), ``"damping"``,
+    ``"position_noise"``, ``"velocity_noise"``, ``"torque_noise"``, ``"delay"`` or
+    ``"torque_limit"``; ``nominal`` is the level that leaves the plant unchanged.
+    """
+
+    name: str
+    kind: str
+    levels: tuple[float, ...]
+    unit: str
+    nominal: float
+
+    def __post_init__(self) -> None:
+        levels = tuple(float(level) for level in self.levels)
+        if not levels:
+            raise InputError(f"perturbation {self.name}: the list of levels is empty")
+        if any(np.isnan(level) for level in levels):
+            raise InputError(f"perturbation {self.name}: levels must be numbers")
+        object.__setattr__(self, "levels", levels)
+
+    def label(self) -> str:
+        return f"{self.name} [{self.unit}]" if self.unit else self.name
+
+
+def default_perturbations(*, quick: bool = False) -> tuple[Perturbation, ...]:
+    """The study's perturbations (quick: the nominal level and one perturbed level each)."""
+    scales = (1.0, 0.9) if quick else DEFAULT_SCALES
+    families = [Perturbation(name, "scale", scales, "× nominal", 1.0) for name in MODEL_PARAMETERS]
+    families += [
+        Perturbation("damping b1 = b2", "damping", (0.0, 0.1) if quick else (0.0, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0),
+                     "N·m·s/rad", 0.0),
+        Perturbation("position noise", "position_noise", (0.0, 0.01) if quick else (0.0, 0.001, 0.003, 0.01, 0.03, 0.1),
+                     "rad", 0.0),
+        Perturbation("velocity noise", "velocity_noise", (0.0, 0.1) if quick else (0.0, 0.01, 0.03, 0.1, 0.3, 1.0),
+                     "rad/s", 0.0),
+        Perturbation("torque noise", "torque_noise", (0.0, 1.0) if quick else (0.0, 0.1, 0.3, 1.0, 3.0, 10.0),
+                     "N·m", 0.0),
+        Perturbation("control delay", "delay", (0.0, 0.01) if quick else (0.0, 0.002, 0.004, 0.01, 0.02, 0.05, 0.1),
+                     "s", 0.0),
+        Perturbation("torque limit", "torque_limit",
+                     (np.inf, 20.0) if quick else (np.inf, 1e4, 3e3, 1e3, 300.0, 100.0, 50.0, 20.0, 10.0),
+                     "N·m", np.inf),
+    ]
+    return tuple(families)
+
+
+def initial_states(repeats: int, *, seed: int) -> NDArray[np.float64]:
+    """The hanging state and ``repeats − 1`` seeded offsets around it, shape (repeats, 4)."""
+    repeats = check_grid_size("repeats", repeats)
+    rng = np.random.default_rng([seed, 0x0B057])
+    offsets = rng.normal(0.0, INITIAL_OFFSET_STD, size=(repeats - 1, 4))
+    return np.vstack([PAPER_HANGING, PAPER_HANGING + offsets])
+
+
+@dataclass(frozen=True)
+class _RunRows:
+    plant: NDArray[np.float64]
+    limit: NDArray[np.float64]
+    measurement: NDArray[np.float64]
+    torque_noise: NDArray[np.float64]
+    delay: NDArray[np.float64]
+
+
+def _rows_for(perturbation: Perturbation, level: float, nominal: AcrobotParams) -> _RunRows:
+    plant = nominal
+    limit, measurement, torque_noise, delay = np.inf, np.zeros(4), 0.0, 0.0
+    if perturbation.kind == "scale":
+        if level <= 0:
+            raise InputError(f"{perturbation.name}: scale factors must be positive, got {level:g}")
+        try:
+            plant = nominal.replace(**{perturbation.name: getattr(nominal, perturbation.name) * level})
+        except InputError as error:
+            raise InputError(f"{perturbation.name} × {level:g} is not a valid acrobot: {error}") from None
+    elif perturbation.kind == "damping":
+        plant = nominal.replace(b1=level, b2=level)
+    elif perturbation.kind == "position_noise":
+        measurement = np.array([level, level, 0.0, 0.0])
+    elif perturbation.kind == "velocity_noise":
+        measurement = np.array([0.0, 0.0, level, level])
+    elif perturbation.kind == "torque_noise":
+        torque_noise = level
+    elif perturbation.kind == "delay":
+        delay = level
+    elif perturbation.kind == "torque_limit":
+        limit = level
+    else:
+        raise InputError(f"unknown perturbation kind {perturbation.kind!r}")
+    if perturbation.kind in ("position_noise", "velocity_noise", "torque_noise", "delay", "damping") and level < 0:
+        raise InputError(f"{perturbation.name}: levels must be non-negative, got {level:g}")
+    if perturbation.kind == "torque_limit" and level <= 0:
+        raise InputError(f"{perturbation.name}: limits must be positive, got {level:g}")
+    return _RunRows(plant_parameter_row(plant), np.array(limit), measurement, np.array(torque_noise), np.array(delay))
+
+
+@dataclass(frozen=True)
+class RobustnessStudy:
+    """Success rates per controller, perturbation and level.
+
+    ``success_rate[c][p]`` is an array over the levels of perturbation p for controller c.
+    """
+
+    controllers: tuple[ControllerChoice, ...]
+    perturbations: tuple[Perturbation, ...]
+    success_rate: tuple[tuple[NDArray[np.float64], ...], ...]
+    repeats: int
+    seed: int
+    settings: IntegrationSettings
+    claims: tuple[ClaimCheck, ...] = field(default=())
+    #: ``changes[p][l]``: whether level l of perturbation p changes the closed loop at all (a scale
+    #: of l2, which does not enter the dynamics, does not).
+    changes: tuple[NDArray[np.bool_], ...] = field(default=())
+
+    def score(self) -> NDArray[np.float64]:
+        """Per controller: the mean success rate over the levels that change the closed loop."""
+        scores = []
+        for rates in self.success_rate:
+            values = [rate for p, family in enumerate(rates) for l, rate in enumerate(family) if self.changes[p][l]]
+            scores.append(float(np.mean(values)) if values else float("nan"))
+        return np.array(scores)
+
+    def header(self) -> tuple[str, ...]:
+        return ("perturbation", "level", *(controller.label for controller in self.controllers))
+
+    def rows(self) -> list[tuple[str, ...]]:
+        """One row per (perturbation, level): the success rate of each controller."""
+        rows = []
+        for p, perturbation in enumerate(self.perturbations):
+            for l, level in enumerate(perturbation.levels):
+                level_text = "none" if not np.isfinite(level) else f"{level:g}"
+                if self.changes and not self.changes[p][l] and level != perturbation.nominal:
+                    level_text += " (plant unchanged)"
+                rows.append((perturbation.label(), level_text,
+                             *(f"{self.success_rate[c][p][l]:.2f}" for c in range(len(self.controllers)))))
+        return rows
+
+    def summary_rows(self) -> list[tuple[str, ...]]:
+        return self.rows()
+
+    def compact_header(self) -> tuple[str, ...]:
+        return ("perturbation", "levels", *(f"success: {controller.label}" for controller in self.controllers))
+
+    def compact_rows(self) -> list[tuple[str, ...]]:
+        """One row per perturbation: its levels, and each controller's success rates in the same order."""
+        rows = []
+        for p, perturbation in enumerate(self.perturbations):
+            levels = " ".join("none" if not np.isfinite(level) else f"{level:g}" for level in perturbation.levels)
+            if self.changes and not np.any(self.changes[p]):
+                levels += " (plant unchanged)"
+            rates = [" ".join(f"{rate:.2f}" for rate in self.success_rate[c][p]) for c in range(len(self.controllers))]
+            rows.append((perturbation.label(), levels, *rates))
+        return rows
+
+    def score_rows(self) -> list[tuple[str, str]]:
+        return [(controller.label, f"{score:.3f}") for controller, score in zip(self.controllers, self.score())]
+
+    def figure(self):
+        """Success rate against level, one panel per perturbation, one line per controller."""
+        from matplotlib.figure import Figure
+
+        count = len(self.perturbations)
+        columns = 4
+        rows = int(np.ceil(count / columns))
+        figure = Figure(figsize=(10.0, 2.3 * rows))
+        axes = figure.subplots(rows, columns, squeeze=False).ravel()
+        colours = ("#1f4e9c", "#6a1b9a", "#ef6c00", "#2e7d32", "#c62828")
+        for p, perturbation in enumerate(self.perturbations):
+            levels = np.asarray(perturbation.levels)
+            finite = np.isfinite(levels)
+            shown = np.where(finite, levels, np.nanmax(levels[finite]) * 3 if finite.any() else 1.0)
+            order = np.argsort(shown)
+            for c, controller in enumerate(self.controllers):
+                axes[p].plot(shown[order], self.success_rate[c][p][order], marker="o", markersize=3,
+                             color=colours[c % len(colours)], label=controller.label if p == 0 else None)
+            if perturbation.kind in ("torque_limit",) or (perturbation.kind != "scale" and np.all(shown[shown > 0] > 0)
+                                                          and shown.max() / max(shown[shown > 0].min(), 1e-300) > 50):
+                axes[p].set_xscale("symlog", linthresh=float(shown[shown > 0].min()) if np.any(shown > 0) else 1.0)
+            axes[p].set_ylim(-0.05, 1.05)
+            axes[p].set_title(perturbation.label() + (" (rightmost: none)" if not finite.all() else ""), fontsize=8)
+            axes[p].tick_params(labelsize=6)
+            axes[p].grid(True, linewidth=0.3)
+        for extra in axes[count:]:
+            extra.set_visible(False)
+        axes[0].set_ylabel("success rate", fontsize=7)
+        figure.legend(loc="lower center", ncol=len(self.controllers), fontsize=7)
+        figure.tight_layout(rect=(0, 0.05, 1, 1))
+        return figure
+
+    def arrays(self) -> dict[str, NDArray]:
+        arrays = {}
+        for p, perturbation in enumerate(self.perturbations):
+            key = perturbation.name.replace(" ", "_").replace("=", "").replace("__", "_")
+            arrays[f"levels_{key}"] = np.asarray(perturbation.levels)
+            arrays[f"success_rate_{key}"] = np.array([self.success_rate[c][p] for c in range(len(self.controllers))])
+        arrays["score"] = self.score()
+        return arrays
+
+    def as_dict(self) -> dict:
+        return {
+            "controllers": [controller.label for controller in self.controllers],
+            "repeats": self.repeats,
+            "seed": self.seed,
+            "criterion": self.settings.criterion(),
+            "score": dict(zip((controller.label for controller in self.controllers), self.score().tolist())),
+            "score_definition": "mean success rate over the levels that change the closed loop",
+            "perturbations": [
+                {"name": perturbation.name, "unit": perturbation.unit, "changes_closed_loop": self.changes[p].tolist(),
+                 "levels": [None if not np.isfinite(level) else level for level in perturbation.levels],
+                 "success_rate": {controller.label: self.success_rate[c][p].tolist()
+                                  for c, controller in enumerate(self.controllers)}}
+                for p, perturbation in enumerate(self.perturbations)
+            ],
+            "claims": [claim.as_dict() for claim in self.claims],
+        }
+
+
+def run_robustness_study(
+    *,
+    repeats: int,
+    seed: int,
+    perturbations: tuple[Perturbation, ...] | None = None,
+    controllers: tuple[ControllerChoice, ...] | None = None,
+    params: AcrobotParams | None = None,
+    step: float = DEFAULT_STEP,
+    duration: float = DEFAULT_DURATION,
+    runner: Runner | None = None,
+    progress: Progress = False,
+) -> RobustnessStudy:
+    """Every (perturbation, level, repeat) for each controller, one batch per controller."""
+    nominal = params or AcrobotParams.table1()
+    perturbations = perturbations or default_perturbations()
+    controllers = controllers or (ControllerChoice.quotient("unwrapped"), ControllerChoice.quotient("wrapped"),
+                                  ControllerChoice.spong())
+    settings = IntegrationSettings(step=step, duration=duration, control="zero_order_hold", seed=seed)
+    starts = initial_states(repeats, seed=seed)
+    levels = [(p, l, _rows_for(perturbation, level, nominal))
+              for p, perturbation in enumerate(perturbations) for l, level in enumerate(perturbation.levels)]
+    unperturbed = _RunRows(plant_parameter_row(nominal), np.array(np.inf), np.zeros(4), np.array(0.0), np.array(0.0))
+    changes = [np.zeros(len(perturbation.levels), bool) for perturbation in perturbations]
+    for p, l, rows in levels:
+        changes[p][l] = not all(np.array_equal(getattr(rows, name), getattr(unperturbed, name))
+                                for name in ("plant", "limit", "measurement", "torque_noise", "delay"))
+    count = len(levels) * repeats
+
+    def stack(name: str) -> NDArray[np.float64]:
+        return np.repeat(np.array([getattr(rows, name) for _, _, rows in levels]), repeats, axis=0)
+
+    inputs = dict(initial_states=np.tile(starts, (len(levels), 1)), plant_parameters=stack("plant"),
+                  torque_limits=stack("limit"), measurement_std=stack("measurement"), torque_std=stack("torque_noise"),
+                  delays=stack("delay"))
+    own_runner = runner is None
+    runner = runner or Runner(progress=bars_enabled(progress))
+    rates = []
+    try:
+        for controller in controllers:
+            announce(progress, f"robustness: {controller.label}, {count} runs")
+            problem = make_problem(family=controller.family, controller_parameters=controller.controller_parameters(nominal),
+                                   settings=settings, **inputs)
+            result = runner.run(problem, description=f"robustness {controller.family}")
+            success = result.converged.reshape(len(levels), repeats).mean(axis=1)
+            per_family = [np.zeros(len(perturbation.levels)) for perturbation in perturbations]
+            for (p, l, _), rate in zip(levels, success):
+                per_family[p][l] = rate
+            rates.append(tuple(per_family))
+    finally:
+        if own_runner:
+            runner.close()
+    study = RobustnessStudy(controllers=tuple(controllers), perturbations=tuple(perturbations),
+                            success_rate=tuple(rates), repeats=repeats, seed=seed, settings=settings,
+                            changes=tuple(changes))
+    return replace(study, claims=robustness_claims(study, nominal))
+
+
+def mismatch_eigenvalues(perturbation: Perturbation, nominal: AcrobotParams, gains=(10.0, 1.0, 1.0, 1.0)):
+    """Per level of a model-scale perturbation: the largest real part of the quotient closed loop's
+    eigenvalues at the upright, law designed on ``nominal``, plant perturbed (complex-step Jacobian)."""
+    from qtoolkit.studies.batch.tune import upright_eigenvalues
+
+    values = []
+    for level in perturbation.levels:
+        plant = nominal.replace(**{perturbation.name: getattr(nominal, perturbation.name) * level})
+        values.append(float(np.max(upright_eigenvalues(nominal, np.asarray(gains), plant=plant).real)))
+    return np.array(values)
+
+
+def robustness_claims(study: RobustnessStudy, nominal: AcrobotParams | None = None) -> tuple[ClaimCheck, ...]:
+    """The toolkit's robustness findings (the paper makes no robustness claim, but Sec. V states that
+    local stability holds for every positive gain set — on the nominal model)."""
+    nominal = nominal or AcrobotParams.table1()
+    scores = study.score()
+    leaders = [controller.label for controller, score in zip(study.controllers, scores) if score == np.max(scores)]
+    parts = [f"{controller.label}: score {score:.3f}" for controller, score in zip(study.controllers, scores)]
+    claims = [ClaimCheck(
+        id="robustness_comparison",
+        statement="toolkit finding (no claim in the paper): success of each controller, designed on the nominal "
+                  "Table I model, under plant perturbations, noise, delay and a torque limit",
+        verdict="holds with qualification",
+        reason="; ".join(parts) + f" (mean success over the levels that change the closed loop — l2 does not enter "
+               f"the dynamics —, {study.repeats} runs per level); most "
+               f"robust: {' and '.join(leaders)}" + (" (tied)" if len(leaders) > 1 else ""),
+    )]
+    unstable = []
+    for perturbation in study.perturbations:
+        if perturbation.kind != "scale" or perturbation.name == "l2":
+            continue
+        largest = mismatch_eigenvalues(perturbation, nominal)
+        bad = [level for level, value in zip(perturbation.levels, largest) if value > 0]
+        if bad:
+            closest = min(bad, key=lambda level: abs(level - 1.0))
+            unstable.append(f"{perturbation.name} × {closest:g} (max Re λ = "
+                            f"{largest[perturbation.levels.index(closest)]:+.3g})")
+    if unstable:
+        claims.append(ClaimCheck(
+            id="local_stability_needs_exact_model",
+            statement="locally stabilizing behaviour is guaranteed for all positive controller gains (Sec. V) — "
+                      "on the design model; toolkit check: with the plant perturbed",
+            verdict="holds with qualification",
+            reason="k = (10, 1, 1, 1): the upright of the closed loop linearised with the nominal law on a perturbed "
+                   "plant becomes unstable for the smallest tested errors " + ", ".join(unstable)
+                   + "; the law cancels the gravity constants c4, c5 exactly",
+        ))
+    return tuple(claims)
+
+
+def run_robustness_for_report(*, quick: bool, seed: int, progress: Progress) -> tuple[RobustnessStudy, dict[str, object]]:
+    """The study at the report's size (quick: two levels per perturbation, 2 repeats; full: 8 repeats, all levels)."""
+    study = run_robustness_study(repeats=2 if quick else 8, seed=seed, perturbations=default_perturbations(quick=quick),
+                                 progress=progress)
+    return study, {"robustness": study.figure()}

@@ -1,0 +1,581 @@
+r"""Many closed-loop runs at once: :class:`BatchProblem` in, :class:`BatchResult` out.
+
+A problem holds every per-run input as an array with one row per run — initial state (paper
+convention, angles unwrapped), plant parameters (:data:`~qtoolkit.studies.batch.codegen.PLANT_PARAMETER_NAMES`),
+controller parameters (gains and design constants of one controller *family*), torque limit,
+measurement and torque noise levels, control delay — plus one :class:`IntegrationSettings`. So
+gains, plant perturbations and initial states are all batch dimensions alike: build the rows
+with :func:`make_problem`, which broadcasts.
+
+Integration is classical RK4 with a fixed step (the step is justified by the verdict-change
+study of :func:`qtoolkit.studies.batch.doa.step_halving_study`). Control is explicit:
+
+``continuous``
+    u = sat(law(x)) at every RK4 stage — the closed loop a Drake diagram with a feedthrough
+    controller integrates; no noise, no delay.
+``zero_order_hold``
+    the law runs once per step on the *measured* state (x plus Gaussian noise), its command is
+    delayed by a whole number of steps, Gaussian torque noise is added, the sum is saturated, and
+    that torque is held over the step — a digital controller at the integration rate.
+
+Success criterion (the one of :func:`qtoolkit.sim.metrics.summarize_run`, stated by
+:meth:`IntegrationSettings.criterion`): with x1, x2 wrapped to (−π, π], ‖x‖₂ ≤ ``ball`` for the
+last ``hold`` seconds of the horizon. A run stops early when its state becomes non-finite
+(failure, counted), when max |x_i| exceeds ``divergence_bound`` (failure), or — clearly
+converged — when its wrapped norm falls below ``settle_ball``; it is then taken to stay inside
+the ball until the horizon (checked against full-length runs in ``tests/test_batch_sim.py``).
+
+Noise is reproducible per run whatever the chunking: each run's generator key comes from
+``numpy.random.SeedSequence([seed, run_index])`` and every draw from (key, step, channel).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from qtoolkit.studies.batch.codegen import (
+    PLANT_PARAMETER_NAMES,
+    check_family,
+    controller_parameter_names,
+    kernel_module,
+)
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
+
+ControlMode = Literal["continuous", "zero_order_hold"]
+CONTROL_MODES: tuple[ControlMode, ...] = ("continuous", "zero_order_hold")
+#: Kernel status codes, by index.
+STATUS_NAMES: tuple[str, ...] = ("not_converged", "converged", "diverged", "non_finite")
+STATUS_NOT_CONVERGED, STATUS_CONVERGED, STATUS_DIVERGED, STATUS_NON_FINITE = range(4)
+
+
+@dataclass(frozen=True)
+class IntegrationSettings:
+    """How every run of a problem is integrated and judged.
+
+    Parameters
+    ----------
+    step : float
+        RK4 step h [s] (also the control period under ``zero_order_hold``).
+    duration : float
+        Horizon T [s]; T/h must be a whole number.
+    control : {"continuous", "zero_order_hold"}
+        See the module docstring.
+    ball : float
+        Radius of the upright ball, Euclidean norm of the wrapped state [rad, rad/s].
+    hold : float
+        How long a run must end inside the ball [s].
+    settle_ball : float
+        Early stop as converged below this wrapped norm (0 disables early convergence stops).
+    divergence_bound : float
+        Early stop as diverged when max |x_i| exceeds it.
+    seed : int
+        Seed of the noise streams (ignored when no run has noise).
+    """
+
+    step: float
+    duration: float
+    control: ControlMode = "continuous"
+    ball: float = 0.1
+    hold: float = 2.0
+    settle_ball: float = 1e-3
+    divergence_bound: float = 1e4
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("step", "duration", "ball", "divergence_bound"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise InputError(f"{name} must be a positive finite number, got {value!r}")
+        for name in ("hold", "settle_ball"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise InputError(f"{name} must be a non-negative finite number, got {value!r}")
+        if self.settle_ball >= self.ball:
+            raise InputError(f"settle_ball ({self.settle_ball:g}) must be smaller than ball ({self.ball:g})")
+        if self.control not in CONTROL_MODES:
+            raise InputError(f"unknown control mode {self.control!r}; expected one of {', '.join(CONTROL_MODES)}")
+        if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
+            raise InputError(f"seed must be a non-negative integer, got {self.seed!r}")
+        steps = self.duration / self.step
+        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
+            raise InputError(f"duration {self.duration:g} s is not a whole number of steps of {self.step:g} s")
+        if self.hold > self.duration:
+            raise InputError(f"hold ({self.hold:g} s) is longer than the duration ({self.duration:g} s)")
+
+    @property
+    def step_count(self) -> int:
+        """Number of RK4 steps of a full-length run."""
+        return int(round(self.duration / self.step))
+
+    @property
+    def hold_steps(self) -> int:
+        """Steps a run must end inside the ball: ⌈hold/h⌉."""
+        return int(math.ceil(self.hold / self.step - 1e-9))
+
+    def criterion(self) -> str:
+        """The success criterion in words, with its numbers."""
+        text = (
+            f"converged: with x1, x2 taken modulo 2π (wrapped to (−π, π]), ‖x‖₂ ≤ {self.ball:g} for the "
+            f"last {self.hold:g} s of {self.duration:g} s (RK4, h = {self.step:g} s, {self.control} control)"
+        )
+        if self.settle_ball > 0:
+            text += f"; runs below ‖x‖₂ = {self.settle_ball:g} stop early as converged"
+        return text + f"; non-finite states and max |x_i| > {self.divergence_bound:g} are failures"
+
+
+def _as_rows(values: ArrayLike, width: int | None, name: str) -> NDArray[np.float64]:
+    array = np.asarray(values, dtype=float)
+    if width is None:
+        if array.ndim > 1:
+            raise InputError(f"{name} must be a number or a 1-D array, got shape {array.shape}")
+        return np.atleast_1d(array)
+    if array.ndim == 1:
+        array = array[None, :]
+    if array.ndim != 2 or array.shape[1] != width:
+        raise InputError(f"{name} must have {width} columns, got shape {np.shape(values)}")
+    return array
+
+
+@dataclass(frozen=True)
+class BatchProblem:
+    """Every input of n runs (one row each) and how to integrate them. Build with :func:`make_problem`.
+
+    Attributes
+    ----------
+    family : str
+        Controller family (:data:`qtoolkit.studies.batch.codegen.KERNEL_FAMILIES`).
+    initial_states : (n, 4)
+        Paper convention, unwrapped.
+    plant_parameters : (n, 10)
+        :data:`~qtoolkit.studies.batch.codegen.PLANT_PARAMETER_NAMES` of the simulated plant.
+    controller_parameters : (n, P)
+        :func:`~qtoolkit.studies.batch.codegen.controller_parameter_names` of the family.
+    torque_limits : (n,)
+        |u| bound [N·m] (inf: none).
+    measurement_std : (n, 4)
+        Standard deviation of the measurement noise on x1…x4 [rad, rad/s].
+    torque_std : (n,)
+        Standard deviation of the torque noise [N·m].
+    delay_steps : (n,)
+        Control delay in steps.
+    run_indices : (n,)
+        Each run's index in the whole study (its noise stream; chunk-independent).
+    settings : IntegrationSettings
+    """
+
+    family: str
+    initial_states: NDArray[np.float64]
+    plant_parameters: NDArray[np.float64]
+    controller_parameters: NDArray[np.float64]
+    torque_limits: NDArray[np.float64]
+    measurement_std: NDArray[np.float64]
+    torque_std: NDArray[np.float64]
+    delay_steps: NDArray[np.int64]
+    run_indices: NDArray[np.int64]
+    settings: IntegrationSettings
+
+    @property
+    def size(self) -> int:
+        """Number of runs."""
+        return int(self.initial_states.shape[0])
+
+    def subset(self, start: int, stop: int) -> "BatchProblem":
+        """Runs start … stop − 1 (their run indices kept, so their noise streams are unchanged)."""
+        take = slice(start, stop)
+        return replace(
+            self,
+            initial_states=self.initial_states[take],
+            plant_parameters=self.plant_parameters[take],
+            controller_parameters=self.controller_parameters[take],
+            torque_limits=self.torque_limits[take],
+            measurement_std=self.measurement_std[take],
+            torque_std=self.torque_std[take],
+            delay_steps=self.delay_steps[take],
+            run_indices=self.run_indices[take],
+        )
+
+    @property
+    def has_noise(self) -> bool:
+        """Whether any run draws noise."""
+        return bool(np.any(self.measurement_std > 0) or np.any(self.torque_std > 0))
+
+
+def plant_parameter_row(params: AcrobotParams) -> NDArray[np.float64]:
+    """The kernel's plant-parameter row of ``params`` (:data:`PLANT_PARAMETER_NAMES` order)."""
+    if not isinstance(params, AcrobotParams):
+        raise InputError(f"plant parameters must be AcrobotParams, got {type(params).__name__}")
+    return np.array([getattr(params, name) for name in PLANT_PARAMETER_NAMES])
+
+
+def quotient_family(angles: str) -> str:
+    """The kernel family of the quotient law with an angle treatment."""
+    from qtoolkit.method.backward import _check_treatment
+
+    _check_treatment(angles)
+    return f"quotient_{angles}"
+
+
+def quotient_controller_parameters(design: AcrobotParams, gains: ArrayLike) -> NDArray[np.float64]:
+    """Rows (k1…k4, c1…c5, g) for gain sets ``gains`` of shape (4,) or (m, 4), design ``design``.
+
+    Raises InputError for non-positive gains or a design for which the law is undefined.
+    """
+    from qtoolkit.method.backward import check_gains, law_singularities
+
+    problems = law_singularities(design)
+    if problems:
+        raise InputError("the quotient law is undefined for these parameters: " + "; ".join(problems))
+    gains = _as_rows(gains, 4, "gains")
+    for row in gains:
+        check_gains(row)
+    constants = np.array([*design.lumped_constants(), design.g])
+    return np.hstack([gains, np.broadcast_to(constants, (len(gains), 6))])
+
+
+def spong_controller_parameters(design: AcrobotParams, controller_parameters=None) -> NDArray[np.float64]:
+    """The Spong row: gains, threshold, bound, LQR K and S (Drake's, via :func:`qtoolkit.control.spong.balancing_lqr`), design.
+
+    ``controller_parameters`` defaults to Drake's (:meth:`qtoolkit.control.spong.SpongControllerParameters.drake_default`).
+    """
+    from qtoolkit.control.spong import SpongControllerParameters, balancing_lqr
+
+    if controller_parameters is None:
+        controller_parameters = SpongControllerParameters.drake_default()
+    lqr = balancing_lqr(design, controller_parameters)
+    row = np.concatenate(
+        [
+            [controller_parameters.k_e, controller_parameters.k_p, controller_parameters.k_d,
+             controller_parameters.balancing_threshold, controller_parameters.torque_bound],
+            np.asarray(lqr.K, dtype=float).reshape(4),
+            np.asarray(lqr.S, dtype=float).reshape(16),
+            plant_parameter_row(design),
+        ]
+    )
+    return row[None, :]
+
+
+def make_problem(
+    *,
+    family: str,
+    initial_states: ArrayLike,
+    plant_parameters: ArrayLike,
+    controller_parameters: ArrayLike,
+    settings: IntegrationSettings,
+    torque_limits: ArrayLike = np.inf,
+    measurement_std: ArrayLike = 0.0,
+    torque_std: ArrayLike = 0.0,
+    delays: ArrayLike = 0.0,
+    run_indices: ArrayLike | None = None,
+) -> BatchProblem:
+    """Broadcast per-run inputs to n rows and validate them.
+
+    Every argument is either one row (shared by all runs) or n rows. ``measurement_std`` is a
+    number (all four components), two numbers (positions, velocities) or four, per run or shared.
+    ``delays`` are in seconds and must be whole multiples of the step. ``run_indices`` default
+    to 0 … n − 1.
+    """
+    check_family(family)
+    if not isinstance(settings, IntegrationSettings):
+        raise InputError("settings must be IntegrationSettings")
+    states = _as_rows(initial_states, 4, "initial states")
+    plants = _as_rows(plant_parameters, len(PLANT_PARAMETER_NAMES), "plant parameters")
+    controllers = _as_rows(controller_parameters, len(controller_parameter_names(family)), "controller parameters")
+    limits = _as_rows(torque_limits, None, "torque limits")
+    torque_noise = _as_rows(torque_std, None, "torque noise")
+    delay_seconds = _as_rows(delays, None, "delays")
+    noise = np.asarray(measurement_std, dtype=float)
+    if noise.ndim == 0:
+        noise = np.full((1, 4), float(noise))
+    elif noise.shape[-1] == 2:
+        noise = np.repeat(noise.reshape(-1, 2), 2, axis=1)
+    noise = _as_rows(noise, 4, "measurement noise")
+    lengths = {len(array) for array in (states, plants, controllers, limits, torque_noise, delay_seconds, noise)}
+    lengths.discard(1)
+    if len(lengths) > 1:
+        raise InputError(f"per-run inputs have inconsistent numbers of rows: {sorted(lengths)}")
+    count = lengths.pop() if lengths else 1
+
+    def rows(array: NDArray) -> NDArray:
+        return np.ascontiguousarray(np.broadcast_to(array, (count, *array.shape[1:])))
+
+    states, plants, controllers, noise = rows(states), rows(plants), rows(controllers), rows(noise)
+    limits, torque_noise, delay_seconds = rows(limits), rows(torque_noise), rows(delay_seconds)
+    if not np.all(np.isfinite(states)):
+        raise InputError("initial states must be finite")
+    if not np.all(np.isfinite(plants)) or not np.all(np.isfinite(controllers)):
+        raise InputError("plant and controller parameters must be finite")
+    if np.any(np.isnan(limits)) or np.any(limits <= 0):
+        raise InputError("torque limits must be positive (inf for none)")
+    if not (np.all(np.isfinite(noise)) and np.all(noise >= 0) and np.all(np.isfinite(torque_noise))
+            and np.all(torque_noise >= 0)):
+        raise InputError("noise levels must be finite and non-negative")
+    if not np.all(np.isfinite(delay_seconds)) or np.any(delay_seconds < 0):
+        raise InputError("control delays must be finite and non-negative")
+    delay_steps = np.round(delay_seconds / settings.step)
+    if np.any(np.abs(delay_steps * settings.step - delay_seconds) > 1e-9 * max(1.0, float(np.max(delay_seconds)))):
+        raise InputError(f"control delays must be whole multiples of the step {settings.step:g} s")
+    if settings.control == "continuous" and (np.any(noise > 0) or np.any(torque_noise > 0) or np.any(delay_steps > 0)):
+        raise InputError("noise and delay need zero_order_hold control (continuous control has no sampling)")
+    if run_indices is None:
+        indices = np.arange(count, dtype=np.int64)
+    else:
+        indices = np.asarray(run_indices, dtype=np.int64).reshape(-1)
+        if len(indices) != count or np.any(indices < 0):
+            raise InputError(f"run_indices must be {count} non-negative integers")
+    return BatchProblem(
+        family=family,
+        initial_states=states,
+        plant_parameters=plants,
+        controller_parameters=controllers,
+        torque_limits=limits,
+        measurement_std=noise,
+        torque_std=torque_noise,
+        delay_steps=delay_steps.astype(np.int64),
+        run_indices=indices,
+        settings=settings,
+    )
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Outcomes of n runs, in the problem's order.
+
+    Attributes
+    ----------
+    status : (n,) int8
+        Index into :data:`STATUS_NAMES`.
+    final_states : (n, 4)
+        Last state, paper convention, unwrapped.
+    steps_taken : (n,)
+        RK4 steps integrated (fewer than ``settings.step_count`` after an early stop).
+    entry_steps : (n,)
+        Step from which the run stays inside the ball (−1: not inside at its end).
+    peak_torque, peak_x3, peak_x4 : (n,)
+        max |u| over the step starts [N·m]; max |x3|, |x4| over the steps [rad/s].
+    torque_squared_integral : (n,)
+        Σ u(t_k)² h [N²·m²·s] (left Riemann sum over the steps taken).
+    run_indices : (n,)
+    family : str
+    settings : IntegrationSettings
+    """
+
+    status: NDArray[np.int8]
+    final_states: NDArray[np.float64]
+    steps_taken: NDArray[np.int64]
+    entry_steps: NDArray[np.int64]
+    peak_torque: NDArray[np.float64]
+    peak_x3: NDArray[np.float64]
+    peak_x4: NDArray[np.float64]
+    torque_squared_integral: NDArray[np.float64]
+    run_indices: NDArray[np.int64]
+    family: str
+    settings: IntegrationSettings
+    extras: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def size(self) -> int:
+        """Number of runs."""
+        return int(len(self.status))
+
+    @property
+    def converged(self) -> NDArray[np.bool_]:
+        """Whether each run meets the success criterion."""
+        return self.status == STATUS_CONVERGED
+
+    @property
+    def success_fraction(self) -> float:
+        """Fraction of runs that converged."""
+        return float(np.mean(self.converged)) if self.size else float("nan")
+
+    @property
+    def time_to_upright(self) -> NDArray[np.float64]:
+        """Time from which a converged run stays inside the ball [s] (NaN for the others)."""
+        return np.where(self.converged, self.entry_steps * self.settings.step, np.nan)
+
+    @property
+    def peak_velocity(self) -> NDArray[np.float64]:
+        """max(peak |x3|, peak |x4|) [rad/s]."""
+        return np.maximum(self.peak_x3, self.peak_x4)
+
+    @property
+    def state_steps(self) -> int:
+        """Total RK4 state-steps integrated."""
+        return int(np.sum(self.steps_taken))
+
+    def counts(self) -> dict[str, int]:
+        """How many runs ended with each status."""
+        return {name: int(np.sum(self.status == code)) for code, name in enumerate(STATUS_NAMES)}
+
+    def arrays(self) -> dict[str, NDArray]:
+        """The per-run arrays by name (for npz files and comparisons)."""
+        return {
+            "status": self.status,
+            "final_states": self.final_states,
+            "steps_taken": self.steps_taken,
+            "entry_steps": self.entry_steps,
+            "peak_torque": self.peak_torque,
+            "peak_x3": self.peak_x3,
+            "peak_x4": self.peak_x4,
+            "torque_squared_integral": self.torque_squared_integral,
+            "run_indices": self.run_indices,
+        }
+
+    def take(self, selection: ArrayLike) -> "BatchResult":
+        """The runs selected by an index array or a boolean mask."""
+        return replace(self, **{name: values[selection] for name, values in self.arrays().items()})
+
+    @classmethod
+    def concatenate(cls, parts: list["BatchResult"]) -> "BatchResult":
+        """Join results of consecutive chunks of one problem (order kept)."""
+        if not parts:
+            raise InputError("nothing to concatenate")
+        first = parts[0]
+        joined = {name: np.concatenate([part.arrays()[name] for part in parts]) for name in first.arrays()}
+        return cls(**joined, family=first.family, settings=first.settings)
+
+
+def noise_keys(seed: int, run_indices: NDArray[np.int64]) -> NDArray[np.uint64]:
+    """Each run's noise key, from ``SeedSequence([seed, run_index])`` (independent of chunking)."""
+    return np.array(
+        [np.random.SeedSequence([int(seed), int(index)]).generate_state(1, np.uint64)[0] for index in run_indices],
+        dtype=np.uint64,
+    )
+
+
+def _kernel_array(values: ArrayLike, dtype) -> NDArray:
+    """A fresh, writable, C-ordered copy: numba compiles (and caches) one machine-code version per
+    array type, and read-only or strided views would each be a new type (a new 20-s compile)."""
+    return np.array(values, dtype=dtype, order="C", copy=True)
+
+
+def available_cores() -> int:
+    """Cores this process may run on."""
+    import os
+
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+#: Runs per thread-pool task: small enough to balance early stops, large enough that the ~50 µs
+#: of a task is nothing next to its thousands of RK4 steps.
+TASK_RUNS = 32
+_POOL = None
+_POOL_LOCK = threading.Lock()
+
+
+def _pool(threads: int):
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None or _POOL._max_workers != threads:
+            from concurrent.futures import ThreadPoolExecutor
+
+            if _POOL is not None:
+                _POOL.shutdown(wait=True)
+            _POOL = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="qtoolkit-batch")
+        return _POOL
+
+
+def simulate(problem: BatchProblem, *, threads: int | None = None) -> BatchResult:
+    """Integrate every run of ``problem``.
+
+    Parameters
+    ----------
+    problem : BatchProblem
+    threads : int, optional
+        Threads running the compiled kernel (it releases the GIL) on slices of :data:`TASK_RUNS`
+        runs, handed out as threads become free (early stops make runs unequal). Default: every
+        available core; 1 runs on the calling thread (Dask worker threads parallelise themselves).
+    """
+    threads = available_cores() if threads is None else int(threads)
+    if threads < 1:
+        raise InputError(f"threads must be at least 1, got {threads}")
+    kernel = kernel_module(problem.family).simulate_runs
+    count = problem.size
+    settings = problem.settings
+    keys = noise_keys(settings.seed, problem.run_indices) if problem.has_noise else np.zeros(count, np.uint64)
+    inputs = [
+        *(_kernel_array(values, float) for values in (
+            problem.initial_states, problem.plant_parameters, problem.controller_parameters, problem.torque_limits,
+            problem.measurement_std, problem.torque_std)),
+        _kernel_array(problem.delay_steps, np.int64), _kernel_array(keys, np.uint64),
+    ]
+    scalars = (float(settings.step), int(settings.step_count), settings.control == "zero_order_hold",
+               float(settings.ball), int(settings.hold_steps), float(settings.settle_ball),
+               float(settings.divergence_bound))
+    outputs = {
+        "status": np.zeros(count, np.int8),
+        "final_states": np.zeros((count, 4)),
+        "steps_taken": np.zeros(count, np.int64),
+        "entry_steps": np.zeros(count, np.int64),
+        "peak_torque": np.zeros(count),
+        "peak_x3": np.zeros(count),
+        "peak_x4": np.zeros(count),
+        "torque_squared_integral": np.zeros(count),
+    }
+
+    def run(start: int, stop: int) -> None:
+        # Slices along the first axis stay C-contiguous views: the kernel writes into the outputs.
+        kernel(*(array[start:stop] for array in inputs), *scalars, *(array[start:stop] for array in outputs.values()))
+
+    if count and (threads == 1 or count <= TASK_RUNS):
+        run(0, count)
+    elif count:
+        futures = [_pool(threads).submit(run, start, min(start + TASK_RUNS, count))
+                   for start in range(0, count, TASK_RUNS)]
+        try:
+            for future in futures:
+                future.result()
+        except BaseException:  # Ctrl-C included: drop what has not started, let the rest finish
+            for future in futures:
+                future.cancel()
+            raise
+    return BatchResult(**outputs, run_indices=problem.run_indices.copy(), family=problem.family, settings=settings)
+
+
+def closed_loop_rates(
+    family: str,
+    states: ArrayLike,
+    *,
+    plant_parameters: ArrayLike,
+    controller_parameters: ArrayLike,
+    torque_limits: ArrayLike = np.inf,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(ẋ, u) of the continuous closed loop at paper states (n, 4), through the kernel's lane code.
+
+    Unlike a simulation, the states may be non-finite (to check what the law does with them).
+    """
+    states = _as_rows(states, 4, "states")
+    settings = IntegrationSettings(step=1.0, duration=1.0, hold=0.0, settle_ball=0.0)
+    problem = make_problem(
+        family=family, initial_states=np.zeros_like(states), plant_parameters=plant_parameters,
+        controller_parameters=controller_parameters, torque_limits=torque_limits, settings=settings,
+    )
+    module = kernel_module(family)
+    return module.closed_loop_rates_many(
+        *(_kernel_array(values, float) for values in (
+            states, problem.plant_parameters, problem.controller_parameters, problem.torque_limits))
+    )
+
+
+def compile_kernels(family: str) -> None:
+    """Compile (and so cache) the family's kernel entry points with the argument types
+    :func:`simulate` and :func:`closed_loop_rates` pass (run in a child by
+    :func:`qtoolkit.studies.batch.codegen.kernel_module` on a cold cache)."""
+    params = AcrobotParams.table1()
+    controller = (spong_controller_parameters(params) if family == "spong"
+                  else quotient_controller_parameters(params, (1.0, 1.0, 1.0, 1.0)))
+    states = np.zeros((1, 4))
+    settings = IntegrationSettings(step=0.5, duration=1.0, hold=0.0, settle_ball=0.0)
+    problem = make_problem(family=family, initial_states=states, plant_parameters=plant_parameter_row(params),
+                           controller_parameters=controller, settings=settings)
+    simulate(problem, threads=1)
+    closed_loop_rates(family, states, plant_parameters=plant_parameter_row(params), controller_parameters=controller)
