@@ -17,7 +17,7 @@ import pytest
 from pypdf import PdfReader
 
 from qtoolkit.report import registry
-from qtoolkit.report.blocks import VERDICTS
+from qtoolkit.core.verdicts import VERDICTS
 from qtoolkit.report.builder import build_report
 
 pytestmark = pytest.mark.slow

@@ -10,8 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal, Union
 
-Verdict = Literal["holds", "fails", "holds with qualification"]
-VERDICTS: tuple[Verdict, ...] = ("holds", "fails", "holds with qualification")
+from qtoolkit.core.verdicts import ClaimCheck
 
 
 @dataclass(frozen=True)
@@ -77,22 +76,11 @@ Block = Union[Heading, Text, Table, Figure, Math, Anchor, PageBreak]
 
 
 @dataclass(frozen=True)
-class Claim:
-    """One checkable claim of the paper with the toolkit's verdict.
+class Claim(ClaimCheck):
+    """A :class:`~qtoolkit.core.verdicts.ClaimCheck` placed in the report: ``anchor`` names the
+    :class:`Anchor` where the evidence is (its page is printed in the summary table)."""
 
-    ``anchor`` names the :class:`Anchor` where the evidence is (its page is printed in the
-    summary table).
-    """
-
-    id: str
-    statement: str
-    verdict: Verdict
-    reason: str
     anchor: str
-
-    def __post_init__(self) -> None:
-        if self.verdict not in VERDICTS:
-            raise ValueError(f"claim {self.id}: verdict {self.verdict!r} is not one of {VERDICTS}")
 
 
 @dataclass

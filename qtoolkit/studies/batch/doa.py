@@ -39,7 +39,8 @@ from qtoolkit.studies.batch.simulator import (
     quotient_family,
     spong_controller_parameters,
 )
-from qtoolkit.studies.batch.study import ClaimCheck, Progress, announce, bars_enabled, check_grid_size, check_range
+from qtoolkit.core.verdicts import ClaimCheck
+from qtoolkit.studies.batch.study import Progress, announce, bars_enabled, check_grid_size, check_range
 from qtoolkit.core.conventions import PAPER_HANGING, wrap_paper_angles
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams

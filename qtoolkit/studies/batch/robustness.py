@@ -30,7 +30,8 @@ from numpy.typing import NDArray
 from qtoolkit.studies.batch.distributed import Runner
 from qtoolkit.studies.batch.doa import DEFAULT_DURATION, DEFAULT_STEP, ControllerChoice
 from qtoolkit.studies.batch.simulator import IntegrationSettings, make_problem, plant_parameter_row
-from qtoolkit.studies.batch.study import ClaimCheck, Progress, announce, bars_enabled, check_grid_size
+from qtoolkit.core.verdicts import ClaimCheck
+from qtoolkit.studies.batch.study import Progress, announce, bars_enabled, check_grid_size
 from qtoolkit.core.conventions import PAPER_HANGING
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams

@@ -1,4 +1,4 @@
-"""Pieces every batch study shares: claim verdicts, progress, atomic output files.
+"""Pieces every batch study shares: progress, grid and range checks, atomic output files.
 
 A study's progress is either ``True`` / ``False`` (tqdm bars on stderr, for the CLI) or a
 callable taking one line (the report's progress sink, which gets one line per batch instead).
@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Union
 
@@ -19,37 +18,6 @@ from qtoolkit.core.files import atomic_output_path, write_atomically
 from qtoolkit.core.files import write_figure as save_figure
 
 Progress = Union[bool, Callable[[str], None], None]
-#: The verdicts a claim can get (the report's vocabulary).
-VERDICTS = ("holds", "fails", "holds with qualification")
-
-
-@dataclass(frozen=True)
-class ClaimCheck:
-    """A claim of the paper and the verdict computed for it.
-
-    Attributes
-    ----------
-    id : str
-        Short key, e.g. ``"doa_enlarged_by_gains"``.
-    statement : str
-        The claim, quoted or paraphrased with its place in the paper.
-    verdict : {"holds", "fails", "holds with qualification"}
-    reason : str
-        The computed evidence, with its numbers.
-    """
-
-    id: str
-    statement: str
-    verdict: str
-    reason: str
-
-    def __post_init__(self) -> None:
-        if self.verdict not in VERDICTS:
-            raise ValueError(f"claim {self.id}: verdict {self.verdict!r} is not one of {VERDICTS}")
-
-    def as_dict(self) -> dict[str, str]:
-        """JSON-ready."""
-        return {"id": self.id, "statement": self.statement, "verdict": self.verdict, "reason": self.reason}
 
 
 def bars_enabled(progress: Progress) -> bool:

@@ -44,7 +44,8 @@ from qtoolkit.studies.batch.simulator import (
     plant_parameter_row,
     quotient_controller_parameters,
 )
-from qtoolkit.studies.batch.study import ClaimCheck, Progress, announce, bars_enabled, check_grid_size, check_range
+from qtoolkit.core.verdicts import ClaimCheck
+from qtoolkit.studies.batch.study import Progress, announce, bars_enabled, check_grid_size, check_range
 from qtoolkit.core.conventions import PAPER_HANGING
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
