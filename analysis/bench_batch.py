@@ -7,7 +7,7 @@ Measured in one run: closed-loop RK4 state-steps per second of the batch simulat
 unwrapped, continuous control, both cores, early stops off); of a plain numpy-vectorised RK4 of
 the same law (``QuotientLaw.torque`` + ``AcrobotModel.xdot``, 4096 states at once); of scipy ``solve_ivp`` per
 trajectory (``qtoolkit.sim.reference``, DOP853, rtol = atol = 1e-10) and of the Drake
-diagram per trajectory (``qtoolkit.sim.closed_loop``, runge_kutta3, accuracy 1e-9). The two adaptive
+diagram per trajectory (``qtoolkit.sim.simulation``, runge_kutta3, accuracy 1e-9). The two adaptive
 integrators take their own steps, so their figure is *RK4-equivalent*: simulated seconds per wall
 second divided by the batch step (how fast they cover the same simulated time). Last, the wall
 time of a 100 × 100 domain-of-attraction map over 30 s at the justified step, early stops on.
@@ -25,17 +25,13 @@ import time
 
 import numpy as np
 
-from qtoolkit.studies.batch.doa import DEFAULT_STEP, ControllerChoice, StateSlice, default_settings, doa_map
-from qtoolkit.studies.batch.simulator import (
-    IntegrationSettings,
-    make_problem,
-    plant_parameter_row,
-    quotient_controller_parameters,
-    simulate,
-)
+from qtoolkit.control.registry import ControllerChoice
 from qtoolkit.core.params import AcrobotParams
-
-GAINS = (10.0, 1.0, 1.0, 1.0)
+from qtoolkit.core.sampling import sample_paper_states
+from qtoolkit.paper.section4 import GAINS_AS_PRINTED
+from qtoolkit.studies.batch.doa import StateSlice, doa_map
+from qtoolkit.studies.batch.simulator import IntegrationSettings, available_cores, choice_problem, simulate
+from qtoolkit.studies.batch.study import DEFAULT_STEP, default_settings
 
 
 def _cpu_model() -> str:
@@ -49,17 +45,21 @@ def _cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
+#: Seeds of the benchmark's initial states (batch runs, single trajectories): fixed, so that every
+#: run of the benchmark times the same work.
+BATCH_SEED = 1
+TRAJECTORY_SEED = 2
+
+
 def _initial_states(count: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return np.column_stack([rng.uniform(-np.pi, np.pi, (count, 2)), np.zeros((count, 2))])
+    """Angles uniform over the circle, at rest."""
+    return sample_paper_states(count, seed=seed, rate_scale=0.0, rates="uniform")[0]
 
 
-def bench_batch(params: AcrobotParams, *, runs: int, duration: float, family: str) -> dict:
+def bench_batch(params: AcrobotParams, *, runs: int, duration: float, controller: ControllerChoice) -> dict:
     settings = IntegrationSettings(step=DEFAULT_STEP, duration=duration, settle_ball=0.0, hold=0.0)
-    controller = (quotient_controller_parameters(params, GAINS) if family.startswith("quotient")
-                  else ControllerChoice.spong().controller_parameters(params))
-    problem = make_problem(family=family, initial_states=_initial_states(runs, 1), plant_parameters=plant_parameter_row(params),
-                           controller_parameters=controller, settings=settings)
+    problem = choice_problem(controller, design=params, initial_states=_initial_states(runs, BATCH_SEED),
+                             settings=settings)
     simulate(problem.subset(0, 8))  # compile or load from the cache
     started = time.perf_counter()
     result = simulate(problem)
@@ -71,9 +71,9 @@ def bench_numpy(params: AcrobotParams, *, runs: int, steps: int) -> dict:
     from qtoolkit.method.backward import QuotientLaw
     from qtoolkit.model.dynamics import AcrobotModel
 
-    law = QuotientLaw(params, GAINS, angles="unwrapped")
+    law = QuotientLaw(params, GAINS_AS_PRINTED, angles="unwrapped")
     model = AcrobotModel(params)
-    x = _initial_states(runs, 1)
+    x = _initial_states(runs, BATCH_SEED)
     h = DEFAULT_STEP
 
     def rates(state):
@@ -94,15 +94,16 @@ def bench_numpy(params: AcrobotParams, *, runs: int, steps: int) -> dict:
 def bench_trajectories(kind: str, params: AcrobotParams, *, count: int, duration: float) -> dict:
     from qtoolkit.control.quotient import QuotientControllerSpec
 
-    controller = QuotientControllerSpec(params, GAINS, angles="unwrapped")
-    states = _initial_states(count, 2)
+    controller = QuotientControllerSpec(params, GAINS_AS_PRINTED, angles="unwrapped")
+    states = _initial_states(count, TRAJECTORY_SEED)
     if kind == "scipy":
         from qtoolkit.sim.reference import integrate_reference
 
         def one(x0):
             return integrate_reference(params=params, controller=controller, x0_paper=x0, duration=duration)
     else:
-        from qtoolkit.sim.closed_loop import plant_from_params, simulate_closed_loop
+        from qtoolkit.robots.registry import plant_from_params
+        from qtoolkit.sim.simulation import simulate_closed_loop
 
         plant = plant_from_params(params, name="table1")
 
@@ -121,7 +122,7 @@ def bench_trajectories(kind: str, params: AcrobotParams, *, count: int, duration
 
 
 def bench_doa(params: AcrobotParams) -> dict:
-    controller = ControllerChoice.quotient("unwrapped", GAINS)
+    controller = ControllerChoice.quotient("unwrapped", GAINS_AS_PRINTED)
     settings = default_settings()
     doa_map(controller=controller, state_slice=StateSlice.angles(2), params=params, settings=settings)
     started = time.perf_counter()
@@ -138,13 +139,11 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     import numba
 
-    from qtoolkit.studies.batch.simulator import available_cores
-
     params = AcrobotParams.table1()
     load_before = os.getloadavg()
-    batch = bench_batch(params, runs=args.runs, duration=3.0, family="quotient_unwrapped")
-    wrapped = bench_batch(params, runs=args.runs, duration=3.0, family="quotient_wrapped")
-    spong = bench_batch(params, runs=args.runs, duration=3.0, family="spong")
+    batch = bench_batch(params, runs=args.runs, duration=3.0, controller=ControllerChoice.quotient("unwrapped"))
+    wrapped = bench_batch(params, runs=args.runs, duration=3.0, controller=ControllerChoice.quotient("wrapped"))
+    spong = bench_batch(params, runs=args.runs, duration=3.0, controller=ControllerChoice.spong())
     numpy_figures = bench_numpy(params, runs=args.runs, steps=20)
     scipy_figures = bench_trajectories("scipy", params, count=3, duration=3.0)
     drake_figures = bench_trajectories("drake", params, count=3, duration=3.0)

@@ -5,45 +5,34 @@ Spong controller equals Drake's, written to a folder (table, JSON, SVG figures).
     python analysis/comparison.py --duration 10 --plants drake --workers 2
     python analysis/comparison.py --equality-only
 
-A thin script over :func:`qtoolkit.studies.comparison.spong_equality_study` and
-:func:`qtoolkit.studies.comparison.run_comparison` (``qtoolkit compare`` prints the same table).
+A thin script over :func:`qtoolkit.studies.comparison.spong_equality.spong_equality_study` and
+:func:`qtoolkit.studies.comparison.runner.run_comparison` (``qtoolkit compare`` prints the same table).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import tempfile
 from pathlib import Path
 
-from qtoolkit.studies.comparison import (
-    COMPARISON_PLANTS,
-    DEFAULT_DURATION,
-    comparison_figures,
-    format_table,
-    run_comparison,
-    spong_equality_study,
-    write_figures,
-)
-from qtoolkit.core.files import check_writable_directory
 from qtoolkit.core.errors import InputError
-
-
-def _write_text(path: Path, text: str) -> None:
-    handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(handle, "w", encoding="utf-8") as stream:
-        stream.write(text)
-    os.replace(temporary, path)
+from qtoolkit.core.files import check_writable_directory, write_atomically
+from qtoolkit.studies.comparison.figures import comparison_figures, write_figures
+from qtoolkit.studies.comparison.plan import COMPARISON_PLANTS, DEFAULT_DURATION
+from qtoolkit.studies.comparison.runner import run_comparison
+from qtoolkit.studies.comparison.spong_equality import EQUALITY_STATES, spong_equality_study
+from qtoolkit.studies.comparison.text import comparison_notes, format_table
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--duration", type=float, default=DEFAULT_DURATION, help="seconds per run (default 30)")
+    parser.add_argument("--duration", type=float, default=DEFAULT_DURATION,
+                        help=f"seconds per run (default {DEFAULT_DURATION:g})")
     parser.add_argument("--plants", default=",".join(COMPARISON_PLANTS), help="comma-separated plant names")
     parser.add_argument("--workers", type=int, default=1, help="processes (default 1)")
-    parser.add_argument("--states", type=int, default=4000, help="states of the equality check (default 4000)")
+    parser.add_argument("--states", type=int, default=EQUALITY_STATES,
+                        help=f"states of the equality check (default {EQUALITY_STATES})")
     parser.add_argument("--equality-only", action="store_true", help="only the Spong equality check")
     parser.add_argument("--out", type=Path, default=Path("reports/out/comparison"), help="output folder")
     args = parser.parse_args(argv)
@@ -69,12 +58,12 @@ def main(argv: list[str] | None = None) -> int:
             table = format_table(result)
             print()
             print(table)
-            _write_text(out / "comparison_table.txt", table + "\n")
-            document.update({"rows": result.table_rows(), "notes": result.notes(), "duration": result.duration,
+            write_atomically(out / "comparison_table.txt", table + "\n")
+            document.update({"rows": result.table_rows(), "notes": comparison_notes(result), "duration": result.duration,
                              "integrator": result.integrator, "criterion": result.criterion})
             for path in write_figures(comparison_figures(result), out):
                 print(f"wrote {path}", file=sys.stderr)
-        _write_text(out / "comparison.json", json.dumps(document, indent=1, allow_nan=False) + "\n")
+        write_atomically(out / "comparison.json", json.dumps(document, indent=1, allow_nan=False) + "\n")
     except InputError as error:
         print(f"comparison: error: {error}", file=sys.stderr)
         return 2

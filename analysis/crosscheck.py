@@ -12,9 +12,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from qtoolkit.checks.crosscheck import DEFAULT_SAMPLES, DEFAULT_SEED, format_crosscheck_table, run_crosscheck
+from qtoolkit.checks.crosscheck import (
+    DEFAULT_SAMPLES,
+    DEFAULT_SEED,
+    format_crosscheck_table,
+    run_crosscheck,
+)
 from qtoolkit.core.errors import InputError
-from qtoolkit.robots.pinocchio_adapter import ROBOTS
+from qtoolkit.robots.registry import ROBOTS
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,10 +14,13 @@ import argparse
 import sys
 from pathlib import Path
 
+from qtoolkit.core.errors import InputError
+from qtoolkit.studies.batch import tables
+from qtoolkit.studies.batch.claims import claim_records, doa_claims
 from qtoolkit.studies.batch.distributed import Runner
 from qtoolkit.studies.batch.doa import run_doa_study
-from qtoolkit.studies.batch.study import format_table, write_json, write_outputs
-from qtoolkit.core.errors import InputError
+from qtoolkit.studies.batch.figures import doa_map_figure
+from qtoolkit.studies.batch.study import write_json, write_outputs
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -30,19 +33,21 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with Runner(scheduler=args.scheduler, progress=True) as runner:
             study = run_doa_study(grid=args.grid, halving_grid=args.halving_grid, runner=runner)
+        claims = doa_claims(study)
         for item in study.maps:
-            write_outputs(args.out, arrays=item.arrays(), figures={"map": item.figure()}, stem=f"doa_{item.controller.family}")
-        write_json(args.out / "doa_study.json", study.as_dict())
+            write_outputs(args.out, arrays=item.arrays(), figures={"map": doa_map_figure(item)},
+                          stem=f"doa_{item.controller.family}")
+        write_json(args.out / "doa_study.json", {**study.as_dict(), "claims": claim_records(claims)})
     except InputError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    print(format_table(study.SUMMARY_HEADER, study.summary_rows()))
+    print(tables.format_table(tables.DOA_SUMMARY_HEADER, tables.doa_summary_rows(study)))
     print()
-    print(format_table(study.EQUILIBRIUM_HEADER, study.equilibrium_rows()))
+    print(tables.format_table(tables.EQUILIBRIUM_HEADER, tables.equilibrium_rows(study)))
     print()
-    print(format_table(study.HALVING_HEADER, study.halving_rows()))
+    print(tables.format_table(tables.HALVING_HEADER, tables.halving_rows(study)))
     print()
-    print(format_table(("claim", "verdict", "reason"), [(c.id, c.verdict, c.reason) for c in study.claims]))
+    print(tables.format_table(tables.CLAIM_HEADER, tables.claim_rows(claims)))
     print(f"\nwritten to {args.out}/")
     return 0
 

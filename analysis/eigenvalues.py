@@ -14,9 +14,10 @@ from __future__ import annotations
 import argparse
 import json
 
-from qtoolkit.sim.closed_loop import named_plant
-from qtoolkit.checks.eigenvalues import compare_eigenvalues, paper_eigenvalue_claim, place_gains, symbolic_linearization
+from qtoolkit.checks.eigenvalues import compare_eigenvalues, paper_eigenvalue_claim
+from qtoolkit.checks.linearization import place_gains, symbolic_linearization
 from qtoolkit.paper.section4 import CLAIMED_EIGENVALUES, GAINS_AS_PRINTED
+from qtoolkit.robots.registry import named_plant
 
 
 def main() -> int:

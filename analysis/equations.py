@@ -7,12 +7,11 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
-import tempfile
 from pathlib import Path
 
 from qtoolkit.checks.equations import format_table, run_equation_checks
+from qtoolkit.core.files import write_atomically
 from qtoolkit.core.params import AcrobotParams
 
 PARAMETER_SETS = {
@@ -32,13 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     print(format_table(report))
     if args.json_out is not None:
         args.json_out.parent.mkdir(parents=True, exist_ok=True)
-        handle, temporary = tempfile.mkstemp(
-            dir=args.json_out.parent, prefix=args.json_out.name, suffix=".tmp"
-        )
-        with os.fdopen(handle, "w", encoding="utf-8") as stream:
-            stream.write(report.to_json())
-        os.chmod(temporary, 0o644)  # mkstemp creates 0600; the report is meant to be read
-        os.replace(temporary, args.json_out)
+        write_atomically(args.json_out, report.to_json())
     return 0 if report.self_consistent else 1
 
 

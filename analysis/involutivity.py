@@ -14,9 +14,10 @@ import json
 import sys
 from pathlib import Path
 
-from qtoolkit.lie.involutivity import render_text, run_study
-from qtoolkit.model.systems import SYSTEM_NAMES
+from qtoolkit.cli.commands.involutivity import render_text
 from qtoolkit.core.files import write_atomically
+from qtoolkit.lie.involutivity import run_study
+from qtoolkit.model.systems import SYSTEM_NAMES
 
 
 def main(argv: list[str] | None = None) -> int:

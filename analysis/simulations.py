@@ -17,13 +17,12 @@ import json
 import sys
 from pathlib import Path
 
-from qtoolkit.core.files import atomic_output_path
-from qtoolkit.studies.paper_runs import plot_treatment, reproduce_paper_simulations, table_rows
-
-
-def _write_atomically(path: Path, text: str) -> None:
-    with atomic_output_path(path) as temporary:
-        temporary.write_text(text, encoding="utf-8")
+from qtoolkit.core.files import write_atomically
+from qtoolkit.method.backward import ANGLE_TREATMENTS
+from qtoolkit.paper.section4 import SIMULATION_DURATION
+from qtoolkit.studies.paper_runs.figures import plot_treatment
+from qtoolkit.studies.paper_runs.runs import reproduce_paper_simulations
+from qtoolkit.studies.paper_runs.text import table_rows
 
 
 def _markdown(rows: list[dict]) -> str:
@@ -41,12 +40,12 @@ def _markdown(rows: list[dict]) -> str:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("reports/out/simulations"))
-    parser.add_argument("--duration", type=float, default=30.0)
+    parser.add_argument("--duration", type=float, default=SIMULATION_DURATION)
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
 
     simulations = reproduce_paper_simulations(duration=args.duration, progress=lambda line: print(line, flush=True))
-    for angles in ("unwrapped", "wrapped"):
+    for angles in ANGLE_TREATMENTS:
         for suffix in (".pdf", ".svg"):
             plot_treatment(simulations, angles, args.out / f"figure_{angles}{suffix}")
     rows = table_rows(simulations)
@@ -54,9 +53,9 @@ def main() -> int:
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
     writer.writeheader()
     writer.writerows(rows)
-    _write_atomically(args.out / "runs.csv", buffer.getvalue())
-    _write_atomically(args.out / "runs.md", _markdown(rows))
-    _write_atomically(args.out / "simulations.json", json.dumps(simulations.as_dict(), indent=2, default=float))
+    write_atomically(args.out / "runs.csv", buffer.getvalue())
+    write_atomically(args.out / "runs.md", _markdown(rows))
+    write_atomically(args.out / "simulations.json", json.dumps(simulations.as_dict(), indent=2, default=float))
     for angles, verdicts in simulations.observations.items():
         for verdict in verdicts:
             print(f"[{angles}] {verdict.key}: {'holds' if verdict.holds else 'does not hold'} — {verdict.detail}")

@@ -2,8 +2,10 @@
 
 The first subject is "Quotient method for controlling the acrobot". The public entry points
 are :class:`AcrobotParams` (parameters, SI units) and :class:`AcrobotModel` (the toolkit's
-derived dynamics in the paper's coordinates); everything else is organised by module, see the
-README for the layout.
+derived dynamics in the paper's coordinates), and the ``qtoolkit`` command line. The
+subpackages are the stages of the pipeline, each importing only from the ones before it:
+``core`` → ``paper`` → ``model`` → ``robots`` → ``method`` → ``lie`` → ``control`` → ``sim`` →
+``checks`` → ``studies`` → ``report`` → ``cli``.
 """
 
 from qtoolkit.core.params import AcrobotParams, LumpedConstants

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from qtoolkit.sim.animation import joint_positions, resample, write_run_html
-from qtoolkit.sim.closed_loop import ClosedLoopRun
+from qtoolkit.sim.simulation import ClosedLoopRun
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 

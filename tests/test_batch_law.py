@@ -1,8 +1,9 @@
-"""The batch kernel's law and plant equal the toolkit's numpy ones, Drake's LeafSystem and H5's Spong law.
+"""The batch kernel's law and plant equal the toolkit's numpy ones, Drake's LeafSystem and the Spong law.
 
-Everything here goes through the compiled kernel module's own lane code
+Everything here goes through the compiled kernel module's own code: the lane code
 (:func:`qtoolkit.studies.batch.simulator.closed_loop_rates` → ``closed_loop_rates_many`` →
-``_continuous_rates``), the code the simulations run.
+``_closed_loop_rates``) the simulations run, and its inlined building blocks (polynomial sin, cos,
+atan, the angle wrap, the noise draws), compiled here into small test functions.
 """
 
 from __future__ import annotations
@@ -10,7 +11,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from qtoolkit.core.conventions import paper_to_drake_theta, wrap_angle
+from qtoolkit.core.params import AcrobotParams
 from qtoolkit.method.backward import QuotientLaw
+from qtoolkit.model.dynamics import AcrobotModel
 from qtoolkit.studies.batch.codegen import KERNEL_FAMILIES, kernel_module
 from qtoolkit.studies.batch.simulator import (
     closed_loop_rates,
@@ -18,9 +22,6 @@ from qtoolkit.studies.batch.simulator import (
     quotient_controller_parameters,
     spong_controller_parameters,
 )
-from qtoolkit.core.conventions import paper_to_drake_theta, wrap_angle
-from qtoolkit.model.dynamics import AcrobotModel
-from qtoolkit.core.params import AcrobotParams
 
 TABLE1 = AcrobotParams.table1()
 PAPER_GAINS = (10.0, 1.0, 1.0, 1.0)
@@ -43,35 +44,75 @@ def _relative_error(value, reference):
 # -- the polynomial elementary functions ------------------------------------------------------------
 
 
+@pytest.fixture(scope="module")
+def elementary_functions():
+    """(sin, cos, atan, wrap) of many values by the kernel's inlined ``_sincos``, ``_atan`` and
+    ``_wrap_angle``, compiled with the kernel's flags."""
+    from numba import njit
+
+    module = kernel_module("quotient_wrapped")
+    sincos, atan, wrap = module._sincos, module._atan, module._wrap_angle
+
+    @njit(error_model="numpy", fastmath={"contract"})
+    def evaluate(values):
+        out = np.empty((values.shape[0], 4))
+        for index in range(values.shape[0]):
+            sine, cosine = sincos(values[index])
+            out[index, 0] = sine
+            out[index, 1] = cosine
+            out[index, 2] = atan(values[index])
+            out[index, 3] = wrap(values[index])
+        return out
+
+    return evaluate
+
+
+@pytest.fixture(scope="module")
+def normal_draws():
+    """The kernel's counter-based normal draws ``_normal(key, counter)`` for one key."""
+    from numba import njit
+
+    normal = kernel_module("quotient_unwrapped")._normal
+
+    @njit
+    def draws(key, counters):
+        out = np.empty(counters.shape[0])
+        for index in range(counters.shape[0]):
+            out[index] = normal(key, counters[index])
+        return out
+
+    return draws
+
+
 @pytest.mark.parametrize("scale", [1.0, 100.0, 1e4])
-def test_sincos_within_one_ulp_of_numpy(scale):
+def test_sincos_within_one_ulp_of_numpy(elementary_functions, scale):
     values = np.random.default_rng(1).uniform(-scale, scale, 100_000)
-    out = kernel_module("quotient_unwrapped").elementary_functions_many(values)
+    out = elementary_functions(values)
     # One ulp of 1.0 (2.2e-16), up to |x| = 1e4 (the divergence bound).
     np.testing.assert_allclose(out[:, 0], np.sin(values), rtol=0, atol=np.spacing(1.0))
     np.testing.assert_allclose(out[:, 1], np.cos(values), rtol=0, atol=np.spacing(1.0))
 
 
-def test_atan_within_a_few_ulp_of_numpy():
+def test_atan_within_a_few_ulp_of_numpy(elementary_functions):
     rng = np.random.default_rng(2)
     values = rng.standard_normal(100_000) * 10.0 ** rng.uniform(-6, 6, 100_000)
-    out = kernel_module("quotient_unwrapped").elementary_functions_many(values)[:, 2]
+    out = elementary_functions(values)[:, 2]
     reference = np.arctan(values)
     # Reciprocal, two half-angle steps and the series: measured ≤ 4 ulp of the result.
     assert np.max(np.abs(out - reference) / np.spacing(np.abs(reference))) <= 8
 
 
-def test_elementary_functions_propagate_non_finite_values():
-    out = kernel_module("quotient_unwrapped").elementary_functions_many(np.array([np.nan, np.inf, -np.inf]))
+def test_elementary_functions_propagate_non_finite_values(elementary_functions):
+    out = elementary_functions(np.array([np.nan, np.inf, -np.inf]))
     assert np.all(np.isnan(out[0]))
     assert np.all(np.isnan(out[1:, :2]))
     np.testing.assert_allclose(out[1:, 2], [np.pi / 2, -np.pi / 2], rtol=0, atol=1e-16)
 
 
-def test_wrap_is_exactly_the_conventions_formula():
+def test_wrap_is_exactly_the_conventions_formula(elementary_functions):
     rng = np.random.default_rng(3)
     values = np.concatenate([rng.uniform(-60, 60, 50_000), np.pi * np.arange(-7, 8), [0.0, -0.0, 1e-300, 2e4]])
-    out = kernel_module("quotient_wrapped").elementary_functions_many(values)[:, 3]
+    out = elementary_functions(values)[:, 3]
     np.testing.assert_array_equal(out, wrap_angle(values))
 
 
@@ -141,7 +182,7 @@ def test_nan_state_gives_nan_torque_even_when_limited():
     assert np.isnan(torque[0])
 
 
-# -- against Drake's LeafSystem (H4) and H5's Spong law --------------------------------------------
+# -- against Drake's LeafSystem and the toolkit's Spong law -----------------------------------------
 
 
 @pytest.mark.parametrize("angles", ["unwrapped", "wrapped"])
@@ -189,15 +230,14 @@ def test_spong_law_equals_the_reimplementation(design):
     np.testing.assert_allclose(torque[clear], reference[clear], rtol=0, atol=1e-10)
 
 
-def test_noise_draws_are_standard_normal_and_reproducible():
-    module = kernel_module("quotient_unwrapped")
+def test_noise_draws_are_standard_normal_and_reproducible(normal_draws):
     counters = np.arange(200_000, dtype=np.int64)
-    draws = module.normal_draws(np.uint64(123456789), counters)
-    np.testing.assert_array_equal(draws, module.normal_draws(np.uint64(123456789), counters))
+    draws = normal_draws(np.uint64(123456789), counters)
+    np.testing.assert_array_equal(draws, normal_draws(np.uint64(123456789), counters))
     # 2e5 draws: standard error of the mean 2.2e-3 and of the variance 3.2e-3; 0.015 is ~5 of them.
     assert abs(np.mean(draws)) < 0.015
     assert abs(np.var(draws) - 1.0) < 0.015
-    other = module.normal_draws(np.uint64(123456790), counters[:1000])
+    other = normal_draws(np.uint64(123456790), counters[:1000])
     assert abs(np.corrcoef(draws[:1000], other)[0, 1]) < 0.15  # different keys, unrelated streams
 
 
@@ -214,7 +254,7 @@ def test_kernel_modules_are_cached_outside_the_repository(family):
 
 @pytest.mark.parametrize("gains", [(10.0, 1.0, 1.0, 1.0), (3.0, 0.5, 2.0, 7.0)])
 def test_complex_step_jacobian_equals_the_exact_linearisation(gains):
-    """The gain search's fast Jacobian against H4's exact one (rational arithmetic)."""
+    """The gain search's fast Jacobian against the exact one of the eigenvalue check (rational arithmetic)."""
     eigen = pytest.importorskip("qtoolkit.checks.eigenvalues")
     from qtoolkit.studies.batch.tune import upright_jacobian
 

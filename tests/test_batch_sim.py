@@ -7,8 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from qtoolkit.control.registry import ControllerChoice
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
 from qtoolkit.method.backward import QuotientLaw
-from qtoolkit.studies.batch.doa import DEFAULT_STEP, ControllerChoice, StateSlice, doa_map, step_halving_study
+from qtoolkit.model.dynamics import AcrobotModel
+from qtoolkit.paper.section4 import INITIAL_STATES_AS_PRINTED
+from qtoolkit.studies.batch.doa import StateSlice, doa_map, step_halving_study
 from qtoolkit.studies.batch.simulator import (
     STATUS_DIVERGED,
     STATUS_NON_FINITE,
@@ -18,10 +23,7 @@ from qtoolkit.studies.batch.simulator import (
     quotient_controller_parameters,
     simulate,
 )
-from qtoolkit.core.errors import InputError
-from qtoolkit.model.dynamics import AcrobotModel
-from qtoolkit.paper.section4 import INITIAL_STATES_AS_PRINTED
-from qtoolkit.core.params import AcrobotParams
+from qtoolkit.studies.batch.study import DEFAULT_STEP
 
 TABLE1 = AcrobotParams.table1()
 GAINS = (10.0, 1.0, 1.0, 1.0)
@@ -65,10 +67,11 @@ def test_same_outcome_as_the_reference_integration(angles):
 @pytest.mark.slow
 @pytest.mark.parametrize("angles, x0", [("unwrapped", (0.6, -0.4, 0.0, 0.0)), ("wrapped", (-0.575, -2.857, 0.0, 0.0))])
 def test_same_outcome_as_the_drake_diagram(angles, x0):
-    """Against H4's Drake diagram (runge_kutta3, accuracy 1e-9), 15 s from a state that settles by then."""
-    from qtoolkit.sim.closed_loop import plant_from_params, simulate_closed_loop
+    """Against the Drake diagram (runge_kutta3, accuracy 1e-9), 15 s from a state that settles by then."""
     from qtoolkit.control.quotient import QuotientControllerSpec
+    from qtoolkit.robots.registry import plant_from_params
     from qtoolkit.sim.metrics import summarize_run
+    from qtoolkit.sim.simulation import simulate_closed_loop
 
     x0 = np.array(x0)
     settings = IntegrationSettings(step=DEFAULT_STEP, duration=15.0, settle_ball=0.0)
@@ -102,6 +105,19 @@ def test_early_convergence_stops_do_not_change_verdicts():
     np.testing.assert_array_equal(early.result.converged, full.result.converged)
     np.testing.assert_array_equal(early.result.time_to_upright, full.result.time_to_upright)
     assert early.result.state_steps < full.result.state_steps  # the stops happened
+
+
+def test_spurious_equilibria_attract_and_are_classified_by_the_shared_classifier():
+    from qtoolkit.model.stability import STABILITY_CLASSES
+
+    result = doa_map(controller=ControllerChoice.quotient("unwrapped"), state_slice=StateSlice.angles(12),
+                     settings=IntegrationSettings(step=DEFAULT_STEP, duration=30.0))
+    assert result.equilibria  # the unwrapped law's spurious equilibria attract part of the box at rest
+    for equilibrium in result.equilibria:
+        assert equilibrium.classification in STABILITY_CLASSES
+        # Runs end there, so the equilibrium attracts: no eigenvalue may have a positive real part.
+        assert equilibrium.classification == "asymptotically stable"
+        assert equilibrium.runs > 0
 
 
 @pytest.mark.parametrize("family", ["quotient_unwrapped", "quotient_wrapped"])

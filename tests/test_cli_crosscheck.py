@@ -11,9 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from qtoolkit.robots.urdf_gen import BUNDLED_URDF_PATH
+from qtoolkit.checks.crosscheck import DEFAULT_SAMPLES, DEFAULT_SEED
+from qtoolkit.robots.registry import bundled_urdf_path
 
 DATA = Path(__file__).parent / "data"
+BUNDLED_URDF_PATH = bundled_urdf_path("acrobot")
 REQUIRED_TERM_NAMES = {"c1", "c2", "c3", "c4", "c5", "gamma", "f3", "f4", "g3", "g4", "M", "h", "phi", "f", "g"}
 
 
@@ -158,6 +160,12 @@ def test_help_lists_the_options():
     assert completed.returncode == 0
     for option in ("--urdf", "--robot", "--samples", "--seed", "--json"):
         assert option in completed.stdout
+    help_text = " ".join(completed.stdout.split())
+    # The robot names come from the registry, the defaults from the cross-check itself.
+    assert ("bundled (alias table1), drake_acrobot, double_pendulum, double_pendulum_continuous, "
+            "double_pendulum_simple (default: bundled)") in help_text
+    assert f"random states (default {DEFAULT_SAMPLES})" in help_text
+    assert f"random seed (default {DEFAULT_SEED})" in help_text
 
 
 @pytest.mark.skipif(os.environ.get("QTOOLKIT_SKIP_ANALYSIS") == "1", reason="analysis script run disabled")

@@ -71,13 +71,14 @@ def test_bad_input_is_one_line_on_stderr_and_exit_code_2(arguments):
 
 def test_a_failing_self_consistency_exits_one(monkeypatch, capsys):
     """The exit-1 path, in-process: a report whose self-consistency check failed."""
-    from qtoolkit.cli import main as cli
     from qtoolkit.checks import equations
+    from qtoolkit.checks.equation_results import EquationReport, SelfCheck
+    from qtoolkit.cli import main as cli
     from qtoolkit.core.params import AcrobotParams
 
     def broken(*, samples, seed):
-        failing = equations.SelfCheck("phi_annihilates_g", "stand-in failure", float("inf"), 1e-9, False)
-        return equations.EquationReport(
+        failing = SelfCheck("phi_annihilates_g", "stand-in failure", float("inf"), 1e-9, False)
+        return EquationReport(
             checks=(), self_consistency=(failing,), params=AcrobotParams.table1(), samples=samples, seed=seed
         )
 

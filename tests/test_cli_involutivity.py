@@ -10,7 +10,8 @@ from functools import lru_cache
 import pytest
 
 from qtoolkit.core.params import AcrobotParams
-from qtoolkit.robots.urdf_systems import bundled_urdf_path, two_link_urdf_text
+from qtoolkit.robots.registry import bundled_urdf_path
+from qtoolkit.robots.urdf_gen import two_link_urdf_text
 
 DISTRIBUTION_KEYS = {
     "name",

@@ -2,28 +2,37 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.optimize import brentq, fsolve
 
+from qtoolkit.control.quotient import QuotientControllerSpec
+from qtoolkit.core.conventions import BUNDLED_URDF_MAP, DRAKE_THETA_MAP, JointAngleMap
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
 from qtoolkit.method.backward import ANGLE_TREATMENTS, QuotientLaw
-from qtoolkit.sim.closed_loop import (
+from qtoolkit.robots.drake_adapter import drake_acrobot_urdf_path
+from qtoolkit.robots.pinocchio_acrobot import PinocchioAcrobot
+from qtoolkit.robots.registry import (
     PLANT_NAMES,
-    check_run_file,
-    identify_multibody_params,
+    bundled_urdf_path,
     named_plant,
     plant_from_params,
     plant_from_urdf,
-    simulate_closed_loop,
-    write_run,
 )
-from qtoolkit.core.conventions import BUNDLED_URDF_MAP, DRAKE_THETA_MAP, JointAngleMap
-from qtoolkit.robots.drake_adapter import drake_acrobot_urdf_path
-from qtoolkit.control.quotient import QuotientControllerSpec
-from qtoolkit.core.errors import InputError
-from qtoolkit.core.params import AcrobotParams
-from qtoolkit.sim.reference import cross_validate, integrate_reference, reference_for, scalar_xdot
-from qtoolkit.robots.urdf_gen import BUNDLED_URDF_PATH
+from qtoolkit.sim.reference import (
+    cross_validate,
+    integrate_reference,
+    reference_for,
+    scalar_xdot,
+)
+from qtoolkit.sim.run_files import check_run_file, write_run
+from qtoolkit.sim.simulation import simulate_closed_loop
+
+DATA = Path(__file__).parent / "data"
+BUNDLED_URDF_PATH = bundled_urdf_path("acrobot")
 
 GAINS = (10.0, 1.0, 1.0, 1.0)
 #: A state 0.05 rad from the upright: the run settles with |u| < 100 N·m and no wrap crossing.
@@ -147,7 +156,39 @@ def test_multibody_plant_matches_acrobot_plant(urdf, joint_map, params):
 def test_mirrored_joint_map_is_refused_by_identification():
     wrong = JointAngleMap(sign=(1.0, 1.0), offset=(0.0, 0.0))  # Drake's URDF hangs at zero
     with pytest.raises(InputError, match="not an acrobot"):
-        identify_multibody_params(drake_acrobot_urdf_path(), wrong)
+        plant_from_urdf(drake_acrobot_urdf_path(), joint_map=wrong)
+
+
+class ElbowRateDamper:
+    """u = −x4 [N·m per rad/s]: a ControllerSpec that works on any plant (Drake θ4 = x4)."""
+
+    name = "elbow_rate_damper"
+
+    def make_system(self):
+        from pydrake.systems.primitives import MatrixGain
+
+        return MatrixGain(np.array([[0.0, 0.0, 0.0, -1.0]]))
+
+    def torque_paper(self, x):
+        return -np.asarray(x)[..., 3]
+
+
+def test_flipped_elbow_urdf_plant_takes_the_torque_with_the_joint_sign():
+    """An elbow axis pointing the other way: the plant gets the elbow joint torque −u, and the
+    MultibodyPlant then follows the paper's model with the identified parameters."""
+    path = DATA / "flipped_elbow.urdf"
+    plant = plant_from_urdf(path)
+    identified = PinocchioAcrobot.from_urdf(path)
+    assert plant.joint_map == identified.angle_map and plant.joint_map.sign == (1.0, -1.0)
+    assert plant.params == identified.params
+    # The quotient law is undefined for these links; any state feedback shows the torque's sign.
+    controller = ElbowRateDamper()
+    multibody = simulate_closed_loop(plant=plant, controller=controller, x0_paper=NEAR_UPRIGHT, duration=1.0)
+    acrobot = simulate_closed_loop(plant=plant_from_params(plant.params, name="p"), controller=controller,
+                                   x0_paper=NEAR_UPRIGHT, duration=1.0)
+    assert multibody.status == "ok"
+    # Two plants of the same dynamics, each integrated at accuracy 1e-9.
+    np.testing.assert_allclose(multibody.x, acrobot.x, atol=1e-6)
 
 
 def test_torque_limit_saturates(table1):
@@ -218,7 +259,10 @@ def test_run_file_suffix_checked(tmp_path):
 
 @pytest.mark.parametrize("angles", ANGLE_TREATMENTS)
 def test_wrap_crossing_located_and_jump_measured(table1, angles):
-    from qtoolkit.studies.paper_runs import LIMIT_OFFSET, locate_wrap_crossings
+    from qtoolkit.studies.paper_runs.crossings import (
+        LIMIT_OFFSET,
+        locate_wrap_crossings,
+    )
 
     controller = QuotientControllerSpec(table1.params, GAINS, angles=angles)
     # From hanging, x2 passes π within 0.4 s (measured: t ≈ 0.31 s).

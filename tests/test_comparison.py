@@ -1,4 +1,4 @@
-"""qtoolkit.studies.comparison: a reduced comparison runs and keeps its table contract; start analysis."""
+"""qtoolkit.studies.comparison and qtoolkit.control.registry: a reduced comparison runs and keeps its table contract; start analysis."""
 
 from __future__ import annotations
 
@@ -7,24 +7,16 @@ import json
 import numpy as np
 import pytest
 
-from qtoolkit.sim.closed_loop import named_plant
-from qtoolkit.studies.comparison import (
-    DRAKE_TEST_STATES_THETA,
-    TABLE_COLUMNS,
-    ControllerChoice,
-    analyse_start,
-    comparison_figures,
-    comparison_initial_states,
-    default_controllers,
-    format_table,
-    make_controller,
-    run_comparison,
-    table_cells,
-    write_figures,
-)
-from qtoolkit.core.files import check_writable_directory
+from qtoolkit.control.registry import ControllerChoice, make_controller
 from qtoolkit.core.conventions import PAPER_HANGING, drake_theta_to_paper
 from qtoolkit.core.errors import InputError
+from qtoolkit.core.files import check_writable_directory
+from qtoolkit.robots.registry import named_plant
+from qtoolkit.studies.comparison.figures import comparison_figures, write_figures
+from qtoolkit.studies.comparison.plan import DRAKE_TEST_STATES_THETA, comparison_initial_states, default_controllers
+from qtoolkit.studies.comparison.runner import run_comparison
+from qtoolkit.studies.comparison.start import analyse_start
+from qtoolkit.studies.comparison.text import TABLE_COLUMNS, comparison_notes, format_table, table_cells
 
 ROW_KEYS = {
     "plant", "initial_state", "x0", "controller", "kind", "angles", "design", "torque_limit", "status",
@@ -119,7 +111,7 @@ def test_figures(reduced, tmp_path):
 )
 def test_start_analysis(plant_name, choice, x0, can_start, equilibrium, invariant):
     plant = named_plant(plant_name)
-    analysis = analyse_start(make_controller(choice, plant), plant.params, x0)
+    analysis = analyse_start(make_controller(choice, plant.params), plant.params, x0)
     assert analysis.can_start is can_start
     assert analysis.equilibrium is equilibrium
     assert analysis.elbow_rest_set_invariant is invariant
@@ -140,8 +132,9 @@ def test_default_controllers_and_states():
 
 @pytest.mark.parametrize(
     "arguments",
-    [{"kind": "lqr"}, {"kind": "quotient"}, {"kind": "spong", "angles": "wrapped"},
-     {"kind": "quotient", "angles": "unwrapped", "torque_limit": -1.0}],
+    [{"name": "lqr"}, {"name": "quotient"}, {"name": "spong", "angles": "wrapped"},
+     {"name": "quotient", "angles": "unwrapped", "torque_limit": -1.0}, {"name": "quotient", "angles": "circle"},
+     {"name": "spong", "gains": (10.0, 1.0, 1.0, 1.0)}, {"name": "quotient", "angles": "wrapped", "gains": (1.0, -1.0, 1.0, 1.0)}],
 )
 def test_bad_controller_choice(arguments):
     with pytest.raises(InputError):
@@ -183,7 +176,7 @@ def test_notes_report_the_spong_pair(reduced):
     result, _ = reduced
     deviation, separation = result.spong_pairs()["drake"]["drake test"]
     assert separation is None and deviation < 1e-7
-    assert any("same path" in note for note in result.notes())
+    assert any("same path" in note for note in comparison_notes(result))
 
 
 def test_a_run_that_cannot_start_is_noted_with_its_departure():
@@ -193,5 +186,25 @@ def test_a_run_that_cannot_start_is_noted_with_its_departure():
     assert not row.start.can_start and row.start.equilibrium
     # The re-implementation's rounding seed (~1e-16) grows at ~1.5e3 1/s: it leaves within 0.1 s.
     assert row.departure_time is not None and row.departure_time < 0.1
-    assert any(note.startswith("spong (re-impl.) from hanging") and "cannot start" in note for note in result.notes())
+    assert any(note.startswith("spong (re-impl.) from hanging") and "cannot start" in note
+               for note in comparison_notes(result))
     assert table_cells(row)[-1] == "cannot start (exact)"
+
+
+def test_controller_choice_labels_and_families():
+    assert ControllerChoice("quotient", angles="unwrapped") == ControllerChoice.quotient("unwrapped")
+    assert ControllerChoice.quotient("unwrapped").gains == (10.0, 1.0, 1.0, 1.0)
+    assert ControllerChoice.quotient("wrapped", torque_limit=20.0).label == "quotient wrapped |u|≤20"
+    assert ControllerChoice.quotient("wrapped", (5.0, 1.0, 1.0, 1.0)).label == "quotient wrapped k = 5, 1, 1, 1"
+    assert ControllerChoice.quotient("unwrapped").long_label == "quotient (unwrapped, k = 10, 1, 1, 1)"
+    assert [ControllerChoice.spong().label, ControllerChoice.drake_spong().label] == ["spong (re-impl.)", "Drake spong"]
+    assert [choice.family for choice in (ControllerChoice.quotient("unwrapped"), ControllerChoice.quotient("wrapped"),
+                                         ControllerChoice.spong())] == ["quotient_unwrapped", "quotient_wrapped", "spong"]
+    with pytest.raises(InputError):
+        ControllerChoice.drake_spong().family
+
+
+@pytest.mark.parametrize("name", ["quotient", "spong", "drake_spong"])
+def test_make_controller_names_the_controller(name):
+    choice = ControllerChoice.quotient("unwrapped") if name == "quotient" else ControllerChoice(name)
+    assert make_controller(choice, named_plant("table1").params).name == name

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import json
 from pathlib import Path
 
@@ -9,8 +11,6 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from qtoolkit.core import notation
-from qtoolkit.model import derivation
 from qtoolkit.checks.crosscheck import (
     DERIVED_TERMS,
     PRINTED_CONSTANTS,
@@ -30,10 +30,14 @@ from qtoolkit.checks.crosscheck import (
     sample_states,
     term_evidence,
 )
+from qtoolkit.core import notation
 from qtoolkit.core.errors import InputError
-from qtoolkit.paper import section2
 from qtoolkit.core.params import AcrobotParams
-from qtoolkit.robots.pinocchio_adapter import ROBOTS, PinocchioAcrobot
+from qtoolkit.core.sampling import sample_paper_states
+from qtoolkit.model import derivation
+from qtoolkit.paper import section2
+from qtoolkit.robots.pinocchio_acrobot import PinocchioAcrobot
+from qtoolkit.robots.registry import ROBOTS, robot_urdf_path
 from qtoolkit.robots.urdf_gen import acrobot_urdf_text, write_urdf
 
 DATA = Path(__file__).parent / "data"
@@ -140,7 +144,7 @@ def test_numeric_verdict_of_each_printed_constant_equals_the_symbolic_one(result
 @pytest.mark.parametrize("name", PRINTED_TERMS)
 def test_symbolic_difference_evaluates_to_the_numeric_residual(name):
     """printed − derived from sympy, evaluated numerically, equals printed − Pinocchio at the samples."""
-    robot = PinocchioAcrobot.from_robot("bundled")
+    robot = PinocchioAcrobot.from_urdf(robot_urdf_path("bundled"))
     x = sample_states(100, seed=2)
     fit = robot.lumped_fit(x)
     difference = sp.sympify(corrected_form(name)["printed_minus_derived"], locals=vars(derivation))
@@ -169,7 +173,7 @@ def test_printed_disagreements_carry_evidence(results, robot):
 def test_fitted_factors_reproduce_the_symbolic_difference(name):
     """Σ (1 − a_k) T_k / γ, the numerator fit's account of the error, equals sympy's printed − derived
     (the evidence is computed here whatever the verdict, so both f3 and f4 are checked)."""
-    robot = PinocchioAcrobot.from_robot("bundled")
+    robot = PinocchioAcrobot.from_urdf(robot_urdf_path("bundled"))
     x = sample_states(200, seed=7)
     fit = robot.lumped_fit(x)
     reference = evaluate_pinocchio(robot, x, include_damping=False)
@@ -269,3 +273,15 @@ def test_result_is_json_serialisable(results):
     decoded = json.loads(text)
     assert decoded["tolerance"] == TOLERANCE
     assert decoded["samples"] == SAMPLES
+
+
+def test_non_finite_numbers_are_json_null(results):
+    result = copy.copy(results["bundled"])
+    result.terms = [dataclasses.replace(result.terms[0], max_rel_error=float("nan"), max_abs_error=float("inf"))]
+    (term,) = json.loads(json.dumps(result_json_ready(result), allow_nan=False))["terms"]
+    assert term["max_rel_error"] is None and term["max_abs_error"] is None
+
+
+def test_sample_states_are_the_shared_samplers():
+    states, _ = sample_paper_states(50, seed=4, rate_scale=RATE_STANDARD_DEVIATION, rates="normal")
+    np.testing.assert_array_equal(sample_states(50, seed=4), states)

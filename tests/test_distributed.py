@@ -8,16 +8,16 @@ import time
 import numpy as np
 import pytest
 
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
 from qtoolkit.studies.batch.distributed import Runner, chunk_bounds, connect, run_batch
-from qtoolkit.studies.batch.doa import DEFAULT_STEP
 from qtoolkit.studies.batch.simulator import (
     IntegrationSettings,
     make_problem,
     plant_parameter_row,
     quotient_controller_parameters,
 )
-from qtoolkit.core.errors import InputError
-from qtoolkit.core.params import AcrobotParams
+from qtoolkit.studies.batch.study import DEFAULT_STEP
 
 TABLE1 = AcrobotParams.table1()
 

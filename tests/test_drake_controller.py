@@ -21,7 +21,8 @@ from qtoolkit.core.conventions import (
     wrap_paper_angles,
     wrap_paper_angles_any_scalar,
 )
-from qtoolkit.control.quotient import QuotientController, QuotientController_, QuotientControllerSpec, controller_from_name
+from qtoolkit.control.quotient import QuotientController, QuotientController_, QuotientControllerSpec
+from qtoolkit.control.registry import controller_from_name
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 

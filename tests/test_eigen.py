@@ -10,24 +10,21 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from qtoolkit.core.notation import b1, b2, c1, c2, c3, c4, c5, g, x1, x2, x3, x4
 from qtoolkit.checks.eigenvalues import (
     analytic_jacobian,
     compare_eigenvalues,
     drake_jacobian,
     exact_eigenvalues,
     finite_difference_jacobian,
-    first_order_expansion,
+    hanging_closed_loop,
     paper_eigenvalue_claim,
-    place_gains,
-    symbolic_linearization,
 )
+from qtoolkit.checks.linearization import first_order_expansion, place_gains, symbolic_linearization
 from qtoolkit.core.errors import InputError
+from qtoolkit.core.notation import GAINS, Zeta, b1, b2, c1, c2, c3, c4, c5, g, x1, x2, x3, x4
 from qtoolkit.core.params import AcrobotParams
-from qtoolkit.core.notation import GAINS
-from qtoolkit.paper.section4 import GAINS_AS_PRINTED
-from qtoolkit.core.notation import Zeta
 from qtoolkit.method.zeta import zeta_expression
+from qtoolkit.paper.section4 import GAINS_AS_PRINTED
 
 TABLE1 = AcrobotParams.table1()
 #: Gains with four distinct eigenvalues for Table I (M11(0) = c1 + c2 + 2c3 there).
@@ -132,6 +129,28 @@ def test_paper_claim_verdict_is_computed():
     assert verdict.holds == bool(np.allclose(numeric, -1.0, atol=1e-2))
     assert verdict.gains_for_claim == pytest.approx(place_gains((-1.0, -1.0, -1.0, -1.0), TABLE1), rel=1e-15)
     assert "needs k1" in verdict.hypotheses["toolkit_constants"]
+
+
+def test_closed_form_is_negative_for_every_positive_gain():
+    linearization = symbolic_linearization()
+    assert linearization.negative_for_all_positive_gains()
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        values = dict(zip((c1, c2, c3), rng.uniform(0.5, 3.0, 3)))
+        values.update(zip(GAINS, rng.uniform(0.1, 10.0, 4)))
+        assert all(float(value.subs(values)) < 0 for value in linearization.eigenvalues)
+
+
+def test_hanging_closed_loop_is_the_law_applied_to_the_model():
+    from qtoolkit.core.conventions import PAPER_HANGING
+    from qtoolkit.method.backward import QuotientLaw
+    from qtoolkit.model.dynamics import AcrobotModel
+
+    hanging = hanging_closed_loop(TABLE1, GAINS_AS_PRINTED)
+    torque = float(QuotientLaw(TABLE1, GAINS_AS_PRINTED, angles="unwrapped").torque(PAPER_HANGING))
+    assert hanging.torque == torque
+    np.testing.assert_array_equal(hanging.rate, AcrobotModel(TABLE1).xdot(PAPER_HANGING, torque))
+    assert hanging.is_equilibrium == (np.linalg.norm(hanging.rate) <= 1e-9)
 
 
 def test_damped_plant_methods_agree():

@@ -1,4 +1,4 @@
-"""The equation-by-equation checks of Section III (qtoolkit.checks.equations).
+"""The equation-by-equation checks of Section III (qtoolkit.checks.equations and the modules of its table).
 
 These tests do not pin which printed equation is wrong (that is the toolkit's finding, not an
 input). They check that the checks run and are self-consistent, that every verdict follows from
@@ -15,15 +15,12 @@ import pytest
 import sympy as sp
 
 from qtoolkit.checks import equations
-from qtoolkit.core.notation import x2, x3, x4
-from qtoolkit.checks.equations import (
-    ATOL,
-    CHECK_IDS,
-    CheckContext,
-    find_equilibria,
-    run_equation_checks,
-)
+from qtoolkit.checks.comparison import ATOL, evaluate
+from qtoolkit.checks.context import X, CheckContext
+from qtoolkit.checks.equations import CHECK_IDS, CHECKS, evaluate_check, run_equation_checks
+from qtoolkit.checks.equilibria import find_equilibria
 from qtoolkit.core.errors import InputError
+from qtoolkit.core.notation import Z, x2, x3, x4
 from qtoolkit.paper import section3a, section3b
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.method.sweep import forward_sweep
@@ -37,7 +34,8 @@ PARAMETER_SETS = {
 SAMPLES = 40
 #: Claims whose verdict is not "printed = truth" (see each check's ``measure``).
 CLAIMS = {"eq9_10_not_affine_in_y3", "zeta_singularity"}
-ISSUE_IDS = {
+#: The printed equations and claims of Sections II and III that must be checked.
+REQUIRED_IDS = {
     "eq4", "eq6", "eq7", "eq8", "phi_z", "zeta", "eq9", "eq10", "eq11", "y1", "y2",
     "eq6_affine_in_z4", "eq9_10_not_affine_in_y3", "equilibria", "e1_rate", "y3d",
 }
@@ -58,7 +56,7 @@ def context():
 
 def test_every_id_is_checked_in_the_papers_order(report):
     assert [check.id for check in report.checks] == list(CHECK_IDS)
-    assert ISSUE_IDS <= set(CHECK_IDS)
+    assert REQUIRED_IDS <= set(CHECK_IDS)
 
 
 def test_the_recomputed_sweep_is_self_consistent(report):
@@ -131,7 +129,7 @@ def test_same_seed_same_states_and_residuals():
     params = PARAMETER_SETS["table1"]
     first, second = (CheckContext(params, samples=8, seed=5) for _ in range(2))
     np.testing.assert_array_equal(first.states, second.states)
-    assert equations.check_eq6(first).max_residual == equations.check_eq6(second).max_residual
+    assert evaluate_check("eq6", first).max_residual == evaluate_check("eq6", second).max_residual
     other = CheckContext(params, samples=8, seed=6)
     assert not np.array_equal(first.states, other.states)
 
@@ -141,6 +139,20 @@ def test_format_table_lists_every_check(report):
     for identifier in CHECK_IDS:
         assert f"\n{identifier} " in table
     assert "self-consistency of the recomputed sweep" in table
+
+
+# -- the table of checks ------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("spec", CHECKS, ids=lambda spec: spec.id)
+def test_every_entry_says_what_is_printed_where_and_what_it_measures(spec):
+    assert spec.title and spec.source and spec.measure and spec.premise
+    assert CHECK_IDS.count(spec.id) == 1
+
+
+def test_an_unknown_transcription_is_refused(context):
+    with pytest.raises(TypeError, match="reads no transcription"):
+        evaluate_check("eq6", context, no_such_transcription=sp.Integer(0))
 
 
 # -- the verdict logic: the toolkit's own form holds, a perturbed one fails ---------------------------
@@ -170,17 +182,14 @@ def _members(direction):
 
 CASES = {
     "eq4": (
-        equations.check_eq4,
         lambda: {"printed": _sweep().first.phi},
         lambda: {"printed": _sweep().first.phi + sp.Matrix([0, 0, sp.Rational(1, 1000) * x4, 0])},
     ),
     "eq6": (
-        equations.check_eq6,
         lambda: {"printed": _sweep().first.f_z[:3, 0]},
         lambda: {"printed": _sweep().first.f_z[:3, 0] + sp.Matrix([0, 0, sp.Rational(1, 10**6) * z3])},
     ),
     "eq8": (
-        equations.check_eq8,
         lambda: {"drift": _sweep().first.quotient_drift, "input_field": _sweep().first.quotient_input},
         lambda: {
             "drift": _sweep().first.quotient_drift,
@@ -188,12 +197,10 @@ CASES = {
         },
     ),
     "subsidiary_second": (
-        equations.check_subsidiary_second,
         lambda: {"printed": _members(_sweep().first.quotient_input)},
         lambda: {"printed": _members(_sweep().first.quotient_input + sp.Matrix([0, sp.Rational(1, 100), 0]))},
     ),
     "phi_z": (
-        equations.check_phi_z,
         lambda: {
             "printed": _sweep().second.phi_z,
             "printed_inverse": sp.Matrix([_sweep().second.inverse[s] for s in (z1, z2, z3)]),
@@ -204,42 +211,34 @@ CASES = {
         },
     ),
     "zeta": (
-        equations.check_zeta,
         lambda: {"printed": zeta_integrand(z2, *sp.symbols("c1 c2 c3", positive=True))},
         lambda: {"printed": zeta_integrand(z2, *sp.symbols("c1 c2 c3", positive=True)) + sp.cos(z2) / 1000},
     ),
     "eq9": (
-        equations.check_eq9,
         lambda: {"printed": _sweep().second.reduced[0]},
         lambda: {"printed": _sweep().second.reduced[0] + y2 / 10**4},
     ),
     "eq10": (
-        equations.check_eq10,
         lambda: {"printed": _sweep().second.reduced[1]},
         lambda: {"printed": _sweep().second.reduced[1] * (1 + sp.Rational(1, 10**6))},
     ),
     "eq11": (
-        equations.check_eq11,
         lambda: {"printed": _y3_rate()},
         lambda: {"printed": _y3_rate() + y3 / 10**4},
     ),
     "y1": (
-        equations.check_y1,
         lambda: {"printed": _sweep().second.y_in_x[0]},
         lambda: {"printed": _sweep().second.y_in_x[0] + sp.Rational(1, 1000) * sp.sin(x2)},
     ),
     "y2": (
-        equations.check_y2,
         lambda: {"printed": _sweep().second.y_in_x[1]},
         lambda: {"printed": _sweep().second.y_in_x[1] + sp.Rational(1, 1000) * x3},
     ),
     "e1_rate": (
-        equations.check_e1_rate,
         lambda: {"printed": (section3b.E1_RATE_EQUATION_AS_PRINTED[0], _e1_rate())},
         lambda: {"printed": (section3b.E1_RATE_EQUATION_AS_PRINTED[0], _e1_rate() + y2 / 10**4)},
     ),
     "y3d": (
-        equations.check_y3d,
         lambda: {"printed": _backward().y3d},
         lambda: {"printed": _backward().y3d * (1 + sp.Rational(1, 10**6))},
     ),
@@ -248,35 +247,35 @@ CASES = {
 
 @pytest.mark.parametrize("identifier", sorted(CASES))
 def test_the_toolkits_form_holds(context, identifier):
-    function, truth, _ = CASES[identifier]
-    check = function(context, **truth())
+    truth, _ = CASES[identifier]
+    check = evaluate_check(identifier, context, **truth())
     assert check.verdict == "holds", (identifier, check.max_residual, check.note)
     assert check.corrected is None
 
 
 @pytest.mark.parametrize("identifier", sorted(CASES))
 def test_a_perturbed_form_fails(context, identifier):
-    function, _, perturbed = CASES[identifier]
-    check = function(context, **perturbed())
+    _, perturbed = CASES[identifier]
+    check = evaluate_check(identifier, context, **perturbed())
     assert check.verdict == "fails", (identifier, check.max_residual, check.note)
     assert check.corrected is not None
 
 
 def test_the_printed_transcription_verdict_is_reproduced_by_hand(context):
     """eq6 row by row: the verdict is the residual's, computed here independently at the same states."""
-    check = equations.check_eq6(context)
+    check = evaluate_check("eq6", context)
     phi = section3a.EQ4_PHI_AS_PRINTED
     xdot = context.true_xdot()
     values = context.x_values()
     z = context.printed_z
     for row in range(3):
         gradient = np.stack(
-            [equations.evaluate(sp.diff(phi[row], state), values, context.samples) for state in equations.X],
+            [evaluate(sp.diff(phi[row], state), values, context.samples) for state in X],
             axis=-1,
         )
         truth = np.sum(gradient * xdot, axis=-1)
-        z_values = context.with_values(equations.Z, z)
-        printed = equations.evaluate(section3a.EQ6_AS_PRINTED[row], z_values, context.samples)
+        z_values = context.with_values(Z, z)
+        printed = evaluate(section3a.EQ6_AS_PRINTED[row], z_values, context.samples)
         residual = float(np.max(np.abs(printed - truth)))
         assert check.details["row_residuals"][row] == pytest.approx(residual, abs=1e-12)
     assert (check.verdict == "holds") == all(residual <= ATOL for residual in check.details["row_residuals"])
@@ -289,13 +288,13 @@ def test_equilibria_verdict_follows_the_classification(context):
         tuple(entry["state"]): "stable" if entry["classification"] in stable_classes else "unstable"
         for entry in computed
     }
-    assert equations.check_equilibria(context, printed=labels).verdict == "holds"
+    assert evaluate_check("equilibria", context, printed=labels).verdict == "holds"
     flipped = dict(labels)
     first = next(iter(flipped))
     flipped[first] = "stable" if flipped[first] == "unstable" else "unstable"
-    assert equations.check_equilibria(context, printed=flipped).verdict == "fails"
+    assert evaluate_check("equilibria", context, printed=flipped).verdict == "fails"
     not_an_equilibrium = {**labels, (1.0, 0.0, 0.0, 0.0): "stable"}
-    assert equations.check_equilibria(context, printed=not_an_equilibrium).verdict == "fails"
+    assert evaluate_check("equilibria", context, printed=not_an_equilibrium).verdict == "fails"
 
 
 # -- the equilibria themselves ----------------------------------------------------------------------------
@@ -345,5 +344,5 @@ def test_bad_input_is_refused_with_one_clear_message(keywords, message):
 def test_checks_leave_the_transcriptions_untouched():
     # sympy matrices are mutable; a check must never write into a transcription.
     before = sp.srepr(section3a.EQ6_AS_PRINTED)
-    equations.check_eq6(CheckContext(PARAMETER_SETS["table1"], samples=4, seed=0))
+    evaluate_check("eq6", CheckContext(PARAMETER_SETS["table1"], samples=4, seed=0))
     assert sp.srepr(section3a.EQ6_AS_PRINTED) == before

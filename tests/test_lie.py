@@ -11,15 +11,12 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from qtoolkit.model import jets
-
-from qtoolkit.lie import brackets as lie
-
-from qtoolkit.model import systems
-from qtoolkit.model.codegen import compile_expressions
-from qtoolkit.lie.involutivity import DISTRIBUTION_DEPTH, INVOLUTIVITY_DEPTH, symbolic_engine
-from qtoolkit.model.jets import Jet
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.lie import brackets as lie
+from qtoolkit.lie.involutivity import DISTRIBUTION_DEPTH, INVOLUTIVITY_DEPTH, symbolic_engine
+from qtoolkit.model import jets, systems
+from qtoolkit.model.codegen import compile_expressions
+from qtoolkit.model.jets import Jet
 
 a, b, c = ABC = sp.symbols("a b c", real=True)
 
@@ -149,7 +146,7 @@ def angle_field() -> lie.RationalFunctionField:
 @pytest.mark.parametrize("seed", SEEDS)
 def test_jacobi_identity_exact_trigonometric_fields(seed, angle_field):
     # Trigonometric fields in the exact engine (sympy's expand of nested brackets in sin/cos
-    # form takes ~15 s per case).
+    # form is too slow for a test).
     rng = np.random.default_rng(seed)
     X, Y, Z = (angle_field.vector(recipe_sympy(random_angle_recipe(rng, terms=2))) for _ in range(3))
     bracket = angle_field.bracket
@@ -174,14 +171,19 @@ def test_exact_brackets_equal_plain_sympy_brackets(seed, angle_field, points):
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12)
 
 
+def lie_derivative(function: sp.Expr, X: sp.Matrix, states) -> sp.Expr:
+    """L_X φ = (∂φ/∂x) X."""
+    return (sp.Matrix([function]).jacobian(sp.Matrix(states)) * X)[0]
+
+
 @pytest.mark.parametrize("seed", SEEDS)
 def test_bracket_is_the_commutator_of_derivations(seed):
     rng = np.random.default_rng(seed)
     X, Y = recipe_sympy(random_recipe(rng, trig=False)), recipe_sympy(random_recipe(rng, trig=False))
     function = recipe_sympy(random_recipe(rng, terms=2))[0]
-    left = lie.lie_derivative(function, lie.lie_bracket(X, Y, ABC), ABC)
-    right = lie.lie_derivative(lie.lie_derivative(function, Y, ABC), X, ABC) - lie.lie_derivative(
-        lie.lie_derivative(function, X, ABC), Y, ABC
+    left = lie_derivative(function, lie.lie_bracket(X, Y, ABC), ABC)
+    right = lie_derivative(lie_derivative(function, Y, ABC), X, ABC) - lie_derivative(
+        lie_derivative(function, X, ABC), Y, ABC
     )
     assert sp.expand(left - right) == 0
 
@@ -337,7 +339,7 @@ def test_reaction_wheel_pendulum_is_feedback_linearizable_exactly():
 
 def test_reaction_wheel_pendulum_is_feedback_linearizable_numerically(tmp_path):
     from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
-    from qtoolkit.robots.urdf_systems import two_link_urdf_text
+    from qtoolkit.robots.urdf_gen import two_link_urdf_text
 
     path = tmp_path / "reaction_wheel.urdf"
     path.write_text(
@@ -444,7 +446,7 @@ def test_configuration_part_of_g_fg_bracket_vanishes(name):
 @pytest.fixture(scope="module")
 def engine_values():
     from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
-    from qtoolkit.robots.urdf_systems import bundled_urdf_path
+    from qtoolkit.robots.registry import bundled_urdf_path
 
     out = {}
     for name in systems.SYSTEM_NAMES:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qtoolkit.sim.closed_loop import ClosedLoopRun
+from qtoolkit.sim.simulation import ClosedLoopRun
 from qtoolkit.core.errors import InputError
 from qtoolkit.sim.metrics import count_wrap_crossings, summarize_run, wrap_sheet_index
 

@@ -8,9 +8,11 @@ import sympy as sp
 from scipy.integrate import solve_ivp
 
 from qtoolkit.core import notation
-from qtoolkit.model import derivation
-from qtoolkit.model.dynamics import AcrobotModel
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.core.sampling import sample_paper_states
+from qtoolkit.model import derivation
+from qtoolkit.model.codegen import compile_expressions
+from qtoolkit.model.dynamics import AcrobotModel
 
 PARAMETER_SETS = {
     "table1": AcrobotParams.table1(),
@@ -19,10 +21,8 @@ PARAMETER_SETS = {
 
 
 def random_states(count: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return np.concatenate(
-        [rng.uniform(-np.pi, np.pi, size=(count, 2)), rng.normal(0.0, 3.0, size=(count, 2))], axis=1
-    )
+    states, _ = sample_paper_states(count, seed=seed, rate_scale=3.0, rates="normal")
+    return states
 
 
 @pytest.fixture(scope="module", params=list(PARAMETER_SETS))
@@ -124,7 +124,15 @@ def test_power_balance_with_input_and_damping(name):
 
 
 def test_lumped_structure_residual_is_zero():
-    mass_residual, potential_residual = derivation.lumped_structure_residual()
+    # M_physical − M_lumped(c) and V_physical − V_lumped(c), with c identified, simplify to 0.
+    constants = derivation.identify_lumped_constants()
+    physical = derivation.derive_physical()
+    mass_residual = (physical.mass_matrix - derivation.lumped_mass_matrix().subs(constants)).applyfunc(
+        lambda entry: sp.simplify(sp.expand(entry))
+    )
+    potential_residual = sp.simplify(
+        sp.expand_trig(physical.potential_energy - derivation.lumped_potential_energy().subs(constants))
+    )
     assert mass_residual == sp.zeros(2, 2)
     assert potential_residual == 0
 
@@ -144,9 +152,9 @@ def test_lumped_derivation_equals_the_physical_one_numerically(name):
     lumped = derivation.derive_lumped()
     c = params.lumped_constants()
     arguments = (*notation.STATE, *derivation.LUMPED_PARAMETERS)
-    f_lumped = sp.lambdify(arguments, list(lumped.f), modules="numpy")
+    f_lumped = compile_expressions(list(lumped.f), arguments)
     x = random_states(100, seed=11)
-    values = np.array(f_lumped(*x.T, *c, params.g, params.b1, params.b2), dtype=float).T
+    values = f_lumped(*x.T, *c, params.g, params.b1, params.b2)
     np.testing.assert_allclose(values, AcrobotModel(params).f(x), rtol=1e-11, atol=1e-11)
 
 

@@ -10,21 +10,22 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from qtoolkit.studies.comparison import DRAKE_TEST_STATES_THETA, equality_sample_states_theta
-from qtoolkit.core.conventions import drake_theta_to_paper, paper_to_drake_theta
-from qtoolkit.core.errors import InputError
-from qtoolkit.core.params import AcrobotParams
 from qtoolkit.control.spong import (
     DRAKE_UPRIGHT_THETA,
     DrakeSpongControllerSpec,
     SpongControllerParameters,
     SpongControllerSpec,
+    SpongLaw,
     balancing_lqr,
     drake_wrap_to,
-    spong_torque_theta,
 )
+from qtoolkit.core.conventions import drake_theta_to_paper, paper_to_drake_theta
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.studies.comparison.plan import DRAKE_TEST_STATES_THETA
+from qtoolkit.studies.comparison.spong_equality import EQUALITY_SEED as SEED
+from qtoolkit.studies.comparison.spong_equality import equality_sample_states_theta
 
-SEED = 20240607
 #: Equality tolerance relative to 1 + |u_p| + |u_e|: the two implementations evaluate the same
 #: formulas in a different order (sympy's common subexpressions vs Drake's C++), so they differ
 #: by rounding of the swing-up terms, which can be ~1e3 N·m and cancel to |u| ≤ 20 N·m. Observed:
@@ -116,10 +117,10 @@ def test_leaf_system_output_is_the_law(mine):
     np.testing.assert_allclose(outputs, mine.torque_theta(theta), rtol=0, atol=1e-12)
 
 
-def test_functional_form_and_paper_convention(mine):
+def test_a_new_law_equals_the_cached_one_and_paper_convention(mine):
     theta = _family("global")[:20]
     parameters = SpongControllerParameters.drake_default()
-    np.testing.assert_array_equal(spong_torque_theta(theta, AcrobotParams.drake_default(), parameters),
+    np.testing.assert_array_equal(SpongLaw(AcrobotParams.drake_default(), parameters).torque_theta(theta),
                                   mine.torque_theta(theta))
     np.testing.assert_array_equal(mine.torque_paper(drake_theta_to_paper(theta)),
                                   mine.torque_theta(paper_to_drake_theta(drake_theta_to_paper(theta))))
@@ -128,7 +129,8 @@ def test_functional_form_and_paper_convention(mine):
 def test_closed_loop_trajectory_equals_drakes(mine, drake):
     """Drake's diagram with Drake's controller vs with the re-implementation, default plant,
     from Drake's own run_swing_up test state: the same trajectory over 2 s of swing-up."""
-    from qtoolkit.sim.closed_loop import named_plant, simulate_closed_loop
+    from qtoolkit.robots.registry import named_plant
+    from qtoolkit.sim.simulation import simulate_closed_loop
 
     x0 = drake_theta_to_paper(DRAKE_TEST_STATES_THETA["Drake run_swing_up test"])
     plant = named_plant("drake")
@@ -208,5 +210,7 @@ def test_bad_state_shape(mine):
 def test_drake_defaults_are_read_from_pydrake():
     from pydrake.examples import SpongControllerParams
 
-    np.testing.assert_array_equal(SpongControllerParameters.drake_default().drake_vector(),
+    parameters = SpongControllerParameters.drake_default()
+    # The order of Drake's SpongControllerParams vector.
+    np.testing.assert_array_equal([parameters.k_e, parameters.k_p, parameters.k_d, parameters.balancing_threshold],
                                   SpongControllerParams().get_value())

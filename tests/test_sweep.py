@@ -15,14 +15,16 @@ import pytest
 import sympy as sp
 
 from qtoolkit.core import notation
-from qtoolkit.model import derivation
-from qtoolkit.core.notation import c1, c2, c3, c4, c5, g, u, x1, x2, x3, x4
-from qtoolkit.model.dynamics import AcrobotModel
+from qtoolkit.core.notation import (
+    Y, Z, Zeta, c1, c2, c3, c4, c5, g, u, x1, x2, x3, x4, y3, z1, z2, z3, z4, zeta_integrand,
+)
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.core.sampling import sample_paper_states
 from qtoolkit.method.sweep import forward_sweep, tidy
-from qtoolkit.core.notation import Y, Z, Zeta, y3, z1, z2, z3, z4
 from qtoolkit.method.zeta import zeta_expression
-from qtoolkit.core.notation import zeta_integrand
+from qtoolkit.model import derivation
+from qtoolkit.model.codegen import compile_plain
+from qtoolkit.model.dynamics import AcrobotModel
 
 X = notation.STATE
 PARAMETER_SETS = {
@@ -38,7 +40,7 @@ def _lambdified(expression: sp.Expr):
         lambda node: isinstance(node, Zeta), lambda node: zeta_expression(*node.args, branch="continuous")
     )
     symbols = tuple(sorted(closed.free_symbols, key=str))
-    return symbols, sp.lambdify(symbols, closed, modules="numpy")
+    return symbols, compile_plain(symbols, closed, backend="numpy", cse=False)
 
 
 def numeric(expression: sp.Expr, values: dict) -> np.ndarray:
@@ -49,10 +51,7 @@ def numeric(expression: sp.Expr, values: dict) -> np.ndarray:
 @pytest.fixture(params=sorted(PARAMETER_SETS), scope="module")
 def setting(request):
     params = PARAMETER_SETS[request.param]
-    rng = np.random.default_rng(11)
-    states = np.concatenate(
-        [rng.uniform(-np.pi, np.pi, (SAMPLES, 2)), rng.uniform(-2.0, 2.0, (SAMPLES, 2))], axis=1
-    )
+    states, rng = sample_paper_states(SAMPLES, seed=11, rate_scale=2.0, rates="uniform")
     inputs = rng.uniform(-5.0, 5.0, SAMPLES)
     values = dict(zip((c1, c2, c3, c4, c5, g), (*params.lumped_constants(), params.g)))
     values.update(zip(X, states.T))
@@ -113,10 +112,7 @@ def test_first_reduction_rates_equal_drakes_acrobot_plant():
     from qtoolkit.robots.drake_adapter import DrakeAcrobotPlantEvaluator
 
     params = PARAMETER_SETS["table1"]
-    rng = np.random.default_rng(12)
-    states = np.concatenate(
-        [rng.uniform(-np.pi, np.pi, (SAMPLES, 2)), rng.uniform(-2, 2, (SAMPLES, 2))], axis=1
-    )
+    states, rng = sample_paper_states(SAMPLES, seed=12, rate_scale=2.0, rates="uniform")
     inputs = rng.uniform(-5.0, 5.0, SAMPLES)
     xdot = DrakeAcrobotPlantEvaluator(params).xdot_paper(states, inputs)
     values = dict(zip((c1, c2, c3, c4, c5, g), (*params.lumped_constants(), params.g)))

@@ -16,25 +16,16 @@ import pytest
 import sympy as sp
 
 from qtoolkit.core import notation
-from qtoolkit.model import derivation
-
-from qtoolkit.model import jets
-
-from qtoolkit.lie import brackets as lie
-
-from qtoolkit.model import systems
-from qtoolkit.model.codegen import compile_expressions, compile_matrix
 from qtoolkit.core.conventions import drake_theta_to_paper
 from qtoolkit.core.errors import InputError
+from qtoolkit.core.numerics import decimal_rational
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.lie import brackets as lie
+from qtoolkit.model import derivation, jets, systems
+from qtoolkit.model.codegen import compile_expressions, compile_matrix
 from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
-from qtoolkit.robots.urdf_systems import (
-    BUNDLED_URDF_FILES,
-    GENERATORS,
-    bundled_urdf_path,
-    cartpole_urdf_text,
-    two_link_urdf_text,
-)
+from qtoolkit.robots.registry import BUNDLED_URDF_FILES, bundled_urdf_path
+from qtoolkit.robots.urdf_gen import GENERATORS, cartpole_urdf_text, two_link_urdf_text
 
 NAMES = systems.SYSTEM_NAMES
 
@@ -167,9 +158,11 @@ def test_derivative_outputs_are_copies_not_views_of_pinocchio_data():
 
 def test_general_lagrangian_reproduces_the_acrobot_derivation():
     physical = derivation.derive_physical()
-    _, _, _, drift, input_field = systems.lagrangian_input_affine(
-        physical.kinetic_energy, physical.potential_energy, sp.Matrix([0, 1])
+    undamped_model = derivation.euler_lagrange(
+        physical.kinetic_energy, physical.potential_energy, parameters=physical.parameters,
+        input_matrix=sp.Matrix([0, 1]),
     )
+    drift, input_field = undamped_model.f, undamped_model.g
     undamped = {notation.b1: 0, notation.b2: 0}
     arguments = (*notation.STATE, *derivation.PHYSICAL_PARAMETERS[:8])
     values = [getattr(AcrobotParams.table1(), str(symbol)) for symbol in derivation.PHYSICAL_PARAMETERS[:8]]
@@ -183,10 +176,11 @@ def test_general_lagrangian_reproduces_the_acrobot_derivation():
 def test_general_lagrangian_on_a_one_dof_pendulum():
     # T = ½ m l² q̇², V = m g l cos q (q from the upward vertical): q̈ = (g / l) sin q.
     q, v, mass, length, gravity = sp.symbols("q v m l g", positive=True)
-    _, _, _, drift, input_field = systems.lagrangian_input_affine(
-        mass * length**2 * v**2 / 2, mass * gravity * length * sp.cos(q), sp.Matrix([1]),
-        coordinates=(q,), velocities=(v,),
+    pendulum = derivation.euler_lagrange(
+        mass * length**2 * v**2 / 2, mass * gravity * length * sp.cos(q), parameters=(mass, length, gravity),
+        input_matrix=sp.Matrix([1]), coordinates=(q,), velocities=(v,),
     )
+    drift, input_field = pendulum.f, pendulum.g
     assert sp.simplify(drift - sp.Matrix([v, gravity / length * sp.sin(q)])) == sp.zeros(2, 1)
     assert sp.simplify(input_field - sp.Matrix([0, 1 / (mass * length**2)])) == sp.zeros(2, 1)
 
@@ -215,7 +209,7 @@ def test_cartpole_mass_matrix_is_the_textbook_one():
 
 
 def test_exact_rational_parameters():
-    assert systems.exact_rational(0.083) == sp.Rational(83, 1000)
+    assert decimal_rational(0.083) == sp.Rational(83, 1000)
     assert systems.acrobot_system().parameter_values[notation.I1] == sp.Rational(83, 1000)
 
 

@@ -25,7 +25,7 @@ Per term: the maximum absolute error and the maximum relative error, with
     e_{\mathrm{rel}} = \frac{|a - b|}{\max(|b|,\ 10^{-3} \max_{\text{samples, entries}} |b|)}
 
 elementwise (b the reference; the floor keeps entries that happen to be near zero from dividing
-by zero), and the verdict ``agrees`` when the maximum relative error is at most 1e-9.
+by zero), and the verdict ``agrees`` when the maximum relative error is at most :data:`TOLERANCE`.
 
 Where a printed term disagrees, evidence that locates the error is computed (never typed in):
 residuals at states with zero rates, the velocity-dependent part, residuals with gravity switched
@@ -38,7 +38,6 @@ difference printed − derived.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -51,20 +50,45 @@ from numpy.typing import ArrayLike, NDArray
 from qtoolkit.core import notation
 from qtoolkit.core.conventions import JointAngleMap
 from qtoolkit.core.errors import InputError
-from qtoolkit.core.params import TABLE1_ASSUMPTION, UNITS, AcrobotParams, LumpedConstants
+from qtoolkit.core.jsonable import json_ready
+from qtoolkit.core.params import (
+    TABLE1_ASSUMPTION,
+    UNITS,
+    AcrobotParams,
+    LumpedConstants,
+)
+from qtoolkit.core.sampling import check_sample_request, sample_paper_states
 from qtoolkit.model.codegen import compile_expressions
 from qtoolkit.paper import section2
-from qtoolkit.robots.pinocchio_adapter import (
+from qtoolkit.robots.identification import (
+    MODEL_CLASS_TOLERANCE,
     LumpedFit,
     ModelClassVerdict,
-    PinocchioAcrobot,
-    canonical_robot_name,
     identification_states,
+)
+from qtoolkit.robots.pinocchio_acrobot import PinocchioAcrobot
+from qtoolkit.robots.registry import (
+    bundled_system_of,
+    canonical_robot_name,
     robot_urdf_path,
 )
 
-#: Verdict threshold on the maximum relative error.
-TOLERANCE = 1e-9
+__all__ = [
+    "DEFAULT_SAMPLES", "DEFAULT_SEED", "DERIVED_TERMS", "PREMISE", "PRINTED_CONSTANTS", "PRINTED_TERMS",
+    "RATE_STANDARD_DEVIATION", "REFERENCES", "RELATIVE_ERROR_DEFINITION", "RELATIVE_ERROR_FLOOR", "SAMPLING",
+    "SENSITIVITY_PARAMETERS", "SENSITIVITY_RELATIVE_STEP", "TOLERANCE", "CrosscheckResult", "Evaluation",
+    "TermComparison", "compare", "constant_evidence", "constant_sensitivities", "corrected_form",
+    "error_statistics", "evaluate_derived", "evaluate_drake_acrobot_plant", "evaluate_drake_multibody",
+    "evaluate_pinocchio", "fit_numerator_terms", "format_crosscheck_table", "printed_term_values",
+    "recognise_factor", "reference_term_values", "repaired_printed_term", "result_json_ready",
+    "run_crosscheck", "sample_states", "term_evidence", "verdict_of"
+]
+
+#: Verdict threshold on the maximum relative error: the model class's own threshold
+#: (:data:`qtoolkit.robots.identification.MODEL_CLASS_TOLERANCE`), since a departure of ε from
+#: the model class shows as a relative error ~ε; two implementations of the same equations
+#: agree to ~1e-13, far below it.
+TOLERANCE = MODEL_CLASS_TOLERANCE
 #: Relative-error floor, as a fraction of the largest |reference| entry of the term.
 RELATIVE_ERROR_FLOOR = 1e-3
 DEFAULT_SAMPLES = 1000
@@ -78,6 +102,11 @@ DERIVED_TERMS = ("M", "h", "phi", "f", "g")
 REFERENCES = ("pinocchio", "drake_acrobot_plant", "drake_multibody")
 #: Physical parameters whose influence on a constant is measured.
 SENSITIVITY_PARAMETERS = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2")
+#: Step of the central differences, relative to each parameter's value: c1–c5 are at most
+#: quadratic in each parameter, so the differences are exact up to rounding (~1e-13 relative).
+SENSITIVITY_RELATIVE_STEP = 1e-3
+#: States on which the perturbed URDFs' c1–c5 are identified: they are in the model class, so a
+#: few states identify c1–c5 exactly.
 SENSITIVITY_IDENTIFICATION_SAMPLES = 8
 
 SAMPLING = (
@@ -101,15 +130,11 @@ PREMISE = (
 
 
 def sample_states(samples: int, *, seed: int) -> NDArray[np.float64]:
-    """Seeded paper states (samples, 4): see :data:`SAMPLING`."""
-    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
-        raise InputError(f"the number of samples must be a positive integer, got {samples!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise InputError(f"the seed must be a non-negative integer, got {seed!r}")
-    rng = np.random.default_rng(seed)
-    angles = rng.uniform(-np.pi, np.pi, size=(samples, 2))
-    rates = rng.normal(0.0, RATE_STANDARD_DEVIATION, size=(samples, 2))
-    return np.concatenate([angles, rates], axis=1)
+    """Seeded paper states (samples, 4) of :func:`qtoolkit.core.sampling.sample_paper_states`:
+    see :data:`SAMPLING`. :class:`InputError` for a bad count or seed."""
+    check_sample_request(samples, seed)
+    states, _ = sample_paper_states(samples, seed=seed, rate_scale=RATE_STANDARD_DEVIATION, rates="normal")
+    return states
 
 
 def error_statistics(value: ArrayLike, reference: ArrayLike) -> tuple[float, float]:
@@ -231,22 +256,9 @@ def evaluate_drake_multibody(robot: PinocchioAcrobot, x: NDArray[np.float64]) ->
     URDF's actuator when it declares one, else as a generalized force. URDF damping is applied
     by MultibodyPlant itself.
     """
-    from pydrake.multibody.tree import JointActuatorIndex
+    from qtoolkit.robots.drake_adapter import load_multibody_acrobot
 
-    from qtoolkit.robots.drake_adapter import DrakeMultibodyEvaluator
-
-    try:
-        evaluator = DrakeMultibodyEvaluator(robot.urdf_path)
-    except RuntimeError as error:
-        message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
-        raise InputError(f"Drake could not load {robot.urdf_path}: {message}") from None
-    plant, context = evaluator.plant, evaluator.context
-    joints = [plant.GetJointByName(name) for name in robot.geometry.joint_names]
-    positions = [joint.position_start() for joint in joints]
-    velocities = [joint.velocity_start() for joint in joints]
-    actuated = plant.num_actuators() == 1 and (
-        plant.get_joint_actuator(JointActuatorIndex(0)).joint().name() == robot.geometry.joint_names[1]
-    )
+    multibody = load_multibody_acrobot(robot.urdf_path)
     sign = np.asarray(robot.angle_map.sign, dtype=float)
     angles, rates = robot.angle_map.paper_to_urdf(x)
     count = len(x)
@@ -254,24 +266,12 @@ def evaluate_drake_multibody(robot: PinocchioAcrobot, x: NDArray[np.float64]) ->
     bias = np.empty((count, 2))
     gravity = np.empty((count, 2))
     accelerations = {0.0: np.empty((count, 2)), 1.0: np.empty((count, 2))}
-    q = np.zeros(plant.num_positions())
-    v = np.zeros(plant.num_velocities())
     for index in range(count):
-        q[positions], v[velocities] = angles[index], rates[index]
-        mass[index] = evaluator.mass_matrix(q)[np.ix_(velocities, velocities)]
-        gravity[index] = -evaluator.gravity_generalized_force(q)[velocities]
-        bias[index] = evaluator.bias(q, v)[velocities]
+        mass[index] = multibody.mass_matrix(angles[index])
+        gravity[index] = multibody.gravity_torque(angles[index])
+        bias[index] = multibody.bias(angles[index], rates[index])
         for torque, out in accelerations.items():
-            evaluator.set_state(q, v)
-            elbow_torque = sign[1] * torque
-            if actuated:
-                plant.get_actuation_input_port().FixValue(context, [elbow_torque])
-            else:
-                generalized = np.zeros(plant.num_velocities())
-                generalized[velocities[1]] = elbow_torque
-                plant.get_applied_generalized_force_input_port().FixValue(context, generalized)
-            derivatives = plant.EvalTimeDerivatives(context).CopyToVector()
-            out[index] = derivatives[plant.num_positions() :][velocities]
+            out[index] = multibody.accelerations(angles[index], rates[index], sign[1] * torque)
     zero_input = np.concatenate([x[:, 2:4], accelerations[0.0] * sign], axis=1)
     unit_input = np.concatenate([x[:, 2:4], accelerations[1.0] * sign], axis=1)
     return Evaluation(
@@ -443,18 +443,21 @@ def corrected_form(name: str) -> dict[str, object]:
     }
 
 
-def constant_sensitivities(params: AcrobotParams, *, relative_step: float = 1e-3) -> dict[str, dict[str, dict[str, float]]]:
+def constant_sensitivities(
+    params: AcrobotParams, *, relative_step: float = SENSITIVITY_RELATIVE_STEP
+) -> dict[str, dict[str, dict[str, float]]]:
     """∂c_k/∂p for the printed formulas and for Pinocchio, by central differences.
 
     The Pinocchio side loads URDFs generated by :func:`qtoolkit.robots.urdf_gen.acrobot_urdf_text` from
-    ``params`` with one parameter perturbed and identifies c1–c5 from them. c1–c5 are at most
-    quadratic in each parameter, so central differences are exact up to rounding (~1e-13
-    relative at this step). Returns ``{"printed": {c: {p: ∂c/∂p}}, "pinocchio": {...}}``.
+    ``params`` with one parameter perturbed and identifies c1–c5 from them (see
+    :data:`SENSITIVITY_RELATIVE_STEP`). The step is relative to each parameter, and one-sided
+    where the other side leaves the valid parameters, which
+    :func:`qtoolkit.core.numerics.central_difference_jacobian` does not do. Returns
+    ``{"printed": {c: {p: ∂c/∂p}}, "pinocchio": {...}}``.
     """
     from qtoolkit.paper.section2 import lumped_constants_as_printed
     from qtoolkit.robots.urdf_gen import acrobot_urdf_text
 
-    # The generated URDFs are in the model class, so a few states identify c1–c5 exactly.
     states = identification_states(SENSITIVITY_IDENTIFICATION_SAMPLES)
 
     def pinocchio_constants(perturbed: AcrobotParams) -> LumpedConstants:
@@ -670,13 +673,12 @@ def run_crosscheck(
         For a bad URDF, an unknown robot, a non-positive sample count or a negative seed.
     """
     from qtoolkit.paper.section2 import lumped_constants_as_printed
-    from qtoolkit.robots.urdf_gen import BUNDLED_URDF_PATH
 
     x = sample_states(samples, seed=seed)
     path, robot_name = _resolve(urdf, robot)
     pinocchio_robot = PinocchioAcrobot.from_urdf(path, robot_name=robot_name)
     identified = pinocchio_robot.params
-    is_bundled = path.resolve() == BUNDLED_URDF_PATH.resolve()
+    is_bundled = bundled_system_of(path) == "acrobot"
     notes = []
     if is_bundled:
         derived_params, derived_source = AcrobotParams.table1(), "AcrobotParams.table1() (the bundled URDF's source)"
@@ -885,15 +887,6 @@ def format_crosscheck_table(result: CrosscheckResult) -> str:
 
 
 def result_json_ready(result: CrosscheckResult) -> dict[str, object]:
-    """:meth:`CrosscheckResult.to_dict` with non-finite numbers replaced by strings (JSON has none)."""
-
-    def clean(value):
-        if isinstance(value, float) and not math.isfinite(value):
-            return str(value)
-        if isinstance(value, dict):
-            return {key: clean(item) for key, item in value.items()}
-        if isinstance(value, (list, tuple)):
-            return [clean(item) for item in value]
-        return value
-
-    return clean(result.to_dict())
+    """:meth:`CrosscheckResult.to_dict` in qtoolkit's one JSON encoding (non-finite numbers
+    ``null``, :func:`qtoolkit.core.jsonable.json_ready`)."""
+    return json_ready(result.to_dict())

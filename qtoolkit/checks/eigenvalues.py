@@ -1,233 +1,88 @@
-r"""Closed-loop eigenvalues at the upright, three ways, their accuracy, and gain placement.
+r"""Closed-loop eigenvalues at the upright for given parameters and gains, three ways, and their accuracy.
 
-The closed loop ẋ = F(x) = f(x) + g(x) u(x) of the plant with the quotient law is linearised at
-the upright x = 0 (where u = 0):
+The closed loop ẋ = F(x) = f(x) + g(x) u(x) is linearised at the upright x = 0 by
 
-1. **analytic**: A = ∂f/∂x(0) + g(0) ∇u(0), exact. ∇u(0) is obtained from the symbolic law
-   ``backward_sweep().law_in_x`` by a first-order walk over its expression tree
-   (:func:`first_order_expansion`: value and gradient at the point for every sub-expression,
-   each cancelled as a rational function of c1…c5, k1…k4, g), so no huge derivative is ever
-   formed. With exact rational parameters the eigenvalues are exact (rational roots, or
-   roots of square-free factors to 30 digits).
+1. **analytic**: the symbolic A of :func:`qtoolkit.checks.linearization.symbolic_linearization`
+   with exact rational parameters (:func:`exact_jacobian`), whose eigenvalues are exact
+   (rational roots, or roots of square-free factors to 30 digits);
 2. **drake**: ``pydrake.systems.primitives.Linearize`` of the closed-loop diagram
    (``AcrobotPlant`` + :class:`qtoolkit.control.quotient.QuotientController` in AutoDiffXd) at
-   θ = (π, 0, 0, 0).
+   θ = (π, 0, 0, 0);
 3. **finite differences**: central differences of F on the toolkit's compiled model, step h;
    error O(h²) (truncation) + O(ε/h) (rounding), estimated by Richardson (h vs 2h).
 
-The structure (undamped plant, the paper's premise), computed symbolically: the characteristic
-polynomial factors as
-
-.. math::
-
-    \det(sI - A) = \left(s + \frac{k_1}{c_1 + c_2 + 2c_3}\right)(s + k_2)(s + k_3)(s + k_4),
-
-(one factor per design step: y1 relaxes at k1/M11(0), then e1, e2, e3 at k2, k3, k4), which
-is what :func:`place_gains` inverts. Repeated eigenvalues are defective here (one Jordan block
-per repeated value), so a Jacobian error δ moves them by ~δ^(1/m) (m the block size); each
-method's eigenvalues are reported with that sensitivity, measured by seeded random
-perturbations of the exact matrix of the method's own Jacobian-error size.
+Repeated eigenvalues are defective here (one Jordan block per repeated value), so a Jacobian
+error δ moves them by ~δ^(1/m) (m the block size); each method's eigenvalues are reported with
+that sensitivity, measured by seeded random perturbations of the exact matrix of the method's own
+Jacobian-error size. Also here: Section IV's claim on the printed gains' eigenvalues, and
+Section III-B's on the closed loop at the hanging equilibrium.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from functools import lru_cache
 
 import numpy as np
 import sympy as sp
-
 from numpy.typing import ArrayLike, NDArray
 
+from qtoolkit.checks.linearization import place_gains, s, symbolic_linearization
 from qtoolkit.core import notation
-from qtoolkit.model import derivation
-from qtoolkit.model.cache import persistent
-from qtoolkit.method.backward import AngleTreatment, backward_sweep, check_gains
-from qtoolkit.core.notation import b1, b2, c1, c2, c3, c4, c5, g
-from qtoolkit.core.errors import ComputationFailed, InputError
+from qtoolkit.core.conventions import PAPER_HANGING
+from qtoolkit.core.notation import GAINS, b1, b2, g
+from qtoolkit.core.numerics import decimal_rational
 from qtoolkit.core.params import AcrobotParams
-from qtoolkit.core.notation import GAINS
+from qtoolkit.method.backward import AngleTreatment, QuotientLaw, check_gains
+from qtoolkit.model import derivation
+from qtoolkit.model.dynamics import AcrobotModel
 
-s = sp.Symbol("s")
-STATES = notation.STATE
+__all__ = [
+    "AGREEMENT_FLOOR", "CLAIM_TOLERANCE", "EQUILIBRIUM_RATE_TOLERANCE", "EXACT_DIGITS",
+    "FINITE_DIFFERENCE_STEP", "GEOMETRIC_RANK_TOLERANCE", "METHODS", "SENSITIVITY_SAMPLES",
+    "SENSITIVITY_SEED", "EigenComparison", "EigenvalueClaimVerdict", "ExactEigenvalue", "HangingClosedLoop",
+    "MethodEigenvalues", "analytic_jacobian", "closed_loop_field", "compare_eigenvalues", "drake_jacobian",
+    "eigenvalue_sensitivity", "exact_eigenvalues", "exact_jacobian", "exact_values",
+    "finite_difference_jacobian", "hanging_closed_loop", "paper_eigenvalue_claim"
+]
+
 METHODS = ("analytic", "drake", "finite_differences")
 #: Central-difference step [rad, rad/s]: near ε^(1/3) ≈ 6e-6, the step that balances the O(h²)
 #: truncation against the O(ε/h) rounding error.
 FINITE_DIFFERENCE_STEP = 1e-5
-
-
-# -- the symbolic linearisation ------------------------------------------------------------------
-
-
-def first_order_expansion(
-    expression: sp.Expr, point: dict[sp.Symbol, sp.Expr], variables: tuple[sp.Symbol, ...] = STATES
-) -> tuple[sp.Expr, tuple[sp.Expr, ...]]:
-    """Value and gradient of ``expression`` at ``point`` (exact), by forward differentiation.
-
-    Every sub-expression is evaluated to its (value, gradient) at the point and cancelled; a
-    function node F(a1, …) contributes Σ_i ∂_iF(a(point)) ∇a_i with sympy's ``fdiff`` (so
-    :class:`qtoolkit.core.notation.Zeta`, whose derivative is its integrand, is handled like sin).
-    """
-    count = len(variables)
-    zero = (sp.Integer(0),) * count
-    memo: dict[sp.Expr, tuple[sp.Expr, tuple[sp.Expr, ...]]] = {}
-    variable_set = set(variables)
-
-    def walk(node: sp.Expr) -> tuple[sp.Expr, tuple[sp.Expr, ...]]:
-        if node in memo:
-            return memo[node]
-        if node.is_Symbol and node in variable_set:
-            index = variables.index(node)
-            result = (point[node], tuple(sp.Integer(int(j == index)) for j in range(count)))
-        elif not (node.free_symbols & variable_set):
-            result = (node, zero)
-        elif node.is_Add:
-            parts = [walk(argument) for argument in node.args]
-            result = (
-                sp.Add(*(value for value, _ in parts)),
-                tuple(sp.Add(*(gradient[j] for _, gradient in parts)) for j in range(count)),
-            )
-        elif node.is_Mul:
-            parts = [walk(argument) for argument in node.args]
-            values = [value for value, _ in parts]
-            gradient = []
-            for j in range(count):
-                terms = [
-                    sp.Mul(*values[:i], part_gradient[j], *values[i + 1 :])
-                    for i, (_, part_gradient) in enumerate(parts)
-                    if part_gradient[j] != 0
-                ]
-                gradient.append(sp.Add(*terms))
-            result = (sp.Mul(*values), tuple(gradient))
-        elif node.is_Pow:
-            base, exponent = node.args
-            if exponent.free_symbols & variable_set:
-                raise NotImplementedError(f"variable exponent in {node}")
-            base_value, base_gradient = walk(base)
-            slope = exponent * base_value ** (exponent - 1)
-            result = (base_value**exponent, tuple(slope * entry if entry != 0 else entry for entry in base_gradient))
-        elif isinstance(node, sp.Function):
-            parts = [walk(argument) for argument in node.args]
-            values = [value for value, _ in parts]
-            placeholders = sp.symbols(f"a0:{len(node.args)}", real=True)
-            generic = node.func(*placeholders)
-            gradient = list(zero)
-            for i, (_, part_gradient) in enumerate(parts):
-                if any(entry != 0 for entry in part_gradient):
-                    slope = generic.fdiff(i + 1).subs(dict(zip(placeholders, values)), simultaneous=True)
-                    gradient = [gradient[j] + slope * part_gradient[j] for j in range(count)]
-            result = (node.func(*values), tuple(gradient))
-        else:
-            raise NotImplementedError(f"cannot expand {type(node).__name__}: {node}")
-        result = (sp.cancel(result[0]), tuple(sp.cancel(entry) for entry in result[1]))
-        memo[node] = result
-        return result
-
-    return walk(sp.sympify(expression))
-
-
-@dataclass(frozen=True)
-class SymbolicLinearization:
-    """The closed loop's Jacobian at the upright, symbolic in k1…k4, c1…c5, g, b1, b2.
-
-    ``law_gradient`` is ∇u(0); ``jacobian`` A (not simplified); ``characteristic_polynomial`` det(sI − A) of the
-    undamped plant (b1 = b2 = 0), factored; ``eigenvalues`` its roots (one per factor, in the
-    order of the gains they contain: eigenvalue i is set by k_i); ``gain_of_factor`` the gain each
-    linear factor contains.
-    """
-
-    law_gradient: tuple[sp.Expr, ...]
-    jacobian: sp.Matrix
-    characteristic_polynomial: sp.Expr
-    factors: tuple[sp.Expr, ...]
-    eigenvalues: tuple[sp.Expr, ...]
-    gain_of_factor: tuple[sp.Symbol, ...]
-
-    def closed_form_text(self) -> str:
-        """The eigenvalues as functions of the gains and constants, one line."""
-        return ", ".join(f"λ{i + 1} = {sp.sstr(value)}" for i, value in enumerate(self.eigenvalues))
-
-
-@lru_cache(maxsize=None)
-@persistent("symbolic_linearization")
-def symbolic_linearization() -> SymbolicLinearization:
-    """Derive A(k, c, g, b) and factor its characteristic polynomial (cached; ~20 s of CPU)."""
-    origin = {state: sp.Integer(0) for state in STATES}
-    value, gradient = first_order_expansion(backward_sweep().law_in_x, origin)
-    if value != 0:
-        raise ComputationFailed(f"the law does not vanish at the upright: u(0) = {value}")
-    model = derivation.derive_lumped()
-    drift_jacobian = model.f.jacobian(sp.Matrix(STATES)).subs(origin)
-    input_at_origin = model.g.subs(origin)
-    jacobian = drift_jacobian + input_at_origin * sp.Matrix([gradient])
-    polynomial = _characteristic_polynomial(jacobian.subs({b1: 0, b2: 0}))
-    factors, eigenvalues, gains_used = _linear_factors(polynomial)
-    return SymbolicLinearization(
-        law_gradient=gradient,
-        jacobian=jacobian,
-        characteristic_polynomial=polynomial,
-        factors=factors,
-        eigenvalues=eigenvalues,
-        gain_of_factor=gains_used,
-    )
-
-
-def _characteristic_polynomial(jacobian: sp.Matrix) -> sp.Expr:
-    """det(sI − A), factored, for A = [[0, I], [A_q, A_v]] (the first two rows are ẋ1 = x3, ẋ2 = x4).
-
-    det(sI − A) = det(s² I − s A_v − A_q) (a 2 × 2 determinant), computed in sympy's sparse
-    rational-function field: ~10× faster than ``cancel`` on the expanded expression, which took
-    minutes here.
-    """
-    if jacobian[:2, :] != sp.Matrix([[0, 0, 1, 0], [0, 0, 0, 1]]):
-        raise ComputationFailed("the closed-loop Jacobian is not in second-order form")
-    generators = sorted(jacobian.free_symbols, key=str)
-    field_of_functions, *_ = sp.field([s, *generators], sp.QQ)
-    stiffness, damping = jacobian[2:, :2], jacobian[2:, 2:]
-    pencil = [
-        [field_of_functions.from_expr(sp.together((s**2 if i == j else 0) - s * damping[i, j] - stiffness[i, j])) for j in range(2)]
-        for i in range(2)
-    ]
-    determinant = pencil[0][0] * pencil[1][1] - pencil[0][1] * pencil[1][0]
-    return sp.factor(determinant.as_expr())
-
-
-def _linear_factors(polynomial: sp.Expr) -> tuple[tuple, tuple, tuple]:
-    """Split the factored polynomial into factors linear in s, each containing one gain."""
-    _, factor_list = sp.factor_list(sp.numer(sp.together(polynomial)), s)
-    by_gain: dict[sp.Symbol, tuple[sp.Expr, sp.Expr]] = {}
-    for factor, multiplicity in factor_list:
-        if not factor.has(s):
-            continue
-        if sp.degree(factor, s) != 1:
-            raise ComputationFailed(f"the characteristic polynomial has a non-linear factor {factor}")
-        gains = factor.free_symbols & set(GAINS)
-        if len(gains) != 1 or multiplicity != 1:
-            raise ComputationFailed(f"factor {factor} does not contain exactly one gain once")
-        (gain,) = gains
-        (root,) = sp.solve(factor, s)
-        by_gain[gain] = (factor, sp.simplify(root))
-    if set(by_gain) != set(GAINS):
-        raise ComputationFailed(f"not every gain sets one eigenvalue: {sp.factor(polynomial)}")
-    ordered = [by_gain[gain] for gain in GAINS]
-    return tuple(f for f, _ in ordered), tuple(r for _, r in ordered), tuple(GAINS)
+#: Significant digits of the exact eigenvalues' numerical values.
+EXACT_DIGITS = 30
+#: Rank tolerance of A − λI for an irrational exact eigenvalue λ (evaluated to
+#: :data:`EXACT_DIGITS` digits, then in double): far above that rounding, far below the entries.
+GEOMETRIC_RANK_TOLERANCE = 1e-6
+#: Seeded Gaussian perturbations per eigenvalue in :func:`eigenvalue_sensitivity`, and their seed
+#: (fixed, so that the reported sensitivities are repeatable).
+SENSITIVITY_SAMPLES = 64
+SENSITIVITY_SEED = 12345
+#: Absolute slack [1/s] added to a method's allowed eigenvalue error: a simple eigenvalue of an
+#: exactly representable matrix has a sensitivity of ~0, and rounding still moves it by ~1e-15.
+AGREEMENT_FLOOR = 1e-12
+#: The claimed eigenvalues hold when the exact ones equal them to this [1/s]: the exact values
+#: are rational or known to :data:`EXACT_DIGITS` digits.
+CLAIM_TOLERANCE = 1e-12
+#: A state is an equilibrium of the closed loop when |ẋ| is below this: ẋ is computed from exact
+#: expressions in double, so an equilibrium gives rounding only.
+EQUILIBRIUM_RATE_TOLERANCE = 1e-9
 
 
 # -- exact numbers for given parameters ---------------------------------------------------------
 
 
-def exact_rational(value: float) -> sp.Rational:
-    """The rational of a float's shortest decimal form (0.083 → 83/1000): Table I is decimal."""
-    return sp.Rational(repr(float(value)))
-
-
 def exact_values(params: AcrobotParams, gains: ArrayLike) -> dict[sp.Symbol, sp.Rational]:
-    """k1…k4, c1…c5 (from the exact physical parameters), g, b1, b2 as exact rationals."""
-    physical = {symbol: exact_rational(getattr(params, str(symbol))) for symbol in notation.PHYSICAL}
+    """k1…k4, c1…c5 (from the exact physical parameters), g, b1, b2 as exact rationals.
+
+    Every float is read as its shortest decimal (:func:`qtoolkit.core.numerics.decimal_rational`):
+    Table I is given in decimal, and its exact eigenvalues are then readable (−10/9, say).
+    """
+    physical = {symbol: decimal_rational(getattr(params, str(symbol))) for symbol in notation.PHYSICAL}
     constants = {symbol: expression.subs(physical) for symbol, expression in derivation.identify_lumped_constants().items()}
-    values = dict(zip(GAINS, (exact_rational(k) for k in check_gains(gains))))
+    values = dict(zip(GAINS, (decimal_rational(k) for k in check_gains(gains))))
     values.update(constants)
-    values.update({g: exact_rational(params.g), b1: exact_rational(params.b1), b2: exact_rational(params.b2)})
+    values.update({g: decimal_rational(params.g), b1: decimal_rational(params.b1), b2: decimal_rational(params.b2)})
     return values
 
 
@@ -249,8 +104,8 @@ class ExactEigenvalue:
 def exact_jacobian(params: AcrobotParams, gains: ArrayLike) -> sp.Matrix:
     """A with exact rational entries for these parameters and gains.
 
-    Every free symbol is replaced by a number, so ``xreplace`` (structural) is exact here; it
-    is ~40× faster than ``subs`` on this matrix (0.02 s against 0.78 s, measured).
+    Every free symbol is replaced by a number, so ``xreplace`` (structural) is exact here, and
+    much faster than ``subs`` on this matrix.
     """
     return symbolic_linearization().jacobian.xreplace(exact_values(params, gains)).applyfunc(sp.cancel)
 
@@ -271,14 +126,17 @@ def exact_eigenvalues(params: AcrobotParams, gains: ArrayLike) -> list[ExactEige
             elif root.is_Rational:
                 geometric = 4 - (matrix - root * sp.eye(4)).rank()
             else:
-                numeric = np.array(matrix.evalf(30).tolist(), dtype=float) - complex(root.evalf(30)) * np.eye(4)
-                geometric = 4 - int(np.linalg.matrix_rank(numeric, tol=1e-6))
+                numeric = (
+                    np.array(matrix.evalf(EXACT_DIGITS).tolist(), dtype=float)
+                    - complex(root.evalf(EXACT_DIGITS)) * np.eye(4)
+                )
+                geometric = 4 - int(np.linalg.matrix_rank(numeric, tol=GEOMETRIC_RANK_TOLERANCE))
             results.append(
                 ExactEigenvalue(
-                    value=complex(root.evalf(30)),
+                    value=complex(root.evalf(EXACT_DIGITS)),
                     algebraic_multiplicity=int(multiplicity),
                     geometric_multiplicity=int(geometric),
-                    exact=sp.sstr(root) if root.is_Rational else sp.sstr(root.evalf(30)),
+                    exact=sp.sstr(root) if root.is_Rational else sp.sstr(root.evalf(EXACT_DIGITS)),
                 )
             )
     return sorted(results, key=lambda item: (item.value.real, item.value.imag))
@@ -299,8 +157,9 @@ def drake_jacobian(params: AcrobotParams, gains: ArrayLike, *, angles: AngleTrea
     """
     from pydrake.systems.primitives import Linearize
 
-    from qtoolkit.sim.closed_loop import build_closed_loop_diagram, plant_from_params
     from qtoolkit.control.quotient import QuotientControllerSpec
+    from qtoolkit.robots.registry import plant_from_params
+    from qtoolkit.sim.diagram import build_closed_loop_diagram
 
     built = build_closed_loop_diagram(
         plant=plant_from_params(params, name="linearised"),
@@ -314,9 +173,6 @@ def drake_jacobian(params: AcrobotParams, gains: ArrayLike, *, angles: AngleTrea
 
 def closed_loop_field(params: AcrobotParams, gains: ArrayLike, *, angles: AngleTreatment = "unwrapped"):
     """F(x) = f(x) + g(x) u(x) on the toolkit's compiled model, vectorised over (..., 4)."""
-    from qtoolkit.method.backward import QuotientLaw
-    from qtoolkit.model.dynamics import AcrobotModel
-
     model = AcrobotModel(params)
     law = QuotientLaw(params, gains, angles=angles)
     return lambda x: model.xdot(x, law.torque(x))
@@ -328,7 +184,8 @@ def finite_difference_jacobian(
     """Central differences of F at 0 with step h, and an error estimate ‖A_h − A_2h‖₂/3.
 
     Central differences have error c h² + O(h⁴) (+ rounding ~ε‖F‖/h); A_h − A_2h = −3c h², so
-    a third of it estimates the error of A_h (Richardson).
+    a third of it estimates the error of A_h (Richardson). The four displaced states of each side
+    are evaluated as one batch of the vectorised F.
     """
     field_function = closed_loop_field(params, gains, angles=angles)
 
@@ -351,8 +208,8 @@ def eigenvalue_sensitivity(
     *,
     perturbation: float,
     neighbours: ArrayLike = (),
-    samples: int = 64,
-    seed: int = 12345,
+    samples: int = SENSITIVITY_SAMPLES,
+    seed: int = SENSITIVITY_SEED,
 ) -> float:
     """How far the eigenvalues at ``eigenvalue`` move under perturbations E with ‖E‖₂ = perturbation.
 
@@ -435,8 +292,8 @@ def compare_eigenvalues(
     """Eigenvalues by the three methods, each with its error and its sensitivity-based uncertainty.
 
     The methods agree when every eigenvalue of every method is within ``safety_factor`` times its
-    sensitivity (plus 1e-12) of the exact one: a repeated eigenvalue is compared with the
-    δ^(1/m) scale that its Jordan block implies, not with machine precision.
+    sensitivity (plus :data:`AGREEMENT_FLOOR`) of the exact one: a repeated eigenvalue is
+    compared with the δ^(1/m) scale that its Jordan block implies, not with machine precision.
     """
     gains = check_gains(gains)
     exact = exact_eigenvalues(params, gains)
@@ -463,7 +320,7 @@ def compare_eigenvalues(
             for value in set(nearest)
         }
         uncertainty = np.array([sensitivities[value] for value in nearest])
-        agree &= bool(np.all(errors <= safety_factor * uncertainty + 1e-12))
+        agree &= bool(np.all(errors <= safety_factor * uncertainty + AGREEMENT_FLOOR))
         methods[name] = MethodEigenvalues(
             method=name, jacobian=matrix, eigenvalues=eigenvalues, jacobian_error=error_size,
             error=errors, uncertainty=uncertainty, note=note,
@@ -487,53 +344,7 @@ def _cluster_means(eigenvalues: NDArray[np.complex128], exact: NDArray[np.comple
     return means
 
 
-# -- gain design ------------------------------------------------------------------------------------
-
-
-def place_gains(eigenvalues: ArrayLike, params: AcrobotParams) -> tuple[float, float, float, float]:
-    """Gains k1…k4 that put the closed-loop eigenvalues of the design model at ``eigenvalues``.
-
-    Eigenvalue i is assigned to the factor of the characteristic polynomial that contains k_i
-    (:func:`symbolic_linearization`): λ1 = −k1/(c1 + c2 + 2c3), λ2 = −k2, λ3 = −k3, λ4 = −k4 for
-    the undamped design model. Damping of ``params`` is not part of the design (the law ignores
-    it); the eigenvalues of a damped plant with these gains are those of
-    :func:`compare_eigenvalues`.
-
-    Raises
-    ------
-    InputError
-        when a requested eigenvalue is not realisable: the structure gives each eigenvalue as a
-        real, linear function of one gain, so it must be real, and positive gains make it negative.
-    """
-    requested = np.asarray(eigenvalues, dtype=complex).reshape(-1)
-    if requested.shape != (4,) or not np.all(np.isfinite(requested)):
-        raise InputError(f"place needs four finite eigenvalues, got {np.asarray(eigenvalues).tolist()}")
-    linearization = symbolic_linearization()
-    constants = params.lumped_constants()
-    values = {c1: constants.c1, c2: constants.c2, c3: constants.c3, c4: constants.c4, c5: constants.c5, g: params.g}
-    gains = []
-    for index, (target, factor, gain) in enumerate(zip(requested, linearization.factors, linearization.gain_of_factor)):
-        if abs(target.imag) > 0:
-            raise InputError(
-                f"eigenvalue {index + 1} = {target} is complex: the closed-loop eigenvalues are "
-                f"{linearization.closed_form_text()}, real for real gains"
-            )
-        # A gain symbol without the positivity assumption, so that sympy reports any solution.
-        unknown = sp.Symbol(str(gain), real=True)
-        solutions = sp.solve(factor.subs(values).subs(gain, unknown).subs(s, sp.Float(target.real, 30)), unknown)
-        if len(solutions) != 1:
-            raise ComputationFailed(f"factor {factor} does not determine {gain} uniquely: {solutions}")
-        value = float(solutions[0])
-        if not value > 0:
-            raise InputError(
-                f"eigenvalue {index + 1} = {target.real:g} needs {gain} = {value:g}, not a positive gain "
-                f"({linearization.eigenvalues[index]} < 0 for every positive {gain})"
-            )
-        gains.append(value)
-    return tuple(gains)
-
-
-# -- the paper's claim ----------------------------------------------------------------------------
+# -- the paper's claims ----------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -558,7 +369,7 @@ def paper_eigenvalue_claim(params: AcrobotParams | None = None) -> EigenvalueCla
     computed = exact_eigenvalues(params, GAINS_AS_PRINTED)
     claimed = np.array(CLAIMED_EIGENVALUES, dtype=complex)
     spectrum = np.concatenate([[item.value] * item.algebraic_multiplicity for item in computed])
-    holds = bool(np.allclose(np.sort_complex(spectrum), np.sort_complex(claimed), rtol=0, atol=1e-12))
+    holds = bool(np.allclose(np.sort_complex(spectrum), np.sort_complex(claimed), rtol=0, atol=CLAIM_TOLERANCE))
     needed = place_gains(CLAIMED_EIGENVALUES, params)
     linearization = symbolic_linearization()
     first = linearization.eigenvalues[0]
@@ -593,4 +404,27 @@ def paper_eigenvalue_claim(params: AcrobotParams | None = None) -> EigenvalueCla
     return EigenvalueClaimVerdict(
         holds=holds, printed_gains=tuple(GAINS_AS_PRINTED), claimed=tuple(CLAIMED_EIGENVALUES), computed=computed,
         gains_for_claim=needed, explanation=explanation, hypotheses=hypotheses,
+    )
+
+
+@dataclass(frozen=True)
+class HangingClosedLoop:
+    """The closed loop at the open-loop stable equilibrium x = (π, 0, 0, 0) (Section III-B's claim).
+
+    ``torque`` [N·m] is the law's u there; ``rate`` the closed-loop ẋ; ``is_equilibrium`` whether
+    |ẋ| ≤ :data:`EQUILIBRIUM_RATE_TOLERANCE`.
+    """
+
+    torque: float
+    rate: NDArray[np.float64]
+    is_equilibrium: bool
+
+
+def hanging_closed_loop(params: AcrobotParams, gains: ArrayLike) -> HangingClosedLoop:
+    """The law's torque and the closed-loop rate at the hanging equilibrium (unwrapped angles)."""
+    law = QuotientLaw(params, gains, angles="unwrapped")
+    torque = float(law.torque(PAPER_HANGING))
+    rate = AcrobotModel(params).xdot(PAPER_HANGING, torque)
+    return HangingClosedLoop(
+        torque=torque, rate=rate, is_equilibrium=not np.linalg.norm(rate) > EQUILIBRIUM_RATE_TOLERANCE
     )

@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from qtoolkit.cli import commands
 from qtoolkit.core.errors import ComputationFailed, InputError
 
+__all__ = ["attach_negative_values", "build_parser", "main"]
+
 
 class _OneLineParser(argparse.ArgumentParser):
     """argparse, but a usage error is one line on stderr (and exit code 2)."""

@@ -16,16 +16,18 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
-import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
 from qtoolkit.core import notation
-from qtoolkit.method.backward import LAW_PARAMETERS, AngleTreatment, QuotientLaw, law_expression, raw_law
 from qtoolkit.core.conventions import drake_theta_to_paper_any_scalar, wrap_angle_any_scalar, wrap_paper_angles_any_scalar
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.method.backward import LAW_PARAMETERS, AngleTreatment, QuotientLaw, law_expression, raw_law
+from qtoolkit.model.codegen import compile_plain
+
+__all__ = ["QuotientController", "QuotientController_", "QuotientControllerSpec"]
 
 
 @TemplateSystem.define("QuotientController_", T_list=(float, AutoDiffXd))
@@ -43,7 +45,7 @@ def QuotientController_(T):  # noqa: N802 - Drake's template naming
             self.gains = law.gains
             self.angles = angles
             self._parameter_values = law.parameter_values
-            # Floats take the math-module law (4x faster per call than numpy's on scalars);
+            # Floats take the math-module law (no numpy dispatch on every scalar call);
             # AutoDiffXd needs numpy's, whose functions dispatch to the scalar's own methods.
             self._law = _scalar_law(angles) if T is float else raw_law(angles)
             self.DeclareVectorInputPort("drake_state", 4)
@@ -69,7 +71,7 @@ QuotientController = QuotientController_[None]
 
 
 class QuotientControllerSpec:
-    """The quotient controller as a :class:`qtoolkit.sim.closed_loop.ControllerSpec`.
+    """The quotient controller as a :class:`qtoolkit.sim.diagram.ControllerSpec`.
 
     Parameters
     ----------
@@ -108,10 +110,9 @@ class QuotientControllerSpec:
     def scalar_torque_paper(self, x1: float, x2: float, x3: float, x4: float) -> float:
         """The same law at one paper state, for integrators that call it a million times.
 
-        The expression of :func:`qtoolkit.method.backward.law_expression` lambdified with the ``math``
-        module: ~15 µs a call against ~230 µs for the broadcasting :meth:`torque_paper`
-        (measured on this project's 2-core machine), which makes the independent ``solve_ivp``
-        integration affordable.
+        The expression of :func:`qtoolkit.method.backward.law_expression` compiled for the ``math``
+        module: on one state it avoids the broadcasting overhead of :meth:`torque_paper`, which
+        makes the independent ``solve_ivp`` integration affordable.
         """
         if self.angles == "wrapped":
             x1, x2 = wrap_angle_any_scalar(x1), wrap_angle_any_scalar(x2)
@@ -120,33 +121,4 @@ class QuotientControllerSpec:
 
 @lru_cache(maxsize=None)
 def _scalar_law(angles: AngleTreatment):
-    return sp.lambdify((*notation.STATE, *LAW_PARAMETERS), law_expression(angles), modules="math", cse=True)
-
-
-#: Controller names that :func:`controller_from_name` builds.
-CONTROLLER_NAMES = ("quotient", "spong")
-
-
-def controller_from_name(name: str, params: AcrobotParams, *, gains=None, angles: AngleTreatment | None = None):
-    """A ControllerSpec by name, designed on ``params``.
-
-    ``quotient``: :class:`QuotientControllerSpec` with ``gains`` (default the paper's
-    (10, 1, 1, 1)) and ``angles`` (default ``"unwrapped"``). ``spong``: the energy swing-up
-    re-implemented on ``params`` (:class:`qtoolkit.control.spong.SpongControllerSpec`), which takes
-    neither gains nor an angle treatment.
-    """
-    from qtoolkit.core.errors import InputError
-
-    if name == "quotient":
-        from qtoolkit.paper.section4 import GAINS_AS_PRINTED
-
-        return QuotientControllerSpec(params, GAINS_AS_PRINTED if gains is None else gains, angles=angles or "unwrapped")
-    if name == "spong":
-        if gains is not None or angles is not None:
-            raise InputError("--gains and --angles belong to the quotient controller, not to spong")
-        try:
-            from qtoolkit.control.spong import SpongControllerSpec
-        except ImportError as error:
-            raise InputError(f"the spong controller is not available in this checkout ({error})") from None
-        return SpongControllerSpec(params)
-    raise InputError(f"unknown controller {name!r}; expected one of {', '.join(CONTROLLER_NAMES)}")
+    return compile_plain((*notation.STATE, *LAW_PARAMETERS), law_expression(angles), backend="math", cse=True)

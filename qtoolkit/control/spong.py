@@ -37,7 +37,7 @@ assembled symbolically by :func:`swing_up_expressions` and compiled; the LQR com
 set. States are converted only by :func:`qtoolkit.core.conventions.drake_theta_to_paper` and
 :func:`qtoolkit.core.conventions.paper_to_drake_theta`.
 
-Two facts of the algorithm that the comparison study measures (:mod:`qtoolkit.studies.comparison`):
+Two facts of the algorithm that the comparison study measures (:mod:`qtoolkit.studies.comparison.start`):
 at the exact hanging equilibrium u = 0, so that state is an equilibrium of the closed loop; and
 when the design model is the plant, the set θ2 = θ̇2 = 0 is invariant under the swing-up branch
 (the PD term and the energy pumping both vanish there), so from a state with a straight elbow at
@@ -57,6 +57,13 @@ from numpy.typing import ArrayLike, NDArray
 from qtoolkit.core.conventions import PAPER_UPRIGHT, drake_theta_to_paper, paper_to_drake_theta
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.model.codegen import compile_expressions, compile_plain
+
+__all__ = [
+    "DRAKE_SOURCE", "DRAKE_LQR_STATE_WEIGHTS", "DRAKE_LQR_INPUT_WEIGHT", "DRAKE_TORQUE_BOUND",
+    "DRAKE_UPRIGHT_THETA", "SpongControllerParameters", "BalancingLqr", "balancing_lqr", "drake_wrap_to",
+    "drake_wrap_theta", "swing_up_expressions", "SpongLaw", "SpongControllerSpec", "DrakeSpongControllerSpec"
+]
 
 #: Where the algorithm and the constants below were read.
 DRAKE_SOURCE = "Drake v1.51.1, examples/acrobot/spong_controller.h (AcrobotSpongController)"
@@ -137,10 +144,6 @@ class SpongControllerParameters:
             k_d=defaults.k_d(),
             balancing_threshold=defaults.balancing_threshold(),
         )
-
-    def drake_vector(self) -> NDArray[np.float64]:
-        """The four values in the order of Drake's ``SpongControllerParams`` vector."""
-        return np.array([self.k_e, self.k_p, self.k_d, self.balancing_threshold])
 
 
 @dataclass(frozen=True)
@@ -247,14 +250,10 @@ def swing_up_expressions():
 
 @lru_cache(maxsize=None)
 def _compiled_swing_up():
-    import sympy as sp
-
-    from qtoolkit.model.codegen import compile_expressions
-
     expressions, arguments = swing_up_expressions()
     vectorised = compile_expressions(list(expressions), arguments)
-    # One state at a time (inside a Drake system) plain ``math`` is ~20× faster than numpy.
-    scalar = sp.lambdify(arguments, list(expressions), modules="math", cse=True)
+    # One state at a time (inside a Drake system) plain ``math`` avoids numpy's per-call overhead.
+    scalar = compile_plain(arguments, list(expressions), backend="math", cse=True)
     return vectorised, scalar
 
 
@@ -351,9 +350,9 @@ class SpongLaw:
     def torque_theta_single(self, theta: Sequence[float]) -> float:
         """u [N·m] at one Drake state θ (4 floats): :meth:`torque_theta` in plain Python.
 
-        The Drake system calls this at every derivative evaluation; numpy's per-call overhead
-        on 4-vectors made the vectorised path ~3× slower there (measured), hence the unrolled
-        arithmetic. A test checks that both paths agree.
+        The Drake system calls this at every derivative evaluation, where numpy's per-call
+        overhead on 4-vectors would dominate, hence the unrolled arithmetic. A test checks that
+        both paths agree.
         """
         theta1, theta2, rate1, rate2 = theta
         two_pi = 2.0 * math.pi
@@ -387,17 +386,6 @@ class SpongLaw:
 @lru_cache(maxsize=32)
 def _cached_law(params: AcrobotParams, controller_parameters: SpongControllerParameters) -> SpongLaw:
     return SpongLaw(params, controller_parameters)
-
-
-def spong_torque_theta(
-    theta: ArrayLike, params: AcrobotParams, controller_params: SpongControllerParameters
-) -> NDArray[np.float64]:
-    """The Spong law u(θ) [N·m] designed on ``params``, at Drake states θ of shape (..., 4).
-
-    A functional form of :meth:`SpongLaw.torque_theta` (the law for each (params,
-    controller_params) is built once and cached).
-    """
-    return _cached_law(params, controller_params).torque_theta(theta)
 
 
 def _spong_system_class():

@@ -47,6 +47,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit.core.errors import InputError
 
+__all__ = [
+    "BUNDLED_URDF_MAP", "DRAKE_THETA_MAP", "JointAngleMap", "PAPER_HANGING", "PAPER_UPRIGHT",
+    "as_paper_state", "drake_theta_to_paper", "drake_theta_to_paper_any_scalar",
+    "joint_state_to_drake_theta_affine", "joint_state_to_paper_affine", "paper_to_drake_theta",
+    "paper_to_joint_state_affine", "paper_to_q1_from_horizontal", "q1_from_horizontal_to_paper", "wrap_angle",
+    "wrap_angle_any_scalar", "wrap_paper_angles", "wrap_paper_angles_any_scalar"
+]
+
 #: Paper state of the upright equilibrium and of the hanging (open-loop stable) equilibrium.
 PAPER_UPRIGHT = np.zeros(4)
 PAPER_HANGING = np.array([np.pi, 0.0, 0.0, 0.0])

@@ -7,6 +7,8 @@ verdict in the output) or a defect of the toolkit.
 
 from __future__ import annotations
 
+__all__ = ["ComputationFailed", "InputError"]
+
 
 class InputError(ValueError):
     """Bad input named in one line; the CLI exits with code 2."""

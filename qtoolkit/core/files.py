@@ -16,6 +16,8 @@ from pathlib import Path
 
 from qtoolkit.core.errors import InputError
 
+__all__ = ["atomic_output_path", "check_writable_directory", "write_atomically", "write_figure"]
+
 
 @contextmanager
 def atomic_output_path(path: str | Path, *, suffix: str | None = None) -> Iterator[Path]:

@@ -17,10 +17,9 @@ from __future__ import annotations
 import sympy as sp
 
 __all__ = [
-    "DAMPING", "GAINS", "LUMPED", "PHYSICAL", "STATE", "Y", "Z", "Zeta",
-    "I1", "I2", "b1", "b2", "c1", "c2", "c3", "c4", "c5", "g", "k1", "k2", "k3", "k4", "l1", "lc1", "lc2",
-    "m1", "m2", "u", "x1", "x2", "x3", "x4", "y1", "y2", "y3", "y3d", "z1", "z2", "z3", "z4",
-    "zeta_integrand", "zeta_of",
+    "DAMPING", "GAINS", "LUMPED", "PHYSICAL", "STATE", "Y", "Z", "Zeta", "I1", "I2", "b1", "b2", "c1", "c2",
+    "c3", "c4", "c5", "g", "k1", "k2", "k3", "k4", "l1", "lc1", "lc2", "m1", "m2", "u", "x1", "x2", "x3",
+    "x4", "y1", "y2", "y3", "y3d", "z1", "z2", "z3", "z4", "zeta_integrand", "zeta_of"
 ]
 
 x1, x2, x3, x4 = STATE = sp.symbols("x1 x2 x3 x4", real=True)

@@ -15,6 +15,11 @@ from typing import NamedTuple
 
 from qtoolkit.core.errors import InputError
 
+__all__ = [
+    "AcrobotParams", "LumpedConstants", "TABLE1_ASSUMPTION", "UNITS", "from_drake_params",
+    "parameter_table_rows"
+]
+
 #: Units of every field, used for tables and error messages.
 UNITS: dict[str, str] = {
     "m1": "kg",

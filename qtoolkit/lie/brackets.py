@@ -31,9 +31,10 @@ Two independent engines compute the same brackets:
     A bracket of jets of order K is a jet of order K − 1, so jets of order 3 give ad_f^3 g and
     every bracket of Δ2's generators with no finite differences.
 
-Both engines evaluate at the same sample states, and :func:`assess_distribution` decides rank and
-involutivity there from singular values: σ_i ≤ ``rank_tolerance`` · σ_1 counts as zero
-(:data:`RANK_TOLERANCE` = 1e-9), with all singular values kept for reports.
+Both engines evaluate at the same sample states (:func:`sample_states`), and
+:func:`assess_distribution` decides rank and involutivity there from singular values:
+σ_i ≤ ``rank_tolerance`` · σ_1 counts as zero (:data:`RANK_TOLERANCE`), with all singular values
+kept for reports.
 """
 
 from __future__ import annotations
@@ -52,8 +53,26 @@ from sympy.polys.matrices import DomainMatrix
 from qtoolkit.model import jets
 from qtoolkit.model.jets import Jet
 
-#: Singular values at or below this fraction of the largest count as zero.
+__all__ = [
+    "CERTIFICATE_ATTEMPTS", "CERTIFICATE_DENOMINATORS", "CERTIFICATE_NUMERATORS", "RANK_TOLERANCE",
+    "DistributionAssessment", "ExactDistribution", "FieldValues", "JetSource", "NumericLieEngine",
+    "RationalFunctionField", "StateKind", "SymbolicLieEngine", "ad_label", "assess_distribution",
+    "bracket_label", "bracket_pairs", "feedback_linearizable", "jet_bracket", "lie_bracket", "numerical_rank",
+    "sample_states"
+]
+
+#: Singular values at or below this fraction of the largest count as zero (relative, no unit).
+#: Both engines compute the vectors to rounding (~1e-14 relative), far below it; every
+#: assessment reports the smallest retained and the largest discarded σ/σ_1, the gap this
+#: threshold must fall into.
 RANK_TOLERANCE = 1e-9
+
+#: The rank certificate of :meth:`RationalFunctionField.generic_rank`: how many random rational
+#: points it tries, and the ranges of their numerators and denominators. The points only make
+#: the computation faster; the rank found does not depend on them.
+CERTIFICATE_ATTEMPTS = 5
+CERTIFICATE_NUMERATORS = (-40, 41)
+CERTIFICATE_DENOMINATORS = (1, 30)
 
 
 # -- names -----------------------------------------------------------------------------------
@@ -83,11 +102,6 @@ def lie_bracket(X: sp.Matrix, Y: sp.Matrix, states: Sequence[sp.Symbol]) -> sp.M
     return Y.jacobian(coordinates) * X - X.jacobian(coordinates) * Y
 
 
-def lie_derivative(function: sp.Expr, X: sp.Matrix, states: Sequence[sp.Symbol]) -> sp.Expr:
-    """L_X φ = (∂φ/∂x) X."""
-    return (sp.Matrix([function]).jacobian(sp.Matrix(states)) * X)[0]
-
-
 def jet_bracket(X: Jet, Y: Jet) -> Jet:
     """[X, Y] for vector fields given as jets of shape (..., n): a jet of one order less."""
     return jets.matmul(Y.jacobian(), X) - jets.matmul(X.jacobian(), Y)
@@ -97,6 +111,8 @@ def jet_bracket(X: Jet, Y: Jet) -> Jet:
 
 
 def _exact_fraction(value: float) -> Fraction:
+    # A Fraction, not core.numerics.exact_rational's sympy Rational: the field's ground domain QQ
+    # takes numerator and denominator, and Fraction is the exact value of the float as well.
     return Fraction(float(value))
 
 
@@ -184,15 +200,12 @@ class RationalFunctionField:
 
     # -- exact evaluation ----------------------------------------------------------------------
 
-    def _point_values(self, state: Sequence[float], parameter_values: Sequence[float] = ()) -> list:
+    def _point_values(self, state: Sequence[float]) -> list:
         values = []
         for symbol, value in zip(self.states, state):
             if symbol in self.half_angle_symbols:
                 value = np.tan(float(value) / 2.0)
             fraction = _exact_fraction(value)
-            values.append(QQ(fraction.numerator, fraction.denominator))
-        for value in parameter_values:
-            fraction = Fraction(value)
             values.append(QQ(fraction.numerator, fraction.denominator))
         return values
 
@@ -236,13 +249,14 @@ class RationalFunctionField:
 
         A cheap certificate first: the exact rank at a seeded random rational point is a lower
         bound, and equals the generic rank when it is already full. Otherwise the rank is
-        computed over the field itself (exact fraction-free elimination).
+        computed over the field itself (exact fraction-free elimination). ``seed`` only chooses
+        the points of the certificate, never the rank.
         """
         full = min(len(self.states), len(columns))
         rng = np.random.default_rng(seed)
-        for _attempt in range(5):
+        for _attempt in range(CERTIFICATE_ATTEMPTS):
             point = [
-                QQ(int(rng.integers(-40, 41)), int(rng.integers(1, 30)))
+                QQ(int(rng.integers(*CERTIFICATE_NUMERATORS)), int(rng.integers(*CERTIFICATE_DENOMINATORS)))
                 for _ in range(len(self.field.gens))
             ]
             matrix = self.exact_matrix_at(columns, point)
@@ -444,7 +458,13 @@ StateKind = str  # "angle" [rad], "position" [m] or "rate" [rad/s or m/s]
 
 def sample_states(kinds: Sequence[StateKind], count: int, *, seed: int, rate_scale: float = 1.0) -> NDArray[np.float64]:
     """Seeded sample states: angles uniform in [−π, π], positions uniform in [−1, 1] m, rates
-    normal with standard deviation ``rate_scale``; shape (count, len(kinds))."""
+    normal with standard deviation ``rate_scale``; shape (count, len(kinds)).
+
+    Unlike :func:`qtoolkit.core.sampling.sample_paper_states`, which draws the paper's two angles
+    and two rates block by block, this draws one column after another, each by its kind, so that
+    it serves any system: a cart-pole has a position where the acrobot has an angle. The two
+    draw orders give different states from the same seed, so neither can stand in for the other.
+    """
     if count < 1:
         raise ValueError(f"count must be ≥ 1, got {count}")
     rng = np.random.default_rng(seed)

@@ -12,15 +12,16 @@ k ≤ 3 (rank) and the involutivity of Δ0, Δ1, Δ2, by
     :class:`qtoolkit.robots.rigid_body_fields.RigidBodyInputAffineSystem` (Pinocchio), at the same
     states.
 
-At the states both are judged by :func:`qtoolkit.lie.brackets.assess_distribution` (σ ≤ 1e-9 σ_1 counts
-as zero) and their vectors are compared entry by entry (:data:`AGREEMENT_TOLERANCE`). For a named
-system the symbolic engine also decides Δ0 and Δ1 with the parameters as *symbols* (lumped
-c1–c5 for the two-link arms): "involutive" is then an identity valid for every parameter
-value, "not involutive" holds for generic values.
+At the states both are judged by :func:`qtoolkit.lie.brackets.assess_distribution` (σ ≤
+:data:`~qtoolkit.lie.brackets.RANK_TOLERANCE` · σ_1 counts as zero) and their vectors are compared
+entry by entry (:data:`AGREEMENT_TOLERANCE`). For a named system the symbolic engine also decides
+Δ0 and Δ1 with the parameters as *symbols* (lumped c1–c5 for the two-link arms): "involutive" is
+then an identity valid for every parameter value, "not involutive" holds for generic values.
 
 The feedback-linearizability test (one input, n = 4) is rank Δ3 = 4 and Δ2 involutive. The
-paper's claims about these distributions are transcribed in :data:`PAPER_CLAIMS` and receive a
-verdict each.
+paper's claims about these distributions (:data:`qtoolkit.paper.distributions.PAPER_CLAIMS`)
+receive a verdict each. The results are data (``to_json_dict`` is the JSON of ``qtoolkit
+involutivity``); their text is the command's and the report's.
 """
 
 from __future__ import annotations
@@ -33,18 +34,26 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from qtoolkit.lie import brackets as lie
-
-from qtoolkit.model import systems
 from qtoolkit.core.errors import ComputationFailed, InputError
-from qtoolkit.paper.section2 import NOT_FEEDBACK_LINEARIZABLE_CLAIM
+from qtoolkit.core.jsonable import finite_or_none
+from qtoolkit.lie import brackets as lie
+from qtoolkit.model import systems
+from qtoolkit.paper.distributions import PAPER_CLAIMS, PaperClaim
 
-#: Δ_k computed for k ≤ this (n − 1 for n = 4: the rank condition of feedback linearization).
-DISTRIBUTION_DEPTH = 3
+__all__ = [
+    "AGREEMENT_TOLERANCE", "DISTRIBUTION_DEPTH", "INVOLUTIVITY_DEPTH", "METHODS", "STATE_DIMENSION",
+    "ClaimVerdict", "DistributionResult", "EngineAgreement", "GeneralParameterResult", "InvolutivityStudy",
+    "Method", "compare_engines", "general_parameter_results", "run_study", "symbolic_engine"
+]
+
+#: n: the systems studied have four states (two coordinates and their rates).
+STATE_DIMENSION = 4
+#: Δ_k computed for k ≤ this (n − 1: the rank condition of feedback linearization).
+DISTRIBUTION_DEPTH = STATE_DIMENSION - 1
 #: Involutivity decided for k ≤ this (n − 2).
-INVOLUTIVITY_DEPTH = 2
+INVOLUTIVITY_DEPTH = STATE_DIMENSION - 2
 #: Largest relative difference allowed between the two engines' vectors. The engines share no
-#: code; both are exact up to rounding and measured at ~1e-14.
+#: code and both are exact up to rounding (they agree to ~1e-14), so anything larger is a defect.
 AGREEMENT_TOLERANCE = 1e-9
 #: Methods, in the order results are listed.
 METHODS = ("symbolic", "numeric")
@@ -52,85 +61,7 @@ METHODS = ("symbolic", "numeric")
 Method = Literal["symbolic", "numeric"]
 
 
-@dataclass(frozen=True)
-class PaperClaim:
-    """A claim of the paper about a distribution (``property`` "involutive", Δ_k) or about
-    feedback linearizability (``distribution`` None), with the value the paper asserts."""
-
-    id: str
-    system: str
-    where: str
-    quote: str
-    property: Literal["involutive", "feedback_linearizable"]
-    distribution: int | None
-    expected: bool
-    premise: str = ""
-
-
-#: Section V's one sentence about both the pendubot and the inverted pendulum (two claims).
-_SECTION_V_NOT_INVOLUTIVE = (
-    "The pendubot and the inverted pendulum are more difficult to deal with since the "
-    "distribution Δ = span{g, [f, g]} is not involutive at the first step already."
-)
-
-#: The paper's claims, quoted. "The inverted pendulum" of Section V is read as the cart-pole.
-PAPER_CLAIMS: tuple[PaperClaim, ...] = (
-    PaperClaim(
-        id="acrobot_delta1_involutive",
-        system="acrobot",
-        where="Section III-A, after (7)",
-        quote="the diffeomorphism has eliminated the quadratic terms in f_z(z), which was possible "
-        "because the distribution Δ = span{g, [f, g]} is involutive",
-        property="involutive",
-        distribution=1,
-        expected=True,
-    ),
-    PaperClaim(
-        id="acrobot_delta2_not_involutive",
-        system="acrobot",
-        where="Section II",
-        quote="the distribution Δ = span{g, [f, g], [f, [f, g]]} is not involutive",
-        property="involutive",
-        distribution=2,
-        expected=False,
-    ),
-    PaperClaim(
-        id="acrobot_not_feedback_linearizable",
-        system="acrobot",
-        where="Section II",
-        quote=f"The system is {NOT_FEEDBACK_LINEARIZABLE_CLAIM}",
-        property="feedback_linearizable",
-        distribution=None,
-        expected=False,
-    ),
-    PaperClaim(
-        id="pendubot_delta1_not_involutive",
-        system="pendubot",
-        where="Section V",
-        quote=_SECTION_V_NOT_INVOLUTIVE,
-        property="involutive",
-        distribution=1,
-        expected=False,
-        premise="the pendubot with the Table I links (lc = l/2), shoulder actuated",
-    ),
-    PaperClaim(
-        id="cartpole_delta1_not_involutive",
-        system="cartpole",
-        where="Section V",
-        quote=_SECTION_V_NOT_INVOLUTIVE,
-        property="involutive",
-        distribution=1,
-        expected=False,
-        premise="'the inverted pendulum' read as the cart-pole (force on the cart, pole unactuated)",
-    ),
-)
-
-
 # -- results -------------------------------------------------------------------------------------
-
-
-def _float_or_none(value: float | None) -> float | None:
-    return None if value is None else float(value)
 
 
 @dataclass(frozen=True)
@@ -177,10 +108,10 @@ class DistributionResult:
             "brackets_in_span": self.bracket_in_span,
             "min_singular_value": self.assessment.min_singular_value,
             "min_relative_singular_value": self.assessment.min_relative_singular_value,
-            "smallest_retained_relative": _float_or_none(retained),
-            "largest_discarded_relative": _float_or_none(discarded),
-            "augmented_smallest_retained_relative": _float_or_none(augmented_retained),
-            "augmented_largest_discarded_relative": _float_or_none(augmented_discarded),
+            "smallest_retained_relative": finite_or_none(retained),
+            "largest_discarded_relative": finite_or_none(discarded),
+            "augmented_smallest_retained_relative": finite_or_none(augmented_retained),
+            "augmented_largest_discarded_relative": finite_or_none(augmented_discarded),
             "samples_agree_with_exact": self.samples_agree,
             "singular_values": self.assessment.singular_values.tolist(),
             "augmented_singular_values": None if augmented is None else augmented.tolist(),
@@ -300,13 +231,6 @@ class InvolutivityStudy:
         """No disagreement between the engines, nor between the symbolic exact and sample decisions."""
         return not self.problems
 
-    def distribution(self, name: str, method: str) -> DistributionResult:
-        """The result for ``name`` ("Delta1") by ``method``."""
-        for result in self.distributions:
-            if result.name == name and result.method == method:
-                return result
-        raise KeyError((name, method))
-
     def to_json_dict(self) -> dict:
         """The JSON object of ``qtoolkit involutivity --json``."""
         return {
@@ -335,12 +259,6 @@ class InvolutivityStudy:
 
 
 # -- the computation -------------------------------------------------------------------------------
-
-
-def _names(k: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    generators = tuple(lie.ad_label(index) for index in range(k + 1))
-    brackets = tuple(lie.bracket_label(i, j) for i, j in lie.bracket_pairs(k)) if k <= INVOLUTIVITY_DEPTH else ()
-    return generators, brackets
 
 
 @lru_cache(maxsize=None)
@@ -382,10 +300,36 @@ def general_parameter_results(name: str) -> tuple[GeneralParameterResult, ...]:
     return tuple(results)
 
 
-def _involutive_of_full_space(k: int, rank: int, n: int, involutive: bool | None) -> bool | None:
+def _distribution_result(
+    k: int,
+    method: Method,
+    *,
+    rank: int,
+    involutive: bool | None,
+    augmented_rank: int | None,
+    assessment: lie.DistributionAssessment,
+    samples_agree: bool | None,
+    bracket_in_span: dict[tuple[int, int], bool],
+) -> DistributionResult:
+    """Δ_k by one method, named; beyond :data:`INVOLUTIVITY_DEPTH` (no brackets computed) Δ_k
+    counts as involutive when it is the whole tangent space."""
     if k > INVOLUTIVITY_DEPTH:
-        return True if rank == n else None
-    return involutive
+        involutive = True if rank == STATE_DIMENSION else None
+    return DistributionResult(
+        name=f"Delta{k}",
+        k=k,
+        method=method,
+        generators=tuple(lie.ad_label(index) for index in range(k + 1)),
+        brackets=tuple(lie.bracket_label(i, j) for i, j in lie.bracket_pairs(k)) if k <= INVOLUTIVITY_DEPTH else (),
+        rank=rank,
+        involutive=involutive,
+        exact=method == "symbolic",
+        constant_rank=assessment.constant_rank,
+        augmented_rank=augmented_rank,
+        assessment=assessment,
+        samples_agree=samples_agree,
+        bracket_in_span={lie.bracket_label(*pair): value for pair, value in bracket_in_span.items()},
+    )
 
 
 def _require_finite(values: lie.FieldValues, method: str) -> None:
@@ -418,22 +362,16 @@ def _symbolic_results(
                 f"symbolic Δ{k}: the decisions at the samples differ from the exact ones "
                 f"(ranks {sorted(set(assessment.ranks.tolist()))} vs {exact.rank})"
             )
-        generators, brackets = _names(k)
         results.append(
-            DistributionResult(
-                name=f"Delta{k}",
-                k=k,
-                method="symbolic",
-                generators=generators,
-                brackets=brackets,
+            _distribution_result(
+                k,
+                "symbolic",
                 rank=exact.rank,
-                involutive=_involutive_of_full_space(k, exact.rank, engine.dimension, exact.involutive),
-                exact=True,
-                constant_rank=assessment.constant_rank,
+                involutive=exact.involutive,
                 augmented_rank=exact.augmented_rank,
                 assessment=assessment,
                 samples_agree=samples_agree,
-                bracket_in_span={lie.bracket_label(*pair): value for pair, value in exact.bracket_in_span.items()},
+                bracket_in_span=exact.bracket_in_span,
             )
         )
     return results, values, problems
@@ -449,25 +387,17 @@ def _numeric_results(
     for k in range(DISTRIBUTION_DEPTH + 1):
         test_involutivity = k <= INVOLUTIVITY_DEPTH
         assessment = lie.assess_distribution(values, k, rank_tolerance=rank_tolerance, involutivity=test_involutivity)
-        generators, brackets = _names(k)
         augmented = None if assessment.augmented_ranks is None else int(assessment.augmented_ranks.max())
         results.append(
-            DistributionResult(
-                name=f"Delta{k}",
-                k=k,
-                method="numeric",
-                generators=generators,
-                brackets=brackets,
+            _distribution_result(
+                k,
+                "numeric",
                 rank=assessment.rank,
-                involutive=_involutive_of_full_space(k, assessment.rank, 4, assessment.involutive),
-                exact=False,
-                constant_rank=assessment.constant_rank,
+                involutive=assessment.involutive,
                 augmented_rank=augmented,
                 assessment=assessment,
                 samples_agree=None,
-                bracket_in_span={
-                    lie.bracket_label(*pair): value for pair, value in assessment.bracket_in_span.items()
-                },
+                bracket_in_span=assessment.bracket_in_span,
             )
         )
     return results, values
@@ -552,7 +482,7 @@ def run_study(
         Whether a URDF's joint damping enters f (the bundled URDFs have none).
     general_parameters : bool
         Whether to decide Δ0 and Δ1 also with the parameters as symbols (named systems,
-        symbolic method; about 2 s).
+        symbolic method; seconds of exact algebra).
     """
     if (system is None) == (urdf is None):
         raise InputError("give exactly one of a system name and a URDF path")
@@ -564,7 +494,7 @@ def run_study(
     chosen = _methods(system, urdf_path, methods)
 
     from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
-    from qtoolkit.robots.urdf_systems import bundled_urdf_path
+    from qtoolkit.robots.registry import bundled_urdf_path
 
     body = None
     if system is not None:
@@ -604,7 +534,7 @@ def run_study(
     for method in chosen:
         ranks = {result.k: result.rank for result in results if result.method == method}
         involutive = {result.k: result.involutive for result in results if result.method == method}
-        linearizable[method] = lie.feedback_linearizable(4, ranks, involutive)
+        linearizable[method] = lie.feedback_linearizable(STATE_DIMENSION, ranks, involutive)
 
     agreement = None
     if symbolic_values is not None and numeric_values is not None:
@@ -643,107 +573,3 @@ def run_study(
         numeric_model=numeric_model,
         problems=tuple(problems),
     )
-
-
-# -- text ------------------------------------------------------------------------------------------
-
-
-def _format(value: float | None) -> str:
-    return "—" if value is None else f"{value:.2e}"
-
-
-def _yes_no(value: bool | None) -> str:
-    return "—" if value is None else ("yes" if value else "no")
-
-
-def render_text(study: InvolutivityStudy) -> str:
-    """The readable report of ``qtoolkit involutivity``."""
-    lines = [f"System: {study.system} — {study.title}"]
-    if study.urdf:
-        lines.append(f"URDF: {study.urdf}")
-    if study.numeric_model:
-        model = study.numeric_model
-        lines.append(
-            f"Numeric model: Pinocchio, joints {', '.join(model['joints'])} "
-            f"({', '.join(model['joint_kinds'])}), actuated {model['actuated_joint']}, damping "
-            f"{model['damping']}; interpolant residual {model['interpolation_residual']:.1e}, "
-            f"first-order consistency {model['first_order_consistency']:.1e}"
-        )
-    lines.append(
-        f"{study.samples} seeded states (seed {study.seed}; angles uniform in [−π, π], positions in "
-        f"[−1, 1] m, rates normal σ = 1). Rank: σ ≤ {study.rank_tolerance:.0e} σ₁ counts as zero."
-    )
-    lines.append(
-        "Relative singular values (σ/σ₁): smallest retained / largest discarded, minimum / maximum over the samples."
-    )
-    lines.append("")
-    header = (
-        f"{'':7} {'method':9} {'rank':>4} {'invol.':>6} {'exact':>5}  {'σ_min':>9}  "
-        f"{'generators: kept / dropped':>27}  {'with brackets: kept / dropped':>30}"
-    )
-    lines.append(header)
-    lines.append("-" * len(header))
-    for result in study.distributions:
-        retained, discarded = result.assessment.generator_gap
-        augmented_retained, augmented_discarded = result.assessment.augmented_gap
-        lines.append(
-            f"{result.name:7} {result.method:9} {result.rank:>4} {_yes_no(result.involutive):>6} "
-            f"{_yes_no(result.exact):>5}  {result.assessment.min_singular_value:9.2e}  "
-            f"{_format(retained):>13} / {_format(discarded):<11}  "
-            f"{_format(augmented_retained):>14} / {_format(augmented_discarded):<13}"
-        )
-    lines.append("")
-    names = {result.name: result for result in study.distributions}
-    for name, result in names.items():
-        brackets = ""
-        if result.bracket_in_span:
-            brackets = "; " + ", ".join(
-                f"{label} {'∈' if inside else '∉'} {name}" for label, inside in result.bracket_in_span.items()
-            )
-        lines.append(f"{name} = span{{{', '.join(result.generators)}}}{brackets}")
-    lines.append(
-        f"(Delta{DISTRIBUTION_DEPTH}: rank only; 'involutive' is yes when the rank is 4, the whole tangent space.)"
-    )
-    lines.append("")
-    for method, verdict in study.feedback_linearizable_by_method.items():
-        lines.append(f"Feedback linearizable ({method}; rank Δ3 = 4 and Δ2 involutive): {_yes_no(verdict)}")
-    if study.agreement is not None:
-        agreement = study.agreement
-        lines.append(
-            f"Engines agree: {_yes_no(agreement.agree)} (largest relative difference "
-            f"{agreement.max_relative_difference:.1e}, tolerance {agreement.tolerance:.0e})"
-        )
-    if study.general_parameters:
-        lines.append("")
-        lines.append(
-            "Exact, with the parameters as symbols (involutive: an identity, so for every parameter "
-            "value; not involutive: for generic values):"
-        )
-        for result in study.general_parameters:
-            lines.append(
-                f"  {result.name}: rank {result.rank}, involutive {_yes_no(result.involutive)} "
-                f"(parameters {', '.join(result.parameters)})"
-            )
-            for span in result.span:
-                lines.append(f"    {span}")
-    if study.claims:
-        lines.append("")
-        lines.append("The paper's claims:")
-        for verdict in study.claims:
-            claim = verdict.claim
-            found = ", ".join(f"{method}: {_yes_no(value)}" for method, value in verdict.found.items())
-            subject = (
-                f"Δ{claim.distribution} involutive" if claim.property == "involutive" else "feedback linearizable"
-            )
-            lines.append(
-                f"  [{verdict.verdict}] {claim.where}: {subject} = {_yes_no(claim.expected)} "
-                f"(found {found})"
-            )
-            lines.append(f"      “{claim.quote}”")
-            if claim.premise:
-                lines.append(f"      premise: {claim.premise}")
-    if study.problems:
-        lines.append("")
-        lines.append("SELF-CONSISTENCY PROBLEMS:")
-        lines.extend(f"  {problem}" for problem in study.problems)
-    return "\n".join(lines)

@@ -31,27 +31,32 @@ from typing import Literal
 
 import numpy as np
 import sympy as sp
-
 from numpy.typing import ArrayLike, NDArray
 
-from qtoolkit.core import notation
-from qtoolkit.model.cache import persistent
-from qtoolkit.model.codegen import compile_expressions
 from qtoolkit.core.conventions import wrap_paper_angles
-from qtoolkit.core.notation import c1, c2, c3, c4, c5, g
 from qtoolkit.core.errors import InputError
+from qtoolkit.core.notation import (
+    GAINS, STATE, Zeta, c1, c2, c3, c4, c5, g, k1, k2, k3, k4, y1, y2, y3, z1, z2, z3, z4,
+)
 from qtoolkit.core.params import AcrobotParams
-from qtoolkit.core.notation import GAINS, k1, k2, k3, k4
 from qtoolkit.method.sweep import forward_sweep
-from qtoolkit.core.notation import Zeta, y1, y2, y3, z1, z2, z3, z4
 from qtoolkit.method.zeta import zeta_expression
+from qtoolkit.model.cache import persistent
+from qtoolkit.model.codegen import compile_expressions, compile_plain
+
+__all__ = [
+    "ANGLE_TREATMENTS", "LAW_PARAMETERS", "W", "ZETA_BRANCH", "AngleTreatment", "BackwardSweep",
+    "QuotientLaw", "backward_sweep", "check_gains", "law_expression", "law_singularities", "raw_law"
+]
 
 AngleTreatment = Literal["unwrapped", "wrapped"]
 ANGLE_TREATMENTS: tuple[AngleTreatment, ...] = ("unwrapped", "wrapped")
 #: ζ branch used by each angle treatment.
 ZETA_BRANCH = {"unwrapped": "continuous", "wrapped": "principal"}
 
+#: The feedback-form coordinates w = (y1, y2, y3, z4).
 W = (y1, y2, y3, z4)
+#: The arguments of the compiled law after the state: the gains, then the design constants.
 LAW_PARAMETERS = (*GAINS, c1, c2, c3, c4, c5, g)
 
 
@@ -95,7 +100,7 @@ def _corollary1(
 @lru_cache(maxsize=None)
 @persistent("backward_sweep")
 def backward_sweep() -> BackwardSweep:
-    """Derive y3d, z4d and u from the toolkit's feedback form (cached; a few seconds)."""
+    """Derive y3d, z4d and u from the toolkit's feedback form (cached on disk)."""
     sweep = forward_sweep()
     first, second = sweep.first, sweep.second
     rate_y1, rate_y2 = second.reduced
@@ -154,9 +159,6 @@ def _with_zeta_branch(expression: sp.Expr, branch: str) -> sp.Expr:
     )
 
 
-_X = notation.STATE
-
-
 @lru_cache(maxsize=None)
 def law_expression(angles: AngleTreatment) -> sp.Expr:
     """u(x; k, c, g) with ζ in closed form on the treatment's branch (before any wrapping)."""
@@ -166,7 +168,7 @@ def law_expression(angles: AngleTreatment) -> sp.Expr:
 
 @lru_cache(maxsize=None)
 def _compiled_law(angles: AngleTreatment):
-    return compile_expressions([law_expression(angles)], (*_X, *LAW_PARAMETERS))
+    return compile_expressions([law_expression(angles)], (*STATE, *LAW_PARAMETERS))
 
 
 @lru_cache(maxsize=None)
@@ -176,19 +178,17 @@ def raw_law(angles: AngleTreatment):
     It works on floats, numpy arrays and Drake's ``AutoDiffXd`` (whose math functions numpy
     dispatches to). No wrapping is applied: callers of the ``wrapped`` treatment wrap first.
     """
-    return sp.lambdify((*_X, *LAW_PARAMETERS), law_expression(angles), modules="numpy", cse=True)
+    return compile_plain((*STATE, *LAW_PARAMETERS), law_expression(angles), backend="numpy", cse=True)
 
 
 @lru_cache(maxsize=None)
-def _compiled_coordinates(angles: AngleTreatment):
+def _compiled_errors(angles: AngleTreatment):
     sweep = backward_sweep()
-    branch = ZETA_BRANCH[angles]
     w_of_x = dict(zip(W, sweep.w_in_x))
     expressions = [
-        *(_with_zeta_branch(entry, branch) for entry in sweep.w_in_x),
-        *(_with_zeta_branch(error.subs(w_of_x, simultaneous=True), branch) for error in sweep.errors),
+        _with_zeta_branch(error.subs(w_of_x, simultaneous=True), ZETA_BRANCH[angles]) for error in sweep.errors
     ]
-    return compile_expressions(expressions, (*_X, *LAW_PARAMETERS))
+    return compile_expressions(expressions, (*STATE, *LAW_PARAMETERS))
 
 
 def _check_treatment(angles: str) -> None:
@@ -257,7 +257,7 @@ class QuotientLaw:
             raise InputError("the quotient law is undefined for these parameters: " + "; ".join(problems))
         self.parameter_values = (*self.gains, *params.lumped_constants(), params.g)
         self._law = _compiled_law(angles)
-        self._coordinates = _compiled_coordinates(angles)
+        self._errors = _compiled_errors(angles)
 
     def __repr__(self) -> str:
         return f"QuotientLaw(gains={self.gains}, angles={self.angles!r})"
@@ -273,12 +273,7 @@ class QuotientLaw:
         state = self._prepare(x)
         return self._law(*np.moveaxis(state, -1, 0), *self.parameter_values)[..., 0]
 
-    def feedback_coordinates(self, x: ArrayLike) -> NDArray[np.float64]:
-        """(y1, y2, y3, z4) at paper states, shape (..., 4) (after wrapping, if wrapped)."""
-        state = self._prepare(x)
-        return self._coordinates(*np.moveaxis(state, -1, 0), *self.parameter_values)[..., :4]
-
     def errors(self, x: ArrayLike) -> NDArray[np.float64]:
-        """(e1, e2, e3) at paper states, shape (..., 3)."""
+        """(e1, e2, e3) at paper states, shape (..., 3) (after wrapping, if wrapped)."""
         state = self._prepare(x)
-        return self._coordinates(*np.moveaxis(state, -1, 0), *self.parameter_values)[..., 4:]
+        return self._errors(*np.moveaxis(state, -1, 0), *self.parameter_values)

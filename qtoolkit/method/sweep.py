@@ -21,12 +21,14 @@ from functools import lru_cache
 
 import sympy as sp
 
-from qtoolkit.core import notation
+from qtoolkit.core.notation import STATE, Y, Z, b1, b2, c1, c2, c3, x3, x4, z1, z2, z3, z4, zeta_integrand, zeta_of
 from qtoolkit.model import derivation
 from qtoolkit.model.cache import persistent
-from qtoolkit.core.notation import Y, Z, b1, b2, c1, c2, c3, x3, x4, z1, z2, z3, z4, zeta_integrand, zeta_of
 
-X = notation.STATE
+__all__ = [
+    "FirstReduction", "ForwardSweep", "SecondReduction", "SubsidiarySolution", "first_reduction",
+    "forward_sweep", "second_reduction", "solve_subsidiary_system", "tidy", "undamped_lumped_fields"
+]
 
 
 @dataclass(frozen=True)
@@ -95,6 +97,16 @@ def _antiderivative(ratio: sp.Expr, variable: sp.Symbol) -> sp.Expr:
     return sp.integrate(ratio, variable)
 
 
+def _inverse(
+    phi: sp.Matrix, new: tuple[sp.Symbol, ...], old: tuple[sp.Symbol, ...], name: str
+) -> dict[sp.Symbol, sp.Expr]:
+    """The old coordinates in the new ones, from new = phi(old); ArithmeticError unless unique."""
+    solutions = sp.solve(list(sp.Matrix(new) - phi), list(old), dict=True)
+    if len(solutions) != 1:
+        raise ArithmeticError(f"{name} is not invertible uniquely: {solutions}")
+    return {symbol: sp.simplify(expr) for symbol, expr in solutions[0].items()}
+
+
 def _jacobian_transform(
     phi: sp.Matrix, inverse: dict[sp.Symbol, sp.Expr], field: sp.Matrix, states: tuple[sp.Symbol, ...]
 ) -> sp.Matrix:
@@ -106,8 +118,8 @@ def _jacobian_transform(
 def tidy(expression: sp.Expr) -> sp.Expr:
     """Cancel and factor a rational function of the states, sines and cosines.
 
-    Cheaper than ``sympy.simplify`` (whose trigonometric search took most of the sweep's time)
-    and enough here: all expressions are rational in the states, sin and cos of the angles.
+    Much cheaper than ``sympy.simplify`` (whose trigonometric search is slow) and enough here:
+    all expressions are rational in the states, sin and cos of the angles.
     """
     return sp.factor(sp.cancel(sp.together(expression)))
 
@@ -177,16 +189,13 @@ def undamped_lumped_fields() -> tuple[sp.Matrix, sp.Matrix]:
 def first_reduction(*, psi: sp.Expr = x3) -> FirstReduction:
     """Reduce ẋ = f + g u along g: solve (3) with x4 independent, complement with ψ (default x3)."""
     f, g = undamped_lumped_fields()
-    subsidiary = solve_subsidiary_system(g, X, independent=x4)
+    subsidiary = solve_subsidiary_system(g, STATE, independent=x4)
     phi = sp.Matrix([*subsidiary.invariants, psi])
-    if phi.jacobian(sp.Matrix(X)).rank(simplify=True) != 4:
+    if phi.jacobian(sp.Matrix(STATE)).rank(simplify=True) != 4:
         raise ArithmeticError("the first diffeomorphism is not of rank 4")
-    solutions = sp.solve(list(sp.Matrix(Z) - phi), list(X), dict=True)
-    if len(solutions) != 1:
-        raise ArithmeticError(f"Φ is not invertible uniquely: {solutions}")
-    inverse = {symbol: sp.simplify(expr) for symbol, expr in solutions[0].items()}
-    f_z = _jacobian_transform(phi, inverse, f, X)
-    g_z = _jacobian_transform(phi, inverse, g, X)
+    inverse = _inverse(phi, Z, STATE, "Φ")
+    f_z = _jacobian_transform(phi, inverse, f, STATE)
+    g_z = _jacobian_transform(phi, inverse, g, STATE)
     projected = f_z[:3, 0]
     quotient_input = projected.diff(z4).applyfunc(sp.simplify)
     quotient_drift = projected.subs(z4, 0).applyfunc(sp.simplify)
@@ -210,10 +219,7 @@ def second_reduction(first: FirstReduction, *, psi: sp.Expr = z2) -> SecondReduc
     states = (z1, z2, z3)
     subsidiary = solve_subsidiary_system(first.quotient_input, states, independent=z2)
     phi_z = sp.Matrix([*subsidiary.invariants, psi])
-    solutions = sp.solve(list(sp.Matrix(Y) - phi_z), list(states), dict=True)
-    if len(solutions) != 1:
-        raise ArithmeticError(f"Φ_z is not invertible uniquely: {solutions}")
-    inverse = {symbol: sp.simplify(expr) for symbol, expr in solutions[0].items()}
+    inverse = _inverse(phi_z, Y, states, "Φ_z")
     jacobian = phi_z.jacobian(sp.Matrix(states))
     full = (jacobian * (first.quotient_drift + first.quotient_input * z4)).subs(inverse)
     full = full.applyfunc(lambda entry: sp.simplify(sp.expand(entry)))
@@ -237,6 +243,6 @@ def second_reduction(first: FirstReduction, *, psi: sp.Expr = z2) -> SecondReduc
 @lru_cache(maxsize=None)
 @persistent("forward_sweep")
 def forward_sweep() -> ForwardSweep:
-    """The whole forward sweep with the paper's choices of ψ (cached; a few seconds)."""
+    """The whole forward sweep with the paper's choices of ψ (cached on disk)."""
     first = first_reduction()
     return ForwardSweep(first=first, second=second_reduction(first))

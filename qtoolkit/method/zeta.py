@@ -27,29 +27,86 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from types import SimpleNamespace
 from typing import Literal
 
 import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
+from qtoolkit.core.numerics import exact_rational
+from qtoolkit.model.codegen import compile_plain
+
+__all__ = [
+    "BRANCHES", "CONTINUITY_OFFSET", "DERIVATIVE_GRID_MARGIN", "FINDINGS_TOLERANCE", "JUMP_LIMIT_OFFSET",
+    "JUMP_SEARCH_GRID_POINTS", "JUMP_SEARCH_HALVINGS", "JUMP_SEARCH_QUADRATURE_TOLERANCE",
+    "PERIOD_GRID_POINTS", "QUADRATURE_SUBINTERVALS", "QUADRATURE_TOLERANCE", "SYMBOLIC_DIGITS", "Branch",
+    "ZetaFindings", "ZetaJump", "find_principal_jumps", "principal_jump_size", "principal_jump_size_symbolic",
+    "zeta", "zeta_by_quadrature", "zeta_derivative", "zeta_expression", "zeta_findings",
+    "zeta_period_increment"
+]
+
 Branch = Literal["continuous", "principal"]
 BRANCHES: tuple[Branch, ...] = ("continuous", "principal")
+
+#: Absolute and relative tolerances of scipy ``quad`` on ζ's integrand [rad, –]: near double
+#: precision, which the smooth, bounded integrand allows.
+QUADRATURE_TOLERANCE = 1e-13
+#: Subintervals ``quad`` may use on one segment (its default, 50, is short for several periods).
+QUADRATURE_SUBINTERVALS = 200
+#: Absolute tolerance of the quadrature in the jump search [rad]: the searched intervals are
+#: short, and the quadrature must stay far below :data:`FINDINGS_TOLERANCE`.
+JUMP_SEARCH_QUADRATURE_TOLERANCE = 1e-14
+#: Threshold of the findings' conclusions [rad]: quadrature reaches ~1e-13, so this leaves a wide
+#: margin, while any jump, of size |π (c2 − c1)/√(A² − B²)|, is far above it unless c1 = c2
+#: (where the principal form does not jump at all). Also the largest distance [rad] of a jump
+#: found by bisection from its odd multiple of π.
+FINDINGS_TOLERANCE = 1e-9
+#: Points of the jump search's uniform grid: 2000 intervals over the scanned range, each far
+#: shorter than a period.
+JUMP_SEARCH_GRID_POINTS = 2001
+#: Bisection steps of the jump search: 60 halvings reach the spacing of doubles from any grid step.
+JUMP_SEARCH_HALVINGS = 60
+#: Offset [rad] of the one-sided values around a jump, extrapolated to first order (error ~ ε² |ζ''|).
+JUMP_LIMIT_OFFSET = 1e-7
+#: Offset ε [rad] of ζ(π ± ε) in the continuity test of the continuous branch at π (error O(ε³)).
+CONTINUITY_OFFSET = 1e-6
+#: The closed forms' derivatives are compared with the integrand where |cos(z/2)| exceeds this:
+#: the principal form is not differentiable at (2n+1)π.
+DERIVATIVE_GRID_MARGIN = 1e-3
+#: Points of the one-period grid of the integrand's bounds (odd, so that it holds 0 and ±π,
+#: where the extremes are).
+PERIOD_GRID_POINTS = 4097
+#: Significant digits of sympy's numerical value of the exact jump.
+SYMBOLIC_DIGITS = 30
+
+#: The elementary functions of the closed form, for sympy expressions and for numpy arrays. The
+#: square is ``a**2`` for sympy (its canonical power) and ``a * a`` for numpy (one correctly
+#: rounded product).
+_SYMPY = SimpleNamespace(sqrt=sp.sqrt, atan=sp.atan, tan=sp.tan, sin=sp.sin, cos=sp.cos, square=lambda a: a**2)
+_NUMPY = SimpleNamespace(
+    sqrt=np.sqrt, atan=np.arctan, tan=np.tan, sin=np.sin, cos=np.cos, square=lambda a: a * a
+)
+
+
+def _closed_form(z, c1, c2, c3, *, branch: Branch, functions: SimpleNamespace):
+    """ζ(z) on the named branch (see the module docstring), in the given elementary functions."""
+    a = c1 + c2
+    b = 2 * c3
+    root = functions.sqrt(functions.square(a) - functions.square(b))
+    ratio = functions.sqrt((a - b) / (a + b))
+    if branch == "principal":
+        w = 2 * functions.atan(ratio * functions.tan(z / 2))
+    elif branch == "continuous":
+        w = z + 2 * functions.atan((ratio - 1) * functions.sin(z) / ((1 + ratio) + (1 - ratio) * functions.cos(z)))
+    else:
+        raise ValueError(f"unknown ζ branch {branch!r}; expected one of {BRANCHES}")
+    return z / 2 + (c2 - c1) / (2 * root) * w
 
 
 def zeta_expression(z: sp.Expr, c1: sp.Expr, c2: sp.Expr, c3: sp.Expr, *, branch: Branch) -> sp.Expr:
     """ζ(z) as a sympy expression in elementary functions, on the named branch."""
-    a = c1 + c2
-    b = 2 * c3
-    root = sp.sqrt(a**2 - b**2)
-    ratio = sp.sqrt((a - b) / (a + b))
-    if branch == "principal":
-        w = 2 * sp.atan(ratio * sp.tan(z / 2))
-    elif branch == "continuous":
-        w = z + 2 * sp.atan((ratio - 1) * sp.sin(z) / ((1 + ratio) + (1 - ratio) * sp.cos(z)))
-    else:
-        raise ValueError(f"unknown ζ branch {branch!r}; expected one of {BRANCHES}")
-    return z / 2 + (c2 - c1) / (2 * root) * w
+    return _closed_form(z, c1, c2, c3, branch=branch, functions=_SYMPY)
 
 
 def zeta_period_increment(c1: float, c2: float, c3: float) -> float:
@@ -68,17 +125,7 @@ def _check_constants(c1: float, c2: float, c3: float) -> None:
 def zeta(z: ArrayLike, c1: float, c2: float, c3: float, *, branch: Branch) -> NDArray[np.float64]:
     """ζ(z) evaluated numerically on the named branch (vectorised over z)."""
     _check_constants(c1, c2, c3)
-    z = np.asarray(z, dtype=float)
-    a, b = c1 + c2, 2.0 * c3
-    root = np.sqrt(a * a - b * b)
-    ratio = np.sqrt((a - b) / (a + b))
-    if branch == "principal":
-        w = 2.0 * np.arctan(ratio * np.tan(z / 2.0))
-    elif branch == "continuous":
-        w = z + 2.0 * np.arctan((ratio - 1.0) * np.sin(z) / ((1.0 + ratio) + (1.0 - ratio) * np.cos(z)))
-    else:
-        raise ValueError(f"unknown ζ branch {branch!r}; expected one of {BRANCHES}")
-    return z / 2.0 + (c2 - c1) / (2.0 * root) * w
+    return _closed_form(np.asarray(z, dtype=float), c1, c2, c3, branch=branch, functions=_NUMPY)
 
 
 def zeta_derivative(z: ArrayLike, c1: float, c2: float, c3: float) -> NDArray[np.float64]:
@@ -87,7 +134,20 @@ def zeta_derivative(z: ArrayLike, c1: float, c2: float, c3: float) -> NDArray[np
     return (c2 + c3 * np.cos(z)) / (c1 + c2 + 2.0 * c3 * np.cos(z))
 
 
-# -- verification and findings (issue 3, item 2) ------------------------------------------------
+def _quad(*arguments, **options):
+    # scipy.integrate takes 0.4 s to import, and every command that imports the quotient law
+    # (the CLI's parser among them) would pay it; only the quadratures need it.
+    from scipy.integrate import quad
+
+    return quad(*arguments, **options)
+
+
+def _scalar_integrand(c1: float, c2: float, c3: float):
+    """s ↦ ζ'(s) as a Python float, for scipy's ``quad``."""
+    return lambda s: float(zeta_derivative(s, c1, c2, c3))
+
+
+# -- verification and findings ------------------------------------------------------------------
 #
 # Everything below is computed, not asserted: the closed forms above are compared with scipy's
 # adaptive quadrature of the integrand, the principal branch's jumps are *searched for* on a
@@ -96,7 +156,13 @@ def zeta_derivative(z: ArrayLike, c1: float, c2: float, c3: float) -> NDArray[np
 
 
 def zeta_by_quadrature(
-    z: ArrayLike, c1: float, c2: float, c3: float, *, epsabs: float = 1e-13, epsrel: float = 1e-13
+    z: ArrayLike,
+    c1: float,
+    c2: float,
+    c3: float,
+    *,
+    epsabs: float = QUADRATURE_TOLERANCE,
+    epsrel: float = QUADRATURE_TOLERANCE,
 ) -> NDArray[np.float64]:
     """∫_0^z (c2 + c3 cos s)/(c1 + c2 + 2 c3 cos s) ds by adaptive quadrature (scipy ``quad``).
 
@@ -112,22 +178,19 @@ def zeta_by_quadrature(
     epsabs, epsrel : float
         Tolerances passed to ``scipy.integrate.quad`` for each segment.
     """
-    from scipy.integrate import quad
-
     _check_constants(c1, c2, c3)
     points = np.asarray(z, dtype=float)
     flat = points.ravel()
     result = np.empty_like(flat)
-
-    def integrand(s: float) -> float:
-        return (c2 + c3 * np.cos(s)) / (c1 + c2 + 2.0 * c3 * np.cos(s))
-
+    integrand = _scalar_integrand(c1, c2, c3)
     for side in (1.0, -1.0):
         indices = np.flatnonzero(flat * side > 0)
         order = indices[np.argsort(np.abs(flat[indices]))]
         previous, total = 0.0, 0.0
         for index in order:
-            value, _ = quad(integrand, previous, flat[index], epsabs=epsabs, epsrel=epsrel, limit=200)
+            value, _ = _quad(
+                integrand, previous, flat[index], epsabs=epsabs, epsrel=epsrel, limit=QUADRATURE_SUBINTERVALS
+            )
             total += value
             previous = flat[index]
             result[index] = total
@@ -160,24 +223,19 @@ class ZetaJump:
     size: float
 
 
-def _rational(value: float) -> sp.Rational:
-    """The exact rational value of a float (so that sympy's limits are exact for these data)."""
-    return sp.Rational(float(value))
-
-
 def principal_jump_size_symbolic(c1: float, c2: float, c3: float, *, at: int = 1) -> float:
     """The jump of the principal closed form at z = ``at``·π by sympy's one-sided limits.
 
-    The constants are converted to exact rationals, so the limits are exact for those values;
-    ``at`` must be odd.
+    The constants are converted to the exact rationals the floats store, so the limits are exact
+    for those values; ``at`` must be odd.
     """
     if at % 2 == 0:
         raise ValueError(f"the principal branch can only jump at odd multiples of π, got {at}π")
     z = sp.Symbol("z", real=True)
-    expression = zeta_expression(z, _rational(c1), _rational(c2), _rational(c3), branch="principal")
+    expression = zeta_expression(z, exact_rational(c1), exact_rational(c2), exact_rational(c3), branch="principal")
     left = sp.limit(expression, z, at * sp.pi, "-")
     right = sp.limit(expression, z, at * sp.pi, "+")
-    return float(sp.N(right - left, 30))
+    return float(sp.N(right - left, SYMBOLIC_DIGITS))
 
 
 def find_principal_jumps(
@@ -187,25 +245,26 @@ def find_principal_jumps(
     *,
     lower: float,
     upper: float,
-    grid_points: int = 2001,
-    threshold: float = 1e-9,
-    epsilon: float = 1e-7,
+    grid_points: int = JUMP_SEARCH_GRID_POINTS,
+    threshold: float = FINDINGS_TOLERANCE,
+    epsilon: float = JUMP_LIMIT_OFFSET,
 ) -> tuple[ZetaJump, ...]:
     """Search [lower, upper] for discontinuities of the principal closed form.
 
     A closed form that is an antiderivative of ζ' on an interval increases over it by exactly
     ∫ ζ'. On a uniform grid, every interval where the increment of the principal form differs
-    from the quadrature of ζ' by more than ``threshold`` must contain a discontinuity; it is
-    bisected (up to 60 halvings), keeping the half that still disagrees. One-sided limits are
-    extrapolated to first order from ±``epsilon`` (error ~ ε² |ζ''|).
+    from the quadrature of ζ' by more than ``threshold`` [rad] must contain a discontinuity; it is
+    bisected (up to :data:`JUMP_SEARCH_HALVINGS` halvings), keeping the half that still disagrees.
+    One-sided limits are extrapolated to first order from ±``epsilon`` [rad] (error ~ ε² |ζ''|).
     """
-    from scipy.integrate import quad
-
     _check_constants(c1, c2, c3)
+    integrand = _scalar_integrand(c1, c2, c3)
 
     def disagreement(a: float, b: float) -> float:
         increment = zeta(b, c1, c2, c3, branch="principal") - zeta(a, c1, c2, c3, branch="principal")
-        integral, _ = quad(lambda s: float(zeta_derivative(s, c1, c2, c3)), a, b, epsabs=1e-14, epsrel=1e-13)
+        integral, _ = _quad(
+            integrand, a, b, epsabs=JUMP_SEARCH_QUADRATURE_TOLERANCE, epsrel=QUADRATURE_TOLERANCE
+        )
         return float(abs(increment - integral))
 
     grid = np.linspace(lower, upper, grid_points)
@@ -214,7 +273,7 @@ def find_principal_jumps(
         if disagreement(a, b) <= threshold:
             continue
         a, b = float(a), float(b)
-        for _ in range(60):
+        for _ in range(JUMP_SEARCH_HALVINGS):
             middle = 0.5 * (a + b)
             if middle in (a, b):
                 break
@@ -239,7 +298,7 @@ def find_principal_jumps(
 
 @dataclass(frozen=True)
 class ZetaFindings:
-    """What the toolkit computes about ζ for one set of constants (issue 3, item 2).
+    """What the toolkit computes about ζ for one set of constants.
 
     Attributes
     ----------
@@ -276,7 +335,8 @@ class ZetaFindings:
     integrand_at_pi : float
         ζ'(π) = (c2 − c3)/(c1 + c2 − 2 c3): finite.
     continuous_mismatch_at_pi : float
-        |ζ_c(π + ε) − ζ_c(π − ε) − 2ε ζ'(π)| for ε = 1e-6: zero up to rounding and O(ε³).
+        |ζ_c(π + ε) − ζ_c(π − ε) − 2ε ζ'(π)| for ε = :data:`CONTINUITY_OFFSET`: zero up to
+        rounding and O(ε³).
     derivative_error : float
         max |d/dz closed form − integrand| over a grid, both branches (sympy derivative).
     tolerance : float
@@ -314,7 +374,8 @@ class ZetaFindings:
         expected = inside if abs(self.jump_size_formula) > self.tolerance else set()
         found = [jump.odd_multiple for jump in self.jumps]
         return bool(
-            sorted(found) == sorted(expected) and all(jump.location_error < 1e-9 for jump in self.jumps)
+            sorted(found) == sorted(expected)
+            and all(jump.location_error < FINDINGS_TOLERANCE for jump in self.jumps)
         )
 
     @property
@@ -403,7 +464,7 @@ def _closed_form_derivative_error(c1: float, c2: float, c3: float, grid: NDArray
     worst = 0.0
     for branch in BRANCHES:
         closed_form = zeta_expression(z, c1, c2, c3, branch=branch)
-        derivative = sp.lambdify(z, sp.diff(closed_form, z), modules="numpy")
+        derivative = compile_plain([z], sp.diff(closed_form, z), backend="numpy", cse=False)
         worst = max(worst, float(np.max(np.abs(derivative(grid) - zeta_derivative(grid, c1, c2, c3)))))
     return worst
 
@@ -416,7 +477,7 @@ def zeta_findings(
     *,
     periods: int = 3,
     points_per_period: int = 200,
-    tolerance: float = 1e-9,
+    tolerance: float = FINDINGS_TOLERANCE,
 ) -> ZetaFindings:
     """Verify both branches of ζ against quadrature and locate the principal branch's jumps.
 
@@ -429,9 +490,7 @@ def zeta_findings(
     points_per_period : int
         Grid density (grid points sit at half-steps, never exactly on an odd multiple of π).
     tolerance : float
-        Threshold for the boolean conclusions (quadrature reaches ~1e-13 here, so 1e-9 leaves a
-        wide margin while any jump, of size |π (c2 − c1)/√(A² − B²)|, is far above it unless
-        c1 = c2, where the principal form does not jump at all).
+        Threshold for the boolean conclusions [rad] (see :data:`FINDINGS_TOLERANCE`).
     """
     _check_constants(c1, c2, c3)
     if periods < 1 or points_per_period < 10:
@@ -455,24 +514,22 @@ def zeta_findings(
         offsets.append((n, offset, float(np.ptp(difference))))
         offset_error = max(offset_error, abs(offset - n * (increment - np.pi)), float(np.ptp(difference)))
 
-    from scipy.integrate import quad
-
-    period_quadrature, _ = quad(
-        lambda s: float(zeta_derivative(s, c1, c2, c3)), 0.0, 2 * np.pi, epsabs=1e-13, epsrel=1e-13, limit=200
+    period_quadrature, _ = _quad(
+        _scalar_integrand(c1, c2, c3), 0.0, 2 * np.pi, epsabs=QUADRATURE_TOLERANCE, epsrel=QUADRATURE_TOLERANCE,
+        limit=QUADRATURE_SUBINTERVALS,
     )
     shifted = zeta(grid + 2 * np.pi, c1, c2, c3, branch="continuous") - continuous
 
-    period_grid = np.linspace(-np.pi, np.pi, 4097)  # contains 0 and ±π, where the extremes are
+    period_grid = np.linspace(-np.pi, np.pi, PERIOD_GRID_POINTS)
     integrand = zeta_derivative(period_grid, c1, c2, c3)
     denominator = c1 + c2 + 2 * c3 * np.cos(period_grid)
-    epsilon = 1e-6
+    epsilon = CONTINUITY_OFFSET
     mismatch = abs(
         float(zeta(np.pi + epsilon, c1, c2, c3, branch="continuous"))
         - float(zeta(np.pi - epsilon, c1, c2, c3, branch="continuous"))
         - 2 * epsilon * float(zeta_derivative(np.pi, c1, c2, c3))
     )
-    # The principal form is not differentiable at (2n+1)π: keep away from those points.
-    derivative_grid = grid[np.abs(np.cos(grid / 2)) > 1e-3]
+    derivative_grid = grid[np.abs(np.cos(grid / 2)) > DERIVATIVE_GRID_MARGIN]
     return ZetaFindings(
         c1=float(c1),
         c2=float(c2),

@@ -1,8 +1,7 @@
 """A disk cache for the toolkit's symbolic derivations.
 
-The forward and backward sweeps and the closed-loop linearisation take ~12 s of sympy per
-process (measured on the project's 2-core machine) and every command needs some of them, so
-their results are pickled on disk. The cache key is a hash of every source file of the
+The forward and backward sweeps and the closed-loop linearisation are seconds of sympy each,
+and every command needs some of them, so their results are pickled on disk. The cache key is a hash of every source file of the
 ``qtoolkit`` package together with the sympy and Python versions: any change to the code makes
 a new key, so a stale result can never be returned. Set ``QTOOLKIT_NO_CACHE=1`` to bypass the
 cache, ``QTOOLKIT_CACHE_DIR`` to move it (default: ``<venv>/var/cache/qtoolkit``, never under
@@ -21,6 +20,8 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
+
+__all__ = ["cache_directory", "persistent", "source_fingerprint"]
 
 Result = TypeVar("Result")
 
@@ -64,7 +65,6 @@ def persistent(name: str) -> Callable[[Callable[[], Result]], Callable[[], Resul
             _store(path, result)
             return result
 
-        cached.uncached = function  # type: ignore[attr-defined]
         return cached
 
     return decorate

@@ -14,9 +14,11 @@ each link turning with angular rate x3 resp. x3 + x4. The Euler–Lagrange equat
 
 .. math::
 
-    M(q)\\ddot q + h(q, \\dot q) + \\phi(q) = \\tau - B \\dot q, \\qquad \\tau = (0, u),
+    M(q)\\ddot q + h(q, \\dot q) + \\phi(q) = B u - D \\dot q, \\qquad B = (0, 1)^T,
 
-with h the centrifugal and Coriolis terms, φ = ∂V/∂q and B = diag(b1, b2) viscous damping.
+with h the centrifugal and Coriolis terms, φ = ∂V/∂q, B the actuation of the elbow and
+D = diag(b1, b2) viscous damping. :func:`euler_lagrange` forms these equations for any
+Lagrangian; :mod:`qtoolkit.model.systems` uses it for the pendubot and the cart-pole too.
 
 Two derivations are provided: in the physical parameters (m1, m2, l1, lc1, lc2, I1, I2, g, b1,
 b2), and in the lumped constants c1–c5 that the toolkit *identifies* from the first one by
@@ -31,11 +33,14 @@ from functools import lru_cache
 
 import sympy as sp
 
+from qtoolkit.core.notation import I1, I2, b1, b2, c1, c2, c3, c4, c5, g, l1, lc1, lc2, m1, m2, x1, x2, x3, x4
 from qtoolkit.model.cache import persistent
 
-from qtoolkit.core.notation import (
-    I1, I2, b1, b2, c1, c2, c3, c4, c5, g, l1, lc1, lc2, m1, m2, x1, x2, x3, x4,
-)
+__all__ = [
+    "ACROBOT_DAMPING", "ELBOW_ACTUATED", "LUMPED_PARAMETERS", "PHYSICAL_PARAMETERS", "LagrangianSystem",
+    "centre_of_mass_positions", "derive_lumped", "derive_physical", "euler_lagrange",
+    "identify_lumped_constants", "lumped_mass_matrix", "lumped_potential_energy"
+]
 
 #: Parameter symbols of the physical derivation, in the order the compiled functions take them.
 PHYSICAL_PARAMETERS = (m1, m2, l1, lc1, lc2, I1, I2, g, b1, b2)
@@ -44,13 +49,15 @@ LUMPED_PARAMETERS = (c1, c2, c3, c4, c5, g, b1, b2)
 
 
 @dataclass(frozen=True)
-class SymbolicAcrobot:
-    """Equations of motion in the paper's coordinates, as sympy matrices.
+class LagrangianSystem:
+    """Euler–Lagrange equations M q̈ + h + φ = B u − D q̇ and their input-affine form, as sympy matrices.
 
-    ``mass_matrix`` is M(q) (2×2); ``bias`` is h(q, q̇) (centrifugal and Coriolis only);
+    ``mass_matrix`` is M(q); ``bias`` is h(q, q̇) (centrifugal and Coriolis only);
     ``coriolis_matrix`` is C(q, q̇) with h = C q̇ built from Christoffel symbols (so that
-    Ṁ − 2C is skew-symmetric); ``gravity`` is φ(q) = ∂V/∂q; ``damping`` is B q̇; ``f`` and
-    ``g`` are the drift and input vector fields of ẋ = f(x) + g(x) u (4×1), damping included.
+    Ṁ − 2C is skew-symmetric); ``gravity`` is φ(q) = ∂V/∂q; ``damping`` is D q̇, the torque that
+    damping subtracts; ``input_matrix`` is B; ``f`` and ``g`` are the drift and input vector
+    fields of ẋ = f(x) + g(x) u for x = (q, q̇), damping included. ``parameters`` are the symbols
+    the expressions take besides the state.
     """
 
     parameters: tuple[sp.Symbol, ...]
@@ -61,44 +68,59 @@ class SymbolicAcrobot:
     bias: sp.Matrix
     gravity: sp.Matrix
     damping: sp.Matrix
+    input_matrix: sp.Matrix
     f: sp.Matrix
     g: sp.Matrix
 
 
 def euler_lagrange(
-    kinetic_energy: sp.Expr, potential_energy: sp.Expr, parameters: tuple[sp.Symbol, ...]
-) -> SymbolicAcrobot:
-    """Form M, C, h, φ, f and g from T(q, q̇) and V(q) for q = (x1, x2), q̇ = (x3, x4).
+    kinetic_energy: sp.Expr,
+    potential_energy: sp.Expr,
+    *,
+    parameters: tuple[sp.Symbol, ...],
+    input_matrix: sp.Matrix,
+    damping: sp.Matrix | None = None,
+    coordinates: tuple[sp.Symbol, ...] = (x1, x2),
+    velocities: tuple[sp.Symbol, ...] = (x3, x4),
+) -> LagrangianSystem:
+    """M, C, h, φ, f and g from T(q, q̇), V(q), the actuation column B and the damping torque D q̇.
 
-    Only cheap rewriting (expansion, collection of the determinant) is applied: a full
-    ``sympy.simplify`` of the physical accelerations costs ~15 s and the compiled code does not
-    need it (``lambdify`` eliminates common subexpressions).
+    .. math::
+
+        C_{ij} = \\sum_k \\Gamma_{ijk} \\dot q_k, \\quad
+        \\Gamma_{ijk} = \\tfrac12 (\\partial_k M_{ij} + \\partial_j M_{ik} - \\partial_i M_{jk}), \\qquad
+        f = \\begin{pmatrix} \\dot q \\\\ M^{-1}(-h - \\phi - D\\dot q) \\end{pmatrix}, \\quad
+        g = \\begin{pmatrix} 0 \\\\ M^{-1} B \\end{pmatrix},
+
+    with M⁻¹ = adj M / det M, for any number of degrees of freedom (``damping`` None: none).
+    Only cheap rewriting (expansion, sin² = 1 − cos² in the determinant) is applied: a full
+    ``sympy.simplify`` of the accelerations is slow and the compiled code does not need it
+    (``lambdify`` eliminates common subexpressions).
     """
-    q = sp.Matrix([x1, x2])
-    qd = sp.Matrix([x3, x4])
+    q = sp.Matrix(coordinates)
+    qd = sp.Matrix(velocities)
+    n = len(coordinates)
     mass = sp.hessian(kinetic_energy, qd).applyfunc(sp.expand)
-    # Christoffel symbols of the first kind: C_ij = Σ_k Γ_ijk q̇_k.
-    coriolis = sp.zeros(2, 2)
-    for i in range(2):
-        for j in range(2):
+    coriolis = sp.zeros(n, n)
+    for i in range(n):
+        for j in range(n):
             coriolis[i, j] = sp.expand(
                 sum(
                     sp.Rational(1, 2)
                     * (sp.diff(mass[i, j], q[k]) + sp.diff(mass[i, k], q[j]) - sp.diff(mass[j, k], q[i]))
                     * qd[k]
-                    for k in range(2)
+                    for k in range(n)
                 )
             )
     bias = (coriolis * qd).applyfunc(sp.expand)
-    gravity = sp.Matrix([sp.expand(sp.diff(potential_energy, qi)) for qi in q])
-    damping = sp.Matrix([b1 * x3, b2 * x4])
-    determinant = sp.factor(sp.expand(mass.det()).subs(sp.sin(x2) ** 2, 1 - sp.cos(x2) ** 2))
+    gravity = sp.Matrix([sp.expand(sp.diff(potential_energy, coordinate)) for coordinate in q])
+    damping = sp.zeros(n, 1) if damping is None else damping
+    pythagoras = {sp.sin(coordinate) ** 2: 1 - sp.cos(coordinate) ** 2 for coordinate in coordinates}
+    determinant = sp.factor(sp.expand(mass.det()).subs(pythagoras))
     adjugate = mass.adjugate()
     accelerations = (adjugate * (-bias - gravity - damping)).applyfunc(sp.expand) / determinant
-    input_accelerations = (adjugate * sp.Matrix([0, 1])) / determinant
-    f = sp.Matrix([x3, x4, accelerations[0], accelerations[1]])
-    g_field = sp.Matrix([0, 0, input_accelerations[0], input_accelerations[1]])
-    return SymbolicAcrobot(
+    input_accelerations = (adjugate * input_matrix).applyfunc(sp.expand) / determinant
+    return LagrangianSystem(
         parameters=parameters,
         kinetic_energy=kinetic_energy,
         potential_energy=potential_energy,
@@ -107,9 +129,16 @@ def euler_lagrange(
         bias=bias,
         gravity=gravity,
         damping=damping,
-        f=f,
-        g=g_field,
+        input_matrix=input_matrix,
+        f=sp.Matrix([*velocities, *accelerations]),
+        g=sp.Matrix([*([0] * n), *input_accelerations]),
     )
+
+
+#: The acrobot's actuation: the elbow torque u, τ = B u = (0, u).
+ELBOW_ACTUATED = sp.Matrix([0, 1])
+#: The acrobot's joint damping torque D q̇ = (b1 x3, b2 x4).
+ACROBOT_DAMPING = sp.Matrix([b1 * x3, b2 * x4])
 
 
 def centre_of_mass_positions() -> tuple[sp.Matrix, sp.Matrix]:
@@ -129,7 +158,7 @@ def _reduce_trigonometry(expression: sp.Expr) -> sp.Expr:
     """Rewrite a polynomial in sines and cosines of x1, x2 (and of their sum) canonically.
 
     Expanding the angle sums and replacing sin² by 1 − cos² gives a normal form in which the
-    identities of the kinetic energy cancel; a tenth of the time ``sympy.trigsimp`` takes here.
+    identities of the kinetic energy cancel, much more cheaply than ``sympy.trigsimp``.
     """
     expanded = sp.expand(sp.expand_trig(expression))
     for angle in (x1, x2):
@@ -139,7 +168,7 @@ def _reduce_trigonometry(expression: sp.Expr) -> sp.Expr:
 
 @lru_cache(maxsize=None)
 @persistent("derive_physical")
-def derive_physical() -> SymbolicAcrobot:
+def derive_physical() -> LagrangianSystem:
     """The Lagrangian derivation in the physical parameters (two rigid links, point joints)."""
     centre1, centre2 = centre_of_mass_positions()
 
@@ -153,7 +182,10 @@ def derive_physical() -> SymbolicAcrobot:
     )
     kinetic = _reduce_trigonometry(kinetic)
     potential = g * (m1 * centre1[1] + m2 * centre2[1])
-    return euler_lagrange(kinetic, sp.expand(potential), PHYSICAL_PARAMETERS)
+    return euler_lagrange(
+        kinetic, sp.expand(potential), parameters=PHYSICAL_PARAMETERS, input_matrix=ELBOW_ACTUATED,
+        damping=ACROBOT_DAMPING,
+    )
 
 
 @lru_cache(maxsize=None)
@@ -161,8 +193,8 @@ def identify_lumped_constants() -> dict[sp.Symbol, sp.Expr]:
     """c1–c5 in the physical parameters, identified from the physical derivation.
 
     M22 = c2, M12 = c2 + c3 cos x2, M11 = c1 + c2 + 2 c3 cos x2 and
-    V = g (c4 cos x1 + c5 cos(x1 + x2)); each constant is read off as a coefficient, and
-    :func:`lumped_structure_residual` confirms that the structure leaves nothing over.
+    V = g (c4 cos x1 + c5 cos(x1 + x2)); each constant is read off as a coefficient (the tests
+    confirm that this structure leaves nothing over).
     """
     physical = derive_physical()
     mass = physical.mass_matrix.applyfunc(sp.expand)
@@ -191,23 +223,13 @@ def lumped_potential_energy() -> sp.Expr:
     return g * (c4 * sp.cos(x1) + c5 * sp.cos(x1 + x2))
 
 
-def lumped_structure_residual() -> tuple[sp.Matrix, sp.Expr]:
-    """(M_physical − M_lumped(c), V_physical − V_lumped(c)) with c identified; both simplify to 0."""
-    constants = identify_lumped_constants()
-    physical = derive_physical()
-    mass_residual = (physical.mass_matrix - lumped_mass_matrix().subs(constants)).applyfunc(
-        lambda entry: sp.simplify(sp.expand(entry))
-    )
-    potential_residual = sp.simplify(
-        sp.expand_trig(physical.potential_energy - lumped_potential_energy().subs(constants))
-    )
-    return mass_residual, potential_residual
-
-
 @lru_cache(maxsize=None)
 @persistent("derive_lumped")
-def derive_lumped() -> SymbolicAcrobot:
+def derive_lumped() -> LagrangianSystem:
     """The Euler–Lagrange equations of the lumped Lagrangian T = ½ q̇ᵀM(q)q̇ with M and V in c1–c5."""
     qd = sp.Matrix([x3, x4])
     kinetic = sp.expand(sp.Rational(1, 2) * (qd.T * lumped_mass_matrix() * qd)[0])
-    return euler_lagrange(kinetic, lumped_potential_energy(), LUMPED_PARAMETERS)
+    return euler_lagrange(
+        kinetic, lumped_potential_energy(), parameters=LUMPED_PARAMETERS, input_matrix=ELBOW_ACTUATED,
+        damping=ACROBOT_DAMPING,
+    )

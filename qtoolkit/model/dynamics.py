@@ -15,9 +15,11 @@ import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit.core import notation
+from qtoolkit.core.params import AcrobotParams
 from qtoolkit.model import derivation
 from qtoolkit.model.codegen import compile_expressions, compile_matrix
-from qtoolkit.core.params import AcrobotParams
+
+__all__ = ["AcrobotModel"]
 
 _STATE = notation.STATE
 _ARGUMENTS = (*_STATE, *derivation.PHYSICAL_PARAMETERS)
@@ -25,7 +27,7 @@ _ARGUMENTS = (*_STATE, *derivation.PHYSICAL_PARAMETERS)
 
 @lru_cache(maxsize=None)
 def _compiled() -> dict[str, object]:
-    """Compile the physical derivation once per process (about 2 s)."""
+    """Compile the physical derivation once per process."""
     symbolic = derivation.derive_physical()
     mass_rate = sp.Matrix(
         2, 2, lambda i, j: sp.diff(symbolic.mass_matrix[i, j], notation.x1) * notation.x3
@@ -49,9 +51,9 @@ def _compiled() -> dict[str, object]:
 class AcrobotModel:
     """The toolkit's derived acrobot dynamics ẋ = f(x) + g(x) u for given parameters.
 
-    Damping ``b1, b2`` of the parameters is included in :meth:`f` (as −B q̇ on the right-hand
-    side of M q̈ + h + φ = τ − B q̇); :meth:`bias` is h alone, as Pinocchio and the paper
-    define it.
+    Damping ``b1, b2`` of the parameters is included in :meth:`f` (as −D q̇ on the right-hand
+    side of M q̈ + h + φ = τ − D q̇, D = diag(b1, b2)); :meth:`bias` is h alone, as Pinocchio and
+    the paper define it.
 
     Parameters
     ----------
@@ -84,7 +86,7 @@ class AcrobotModel:
         zeros = np.zeros(q.shape[:-1])
         return self._functions[name](q[..., 0], q[..., 1], zeros, zeros, *self._parameter_values)
 
-    # -- the terms of M q̈ + h + φ = τ − B q̇ ------------------------------------------------
+    # -- the terms of M q̈ + h + φ = τ − D q̇ ------------------------------------------------
 
     def mass_matrix(self, q: ArrayLike) -> NDArray[np.float64]:
         """M(q), shape (..., 2, 2), for paper angles q = (x1, x2)."""
@@ -107,7 +109,7 @@ class AcrobotModel:
         return self._configuration_call("gravity", q)
 
     def damping_torque(self, x: ArrayLike) -> NDArray[np.float64]:
-        """B q̇ = (b1 x3, b2 x4), the torque that damping *subtracts*; shape (..., 2)."""
+        """D q̇ = (b1 x3, b2 x4), the torque that damping *subtracts*; shape (..., 2)."""
         return self._state_call("damping", x)
 
     # -- the input-affine form ------------------------------------------------------------------

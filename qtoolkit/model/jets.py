@@ -30,12 +30,17 @@ from itertools import combinations_with_replacement
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+__all__ = [
+    "Jet", "MonomialBasis", "compose", "cos", "matmul", "monomial_basis", "reciprocal", "sin", "solve",
+    "stack"
+]
+
 
 @dataclass(frozen=True)
 class MonomialBasis:
     """The monomials δ^α, |α| ≤ order, in ``variables`` variables, graded, with their tables.
 
-    ``exponents[m]`` is α of monomial m; ``size(k)`` the number of monomials of degree ≤ k.
+    ``exponents[m]`` is α of monomial m; there are C(variables + k, k) monomials of degree ≤ k.
     ``product_tables[k]`` = (left, right, scatter): every pair of monomials whose product has
     degree ≤ k, and the 0/1 matrix that adds each pair's product into its monomial. ``derivative_tables[i]`` = (source, factor) such that
     the coefficient of δ^β in ∂F/∂δ_i is ``factor * c[source]`` for every β of degree ≤ order − 1.
@@ -46,17 +51,6 @@ class MonomialBasis:
     exponents: NDArray[np.int64]
     product_tables: tuple[tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]], ...]
     derivative_tables: tuple[tuple[NDArray[np.int64], NDArray[np.float64]], ...]
-
-    def size(self, order: int) -> int:
-        """Number of monomials of total degree ≤ ``order``."""
-        return math.comb(self.variables + order, order)
-
-    def index(self, exponent: Sequence[int]) -> int:
-        """Position of the monomial with exponent α."""
-        matches = np.flatnonzero(np.all(self.exponents == np.asarray(exponent), axis=1))
-        if matches.size != 1:
-            raise KeyError(f"monomial {tuple(exponent)} is not in the basis of order {self.order}")
-        return int(matches[0])
 
 
 @lru_cache(maxsize=None)
@@ -148,14 +142,6 @@ class Jet:
         return cls(coefficients, variables=variables, order=order)
 
     @classmethod
-    def variable(cls, index: int, value: ArrayLike, *, variables: int, order: int) -> "Jet":
-        """The jet of the coordinate x_index at x0_index = ``value``: value + δ_index."""
-        jet = cls.constant(value, variables=variables, order=order)
-        if order >= 1:
-            jet.coefficients[..., 1 + index] = 1.0
-        return jet
-
-    @classmethod
     def point(cls, x0: ArrayLike, *, order: int) -> "Jet":
         """The jets of all coordinates at points ``x0`` of shape (..., n): shape (..., n)."""
         x0 = np.asarray(x0, dtype=float)
@@ -201,15 +187,6 @@ class Jet:
             raise ValueError(f"cannot raise a jet of order {self.order} to order {order}")
         size = math.comb(self.variables + order, order)
         return Jet(self.coefficients[..., :size], variables=self.variables, order=order)
-
-    def moveaxis(self, source: int, destination: int) -> "Jet":
-        """Move a leading axis (negative indices count from the last leading axis)."""
-        ndim = len(self.shape)
-        return Jet(
-            np.moveaxis(self.coefficients, source % ndim, destination % ndim),
-            variables=self.variables,
-            order=self.order,
-        )
 
     # -- arithmetic ----------------------------------------------------------------------------
 

@@ -19,11 +19,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 __all__ = [
-    "CENTRAL_DIFFERENCE_JACOBIAN_TOLERANCE",
-    "EXACT_JACOBIAN_TOLERANCE",
-    "STABILITY_CLASSES",
-    "STABLE_CLASSES",
-    "classify_stability",
+    "CENTRAL_DIFFERENCE_JACOBIAN_TOLERANCE", "EXACT_JACOBIAN_TOLERANCE", "STABILITY_CLASSES",
+    "STABLE_CLASSES", "classify_stability"
 ]
 
 STABILITY_CLASSES = ("unstable", "asymptotically stable", "stable (not asymptotically)", "undetermined")

@@ -3,7 +3,8 @@ r"""Symbolic models of three underactuated systems with one input: acrobot, pend
 Each is derived from its Lagrangian with sympy (nothing typed in), in the coordinates that its
 bundled URDF uses for its joints, so that the symbolic and the URDF-loaded models can be compared
 state by state. For every system the state is x = (x1, x2, x3, x4) = (q1, q2, q̇1, q̇2) with the
-symbols of :mod:`qtoolkit.model.derivation`, and the equations are
+symbols of :mod:`qtoolkit.core.notation`, and the equations are (formed by
+:func:`qtoolkit.model.derivation.euler_lagrange`)
 
 .. math::
 
@@ -30,11 +31,12 @@ Table I with the toolkit's uniform-rod assumption lc = l/2); the cart-pole uses
 :class:`CartPoleParams` (cart 1 kg, pole 0.1 kg and 1 m long, a uniform rod).
 
 Parameter values enter the symbolic models as *exact rationals* (the shortest decimal of each
-float, e.g. 0.083 → 83/1000), which is what the bundled URDF files state, so that the exact Lie
-engine of :mod:`qtoolkit.lie.brackets` works over the rationals. ``parameters="symbols"`` keeps the
-parameters as symbols instead, for statements valid for every parameter value: the lumped
-constants c1–c5 and g for the two-link systems (:func:`qtoolkit.model.derivation.derive_lumped`,
-M and V of every planar two-link arm), m_c, m_p, l_p, I_p and g for the cart-pole.
+float, :func:`qtoolkit.core.numerics.decimal_rational`: 0.083 → 83/1000), which is what the
+bundled URDF files state, so that the exact Lie engine of :mod:`qtoolkit.lie.brackets` works over
+the rationals. ``parameters="symbols"`` keeps the parameters as symbols instead, for statements
+valid for every parameter value: the lumped constants c1–c5 and g for the two-link systems
+(:func:`qtoolkit.model.derivation.derive_lumped`, M and V of every planar two-link arm), m_c, m_p,
+l_p, I_p and g for the cart-pole.
 """
 
 from __future__ import annotations
@@ -47,17 +49,24 @@ from typing import Literal
 import sympy as sp
 
 from qtoolkit.core import notation
-from qtoolkit.model import derivation
-from qtoolkit.core.notation import x1, x2, x3, x4
 from qtoolkit.core.errors import InputError
+from qtoolkit.core.notation import x1, x2, x3, x4
+from qtoolkit.core.numerics import decimal_rational
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.model import derivation
+
+__all__ = [
+    "CARTPOLE_SYMBOLS", "COORDINATES", "STATES", "SYSTEM_NAMES", "VELOCITIES", "CartPoleParams",
+    "ParameterMode", "SymbolicSystem", "acrobot_system", "cartpole_lagrangian", "cartpole_system",
+    "named_system", "pendubot_system"
+]
 
 STATES = (x1, x2, x3, x4)
 COORDINATES = (x1, x2)
 VELOCITIES = (x3, x4)
 
 #: Cart-pole parameter symbols: cart mass, pole mass, hinge-to-CoM distance, pole inertia about
-#: its centre of mass, gravity.
+#: its centre of mass (gravity is :data:`qtoolkit.core.notation.g`).
 cart_mass, pole_mass, pole_com, pole_inertia = CARTPOLE_SYMBOLS = sp.symbols(
     "m_c m_p l_p I_p", positive=True
 )
@@ -112,17 +121,6 @@ class CartPoleParams:
             )
 
 
-#: Units of the cart-pole parameters.
-CARTPOLE_UNITS = {
-    "cart_mass": "kg",
-    "pole_mass": "kg",
-    "pole_length": "m",
-    "pole_com": "m",
-    "pole_inertia": "kg·m²",
-    "g": "m/s²",
-}
-
-
 @dataclass(frozen=True)
 class SymbolicSystem:
     """An input-affine mechanical system ẋ = f(x) + g(x) u as sympy matrices.
@@ -132,7 +130,7 @@ class SymbolicSystem:
     ``drift`` f and ``input_field`` g are 4×1; ``mass_matrix`` M(q), ``bias`` h(q, q̇) and
     ``gravity`` φ(q) are the terms of M q̈ + h + φ = B u with ``input_matrix`` B (2×1).
     ``parameter_values`` maps each parameter symbol to its exact rational value (empty when the
-    parameters are kept as symbols); ``parameter_floats`` gives the values used by the URDF.
+    parameters are kept as symbols).
     """
 
     name: str
@@ -140,7 +138,6 @@ class SymbolicSystem:
     actuated_joint: str
     states: tuple[sp.Symbol, ...]
     angle_states: tuple[sp.Symbol, ...]
-    coordinate_names: tuple[str, str]
     mass_matrix: sp.Matrix
     bias: sp.Matrix
     gravity: sp.Matrix
@@ -148,7 +145,6 @@ class SymbolicSystem:
     drift: sp.Matrix
     input_field: sp.Matrix
     parameter_values: dict[sp.Symbol, sp.Rational]
-    parameter_floats: dict[str, float]
 
     @property
     def state_kinds(self) -> tuple[str, ...]:
@@ -163,121 +159,69 @@ class SymbolicSystem:
         return tuple(sorted(free, key=str))
 
 
-def exact_rational(value: float) -> sp.Rational:
-    """The exact rational of a float's shortest decimal representation (0.083 → 83/1000)."""
-    return sp.Rational(repr(float(value)))
-
-
-def lagrangian_input_affine(
-    kinetic_energy: sp.Expr,
-    potential_energy: sp.Expr,
-    input_matrix: sp.Matrix,
-    *,
-    coordinates: tuple[sp.Symbol, ...] = COORDINATES,
-    velocities: tuple[sp.Symbol, ...] = VELOCITIES,
-) -> tuple[sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix, sp.Matrix]:
-    """M, h, φ, f, g from T(q, q̇), V(q) and the actuation column B, for any number of DOF.
-
-    h_i = Σ_jk Γ_ijk q̇_j q̇_k with the Christoffel symbols of the first kind of M, so that
-    M q̈ + h + φ = B u are the Euler–Lagrange equations of L = T − V with generalized force B u;
-    the state is (q, q̇) and f = (q̇, M⁻¹(−h − φ)), g = (0, M⁻¹B) with M⁻¹ = adj M / det M.
-
-    Returns
-    -------
-    mass_matrix, bias, gravity, drift, input_field : sympy.Matrix
-    """
-    q = sp.Matrix(coordinates)
-    qd = sp.Matrix(velocities)
-    n = len(coordinates)
-    mass = sp.hessian(kinetic_energy, qd).applyfunc(sp.expand)
-    bias = sp.zeros(n, 1)
-    for i in range(n):
-        bias[i] = sp.expand(
-            sum(
-                sp.Rational(1, 2)
-                * (sp.diff(mass[i, j], q[k]) + sp.diff(mass[i, k], q[j]) - sp.diff(mass[j, k], q[i]))
-                * qd[j]
-                * qd[k]
-                for j in range(n)
-                for k in range(n)
-            )
-        )
-    gravity = sp.Matrix([sp.expand(sp.diff(potential_energy, coordinate)) for coordinate in q])
-    pythagoras = {sp.sin(coordinate) ** 2: 1 - sp.cos(coordinate) ** 2 for coordinate in coordinates}
-    determinant = sp.factor(sp.expand(mass.det()).subs(pythagoras))
-    adjugate = mass.adjugate()
-    accelerations = (adjugate * (-bias - gravity)).applyfunc(sp.expand) / determinant
-    input_accelerations = (adjugate * input_matrix).applyfunc(sp.expand) / determinant
-    drift = sp.Matrix([*velocities, *accelerations])
-    input_field = sp.Matrix([*([0] * n), *input_accelerations])
-    return mass, bias, gravity, drift, input_field
-
-
-def _two_link_values(params: AcrobotParams) -> dict[sp.Symbol, sp.Rational]:
-    return {
-        notation.m1: exact_rational(params.m1),
-        notation.m2: exact_rational(params.m2),
-        notation.l1: exact_rational(params.l1),
-        notation.lc1: exact_rational(params.lc1),
-        notation.lc2: exact_rational(params.lc2),
-        notation.I1: exact_rational(params.I1),
-        notation.I2: exact_rational(params.I2),
-        notation.g: exact_rational(params.g),
-    }
-
-
-def _check_undamped(params: AcrobotParams, name: str) -> None:
-    if params.b1 != 0.0 or params.b2 != 0.0:
-        raise InputError(
-            f"the symbolic {name} is undamped (the paper's premise); got b1 = {params.b1}, "
-            f"b2 = {params.b2} N·m·s/rad"
-        )
-
-
 def _check_mode(parameters: str) -> None:
     if parameters not in ("values", "symbols"):
         raise InputError(f"parameters must be 'values' or 'symbols', got {parameters!r}")
 
 
-def _substituted(matrices: tuple[sp.Matrix, ...], values: dict) -> tuple[sp.Matrix, ...]:
-    if not values:
-        return matrices
-    return tuple(matrix.subs(values) for matrix in matrices)
-
-
-def _two_link_system(
-    name: str, params: AcrobotParams, parameters: ParameterMode, input_matrix: sp.Matrix, actuated: str
+def _system(
+    model: derivation.LagrangianSystem, values: dict[sp.Symbol, sp.Rational], **description: object
 ) -> SymbolicSystem:
-    _check_mode(parameters)
-    _check_undamped(params, name)
-    # With symbols, the lumped constants c1–c5 keep the expressions small enough for exact
-    # brackets (in m1 … I2 the third-order brackets swell beyond minutes).
-    if parameters == "values":
-        model, values = derivation.derive_physical(), _two_link_values(params)
-    else:
-        model, values = derivation.derive_lumped(), {}
-    if name == "acrobot":
-        # The acrobot is the toolkit's own derivation, reused as is (damping set to zero).
-        undamped = {notation.b1: 0, notation.b2: 0}
-        matrices = (model.mass_matrix, model.bias, model.gravity, model.f.subs(undamped), model.g)
-    else:
-        matrices = lagrangian_input_affine(model.kinetic_energy, model.potential_energy, input_matrix)
-    mass, bias, gravity, drift, input_field = _substituted(matrices, values)
+    """The terms of ``model``, with ``values`` substituted (none: parameters kept as symbols)."""
+    undamped = {notation.b1: 0, notation.b2: 0}
+    matrices = (model.mass_matrix, model.bias, model.gravity, model.f.subs(undamped), model.g)
+    if values:
+        matrices = tuple(matrix.subs(values) for matrix in matrices)
+    mass, bias, gravity, drift, input_field = matrices
     return SymbolicSystem(
-        name=name,
-        title=f"{name}, Table I links ({actuated} actuated)" if params == AcrobotParams.table1() else name,
-        actuated_joint=actuated,
         states=STATES,
-        angle_states=(x1, x2),
-        coordinate_names=("x1: shoulder angle from the upward vertical [rad]", "x2: elbow angle [rad]"),
         mass_matrix=mass,
         bias=bias,
         gravity=gravity,
-        input_matrix=input_matrix,
+        input_matrix=model.input_matrix,
         drift=drift,
         input_field=input_field,
         parameter_values=values,
-        parameter_floats={key: value for key, value in params.as_dict().items() if key not in ("b1", "b2")},
+        **description,
+    )
+
+
+#: The two-link systems: the actuation column B and the name of the actuated joint.
+_TWO_LINK_ACTUATION = {
+    "acrobot": (derivation.ELBOW_ACTUATED, "elbow"),
+    "pendubot": (sp.Matrix([1, 0]), "shoulder"),
+}
+
+
+def _two_link_system(name: str, params: AcrobotParams | None, parameters: ParameterMode) -> SymbolicSystem:
+    _check_mode(parameters)
+    params = AcrobotParams.table1() if params is None else params
+    if params.b1 != 0.0 or params.b2 != 0.0:
+        raise InputError(
+            f"the symbolic {name} is undamped (the paper's premise); got b1 = {params.b1}, "
+            f"b2 = {params.b2} N·m·s/rad"
+        )
+    input_matrix, actuated = _TWO_LINK_ACTUATION[name]
+    # With symbols, the lumped constants c1–c5 keep the expressions small enough for exact
+    # brackets (in m1 … I2 the third-order brackets swell beyond minutes).
+    if parameters == "values":
+        model = derivation.derive_physical()
+        values = {symbol: decimal_rational(getattr(params, str(symbol))) for symbol in notation.PHYSICAL}
+        values[notation.g] = decimal_rational(params.g)
+    else:
+        model, values = derivation.derive_lumped(), {}
+    if name != "acrobot":
+        # The same Lagrangian as the acrobot's derivation, another joint actuated.
+        model = derivation.euler_lagrange(
+            model.kinetic_energy, model.potential_energy, parameters=model.parameters, input_matrix=input_matrix
+        )
+    return _system(
+        model,
+        values,
+        name=name,
+        title=f"{name}, Table I links ({actuated} actuated)" if params == AcrobotParams.table1() else name,
+        actuated_joint=actuated,
+        angle_states=(x1, x2),
     )
 
 
@@ -286,8 +230,7 @@ def acrobot_system(
     params: AcrobotParams | None = None, *, parameters: ParameterMode = "values"
 ) -> SymbolicSystem:
     """The acrobot (elbow actuated), Table I parameters unless given."""
-    params = AcrobotParams.table1() if params is None else params
-    return _two_link_system("acrobot", params, parameters, sp.Matrix([0, 1]), "elbow")
+    return _two_link_system("acrobot", params, parameters)
 
 
 @lru_cache(maxsize=None)
@@ -295,8 +238,7 @@ def pendubot_system(
     params: AcrobotParams | None = None, *, parameters: ParameterMode = "values"
 ) -> SymbolicSystem:
     """The pendubot: the acrobot's links with the *shoulder* actuated. Table I unless given."""
-    params = AcrobotParams.table1() if params is None else params
-    return _two_link_system("pendubot", params, parameters, sp.Matrix([1, 0]), "shoulder")
+    return _two_link_system("pendubot", params, parameters)
 
 
 @lru_cache(maxsize=None)
@@ -320,37 +262,29 @@ def cartpole_system(
     _check_mode(parameters)
     params = CartPoleParams() if params is None else params
     kinetic, potential = cartpole_lagrangian()
-    input_matrix = sp.Matrix([1, 0])
-    matrices = lagrangian_input_affine(kinetic, potential, input_matrix)
+    model = derivation.euler_lagrange(
+        kinetic, potential, parameters=(*CARTPOLE_SYMBOLS, notation.g), input_matrix=sp.Matrix([1, 0])
+    )
     values = (
         {
-            cart_mass: exact_rational(params.cart_mass),
-            pole_mass: exact_rational(params.pole_mass),
-            pole_com: exact_rational(params.pole_com),
-            pole_inertia: exact_rational(params.pole_inertia),
-            notation.g: exact_rational(params.g),
+            cart_mass: decimal_rational(params.cart_mass),
+            pole_mass: decimal_rational(params.pole_mass),
+            pole_com: decimal_rational(params.pole_com),
+            pole_inertia: decimal_rational(params.pole_inertia),
+            notation.g: decimal_rational(params.g),
         }
         if parameters == "values"
         else {}
     )
-    mass, bias, gravity, drift, input_field = _substituted(matrices, values)
-    return SymbolicSystem(
+    return _system(
+        model,
+        values,
         name="cartpole",
         title="cart-pole (cart 1 kg, pole 0.1 kg × 1 m uniform rod; cart force actuated)"
         if params == CartPoleParams()
         else "cart-pole",
         actuated_joint="cart",
-        states=STATES,
         angle_states=(x2,),
-        coordinate_names=("x1: cart position [m]", "x2: pole angle from the upward vertical [rad]"),
-        mass_matrix=mass,
-        bias=bias,
-        gravity=gravity,
-        input_matrix=input_matrix,
-        drift=drift,
-        input_field=input_field,
-        parameter_values=values,
-        parameter_floats={field.name: getattr(params, field.name) for field in fields(params)},
     )
 
 

@@ -1,6 +1,6 @@
 """Section II, "Acrobot dynamics", as printed: c1–c5, γ, f3, f4, g3, g4, the equilibria.
 
-Each expression is a sympy transcription in the symbols of :mod:`qtoolkit.model.derivation`
+Each expression is a sympy transcription in the symbols of :mod:`qtoolkit.core.notation`
 (x1…x4, c1…c5, g, and m1, m2, l1, lc1, lc2, I1, I2 for the constants), typed term by term in
 the order printed. The numerators of f3 and f4 are also kept as lists of their printed additive
 terms, so that a cross-check can say which printed term is off.
@@ -13,6 +13,13 @@ import sympy as sp
 
 from qtoolkit.core.notation import I1, I2, c1, c2, c3, c4, c5, g, l1, lc1, lc2, m1, m2, x1, x2, x3, x4
 from qtoolkit.core.params import AcrobotParams, LumpedConstants
+
+__all__ = [
+    "SOURCE", "LUMPED_CONSTANTS_AS_PRINTED", "GAMMA_AS_PRINTED", "F3_NUMERATOR_TERMS_AS_PRINTED",
+    "F4_NUMERATOR_TERMS_AS_PRINTED", "F3_AS_PRINTED", "F4_AS_PRINTED", "G3_AS_PRINTED", "G4_AS_PRINTED",
+    "F_AS_PRINTED", "G_AS_PRINTED", "EQUILIBRIA_AS_PRINTED", "NOT_FEEDBACK_LINEARIZABLE_CLAIM",
+    "TERMS_AS_PRINTED", "TERM_ARGUMENTS", "lumped_constants_as_printed"
+]
 
 SOURCE = "Section II, equation (1) and the constants below it"
 

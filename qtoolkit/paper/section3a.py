@@ -1,9 +1,9 @@
 """Section III-A, "Forward sweep", as printed: Φ (4), (6), (7), (8), the second subsidiary system,
 Φ_z and its inverse, ζ, (9), (10), (11), and y1, y2 in the original variables.
 
-Each expression is typed from the paper term by term, in the symbols of :mod:`qtoolkit.model.derivation`
-(x1…x4, u, c1…c5 and the gravity g) and :mod:`qtoolkit.method.sweep` (z1…z4, y1…y3, and ζ as the sympy
-function :class:`qtoolkit.core.notation.Zeta`, whose derivative is the printed integrand). Nothing here is
+Each expression is typed from the paper term by term, in the symbols of :mod:`qtoolkit.core.notation`
+(x1…x4, u, c1…c5, the gravity g, z1…z4, y1…y3, and ζ as the sympy function
+:class:`qtoolkit.core.notation.Zeta`, whose derivative is the printed integrand). Nothing here is
 corrected: :mod:`qtoolkit.checks.equations` compares these transcriptions with the toolkit's own sweep
 and with the dynamics.
 
@@ -21,8 +21,19 @@ from __future__ import annotations
 
 import sympy as sp
 
-from qtoolkit.core.notation import c1, c2, c3, c4, c5, g, u, x1, x2, x3, x4
-from qtoolkit.core.notation import y1, y2, y3, z1, z2, z3, z4, zeta_of
+from qtoolkit.core.notation import c1, c2, c3, c4, c5, g, u, x1, x2, x3, x4, y1, y2, y3, z1, z2, z3, z4, zeta_of
+
+__all__ = [
+    "SOURCE", "g3_symbol", "g4_symbol", "dx1", "dx2", "dx3", "dx4", "EQ3_SUBSIDIARY_AS_PRINTED",
+    "PSI_FIRST_AS_PRINTED", "EQ4_PHI_AS_PRINTED", "EQ4_RANK_AS_PRINTED", "EQ5_INPUT_CLAIM", "EQ6_AS_PRINTED",
+    "EQ6_AFFINE_CLAIM", "f_z4_function", "g_z4_function", "z4_rate_symbol", "EQ7_AS_PRINTED",
+    "EQ7_DEFINITION", "EQ8_FHAT_AS_PRINTED", "EQ8_GHAT_AS_PRINTED", "dz1", "dz2", "dz3",
+    "SUBSIDIARY_SECOND_AS_PRINTED", "SUBSIDIARY_SECOND_ODES_AS_PRINTED", "PHI_Z_AS_PRINTED",
+    "PHI_Z_INVERSE_AS_PRINTED", "ZETA_INTEGRAND_AS_PRINTED", "ZETA_SINGULARITY_CLAIM", "EQ9_AS_PRINTED",
+    "EQ10_AS_PRINTED", "EQ9_10_NOT_AFFINE_CLAIM", "EQ11_AS_PRINTED", "q1", "q2", "q1_rate", "q2_rate",
+    "Q_IN_PAPER_STATE", "Y1_AS_PRINTED_IN_Q", "Y2_AS_PRINTED_IN_Q", "Y1_AS_PRINTED", "Y2_AS_PRINTED",
+    "FEEDBACK_FORM_CLAIM", "EQUATIONS_AS_PRINTED"
+]
 
 SOURCE = "Section III-A, Forward sweep"
 

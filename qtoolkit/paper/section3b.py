@@ -10,6 +10,11 @@ import sympy as sp
 
 from qtoolkit.core.notation import c1, c2, c3, c4, c5, g, k1, k2, y1, y2, y3d, zeta_of
 
+__all__ = [
+    "Y2D_AS_PRINTED", "E1_AS_PRINTED", "E1_RATE_EQUATION_AS_PRINTED", "Y3D_AS_PRINTED",
+    "ERROR_DYNAMICS_AS_PRINTED"
+]
+
 #: "y2d ≜ −k1 y1, with k1 any positive gain, stabilizes y1".
 Y2D_AS_PRINTED = -k1 * y1
 

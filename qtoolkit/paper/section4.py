@@ -4,6 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 
+__all__ = [
+    "GAINS_AS_PRINTED", "CLAIMED_EIGENVALUES", "INITIAL_STATES_AS_PRINTED", "SIMULATION_DURATION",
+    "OBSERVATIONS_AS_PRINTED"
+]
+
 #: "…the gains determined so that all four eigenvalues are at −1, which results in
 #: k1 = 10, k2 = 1, k3 = 1, k4 = 1."
 GAINS_AS_PRINTED = (10.0, 1.0, 1.0, 1.0)

@@ -12,6 +12,10 @@ from typing import Literal, Union
 
 from qtoolkit.core.verdicts import ClaimCheck
 
+__all__ = [
+    "Anchor", "Block", "Claim", "Figure", "Heading", "Math", "PageBreak", "SectionOutput", "Table", "Text"
+]
+
 
 @dataclass(frozen=True)
 class Heading:

@@ -22,6 +22,8 @@ from qtoolkit.report.context import Progress, ReportContext, Section, print_prog
 from qtoolkit.report.figure_pdf import FigurePrinter, figure_style
 from qtoolkit.report.render import PdfRenderer
 
+__all__ = ["DEFAULT_OUTPUT", "ReportResult", "build_report", "check_output_path"]
+
 DEFAULT_OUTPUT = Path("reports/out/validation-report.pdf")
 
 @dataclass(frozen=True)

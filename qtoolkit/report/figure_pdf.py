@@ -1,8 +1,8 @@
 """Report figures as one-page vector PDFs, saved in a second process while the sections compute.
 
-Saving a figure with embedded TrueType text costs 0.25–1.4 s (font subsetting dominates); the
-14 figures of the quick report took ~10 s of its ~50 s, all on one core while the other idled
-(measured on the 2-core development machine). :class:`FigurePrinter` hands each section's
+Saving a figure with embedded TrueType text is slow (font subsetting dominates) and, done in
+place, a fifth of the quick report's time runs on one core while the other idles (the README's
+benchmark gives the figures). :class:`FigurePrinter` hands each section's
 figures, pickled, to one worker process as soon as the section is done, so the saving overlaps
 the next sections' computation. The worker saves under the same matplotlib settings
 (:data:`FIGURE_STYLE`), and a pickled-then-saved figure gives byte-identical PDF to one saved in
@@ -18,6 +18,8 @@ import signal
 from concurrent.futures import Future, ProcessPoolExecutor
 
 import matplotlib
+
+__all__ = ["FIGURE_STYLE", "FigurePrinter", "figure_pdf", "figure_style"]
 
 matplotlib.use("Agg")
 from matplotlib import rc_context  # noqa: E402
@@ -52,7 +54,7 @@ def figure_pdf(figure) -> bytes:
     """``figure`` as a one-page vector PDF without a creation date (so the bytes are reproducible).
 
     A figure with a layout engine (constrained or tight) already fits its canvas; the extra draw
-    that ``bbox_inches="tight"`` costs (~30 % of the save, measured) is only spent on figures
+    that ``bbox_inches="tight"`` costs (a third of the save) is only spent on figures
     without one.
     """
     buffer = io.BytesIO()

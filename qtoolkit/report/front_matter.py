@@ -8,6 +8,11 @@ from importlib import metadata
 from qtoolkit.core.params import TABLE1_ASSUMPTION, parameter_table_rows
 from qtoolkit.report.blocks import Block, Claim, Heading, Table, Text
 
+__all__ = [
+    "PAPER_TITLE", "SUMMARY_REASON_LENGTH", "VERDICT_COLOURS", "short_reason", "software_versions",
+    "summary_of_claims", "title_page"
+]
+
 PAPER_TITLE = "Quotient method for controlling the acrobot"
 
 #: Colours of verdicts in tables.

@@ -20,6 +20,8 @@ from qtoolkit.report.sections import (
     zeta,
 )
 
+__all__ = ["SECTIONS"]
+
 SECTIONS: list[Section] = [
     Section("conventions", "Conventions and parameters", conventions.build),
     Section("crosscheck", "Section II: the model against Pinocchio and Drake", crosscheck.build),

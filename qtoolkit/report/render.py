@@ -19,6 +19,8 @@ from xml.sax.saxutils import escape
 
 import matplotlib
 
+__all__ = ["PdfRenderer"]
+
 matplotlib.use("Agg")
 from reportlab.lib import colors  # noqa: E402
 from reportlab.lib.enums import TA_CENTER  # noqa: E402
@@ -335,8 +337,8 @@ class PdfRenderer:
         """Stamp each figure's vector PDF onto its placeholder's page, scaled into its box.
 
         reportlab cannot import PDF pages, and converting figures to reportlab drawings through
-        SVG took ~3 s per figure (measured); matplotlib's own PDF output merged with pypdf takes
-        a fraction of that and keeps the figures exactly as matplotlib draws them.
+        SVG is an order of magnitude slower; matplotlib's own PDF output merged with pypdf keeps
+        the figures exactly as matplotlib draws them.
         """
         writer = PdfWriter(clone_from=PdfReader(io.BytesIO(pdf)))
         for index, page_number, x, y, width, _height in self._placements:

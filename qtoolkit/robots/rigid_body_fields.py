@@ -12,7 +12,8 @@ continuous joint's angle θ is Pinocchio's (cos θ, sin θ)), and
     g = \begin{pmatrix} 0 \\ M^{-1} B \end{pmatrix},
 
 B selecting the actuated joint and D = diag(``<dynamics damping>``) (Pinocchio parses but never
-applies it, so it is added here; ``include_damping=False`` leaves it out). Friction is not
+applies it, so it is added here; ``include_damping=False`` leaves it out). Pinocchio is reached
+through :class:`qtoolkit.robots.pinocchio_adapter.PinocchioAdapter`. Friction is not
 modelled (it is not smooth), nor a transmission's ``mechanicalReduction`` (a constant factor on
 u, which changes no distribution span{g, ad_f g, …}).
 
@@ -35,8 +36,8 @@ differentiated analytically to any order inside the jet arithmetic of :mod:`qtoo
 and v̇ = M⁻¹(…) is solved in jets. The interpolant is *verified*, not assumed: at seeded random
 configurations it must reproduce Pinocchio's M, φ and h (``interpolation_residual``), and its
 first-order jets must reproduce Pinocchio's analytic derivatives (``first_order_consistency``);
-both are ~1e-14 relative on the bundled URDFs, and a model outside this class would fail the check
-(:class:`qtoolkit.core.errors.ComputationFailed`).
+both are at rounding level on the bundled URDFs, and a model outside this class would fail the
+check (:class:`qtoolkit.core.errors.ComputationFailed`).
 
 Chosen over Drake's symbolic MultibodyPlant (a second, unrelated model source that expands M⁻¹
 into very large expressions) and over nested finite differences (forbidden: they lose half the
@@ -54,10 +55,16 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from qtoolkit.model import jets
 from qtoolkit.core.errors import ComputationFailed, InputError
+from qtoolkit.model import jets
 from qtoolkit.model.jets import Jet
-from qtoolkit.robots.urdf_io import read_urdf, with_world_link
+from qtoolkit.robots.pinocchio_adapter import PinocchioAdapter, build_pinocchio_model
+from qtoolkit.robots.urdf_io import read_urdf, transmission_joint_names
+
+__all__ = [
+    "DEFAULT_CHECK_SAMPLES", "DEFAULT_CHECK_SEED", "DEFAULT_GRAVITY", "INTERPOLATION_TOLERANCE",
+    "POSITIVE_DEFINITE_MARGIN", "JointInfo", "JointKind", "RigidBodyInputAffineSystem"
+]
 
 JointKind = Literal["revolute", "continuous", "prismatic"]
 
@@ -81,8 +88,18 @@ _JOINT_KINDS: dict[str, JointKind] = {
 _REVOLUTE_NODES = 2.0 * np.pi * np.arange(5) / 5.0
 _PRISMATIC_NODES = np.array([-1.0, 0.0, 1.0])
 
-#: The interpolant must reproduce Pinocchio to this relative accuracy, or loading fails.
+#: The interpolant must reproduce Pinocchio to this relative accuracy, or loading fails: an exact
+#: interpolant is off by rounding only (~1e-14), a model outside the class by far more.
 INTERPOLATION_TOLERANCE = 1e-10
+#: The smallest eigenvalue of M must exceed this fraction of the largest, or M is taken as
+#: singular: rounding of a 2 × 2 matrix of unit size is ~1e-16.
+POSITIVE_DEFINITE_MARGIN = 1e-12
+#: Gravitational acceleration [m/s²] along −z when the caller states none (a URDF does not).
+DEFAULT_GRAVITY = 9.81
+#: Configurations, and their seed, at which M and the interpolant are verified on loading: the
+#: checks do not depend on any user seed (the interpolant's check uses ``seed + 1``).
+DEFAULT_CHECK_SAMPLES = 16
+DEFAULT_CHECK_SEED = 0
 
 
 @dataclass(frozen=True)
@@ -93,20 +110,6 @@ class JointInfo:
     kind: JointKind
     index_q: int
     nq: int
-
-
-def _one_line(error: BaseException) -> str:
-    return " ".join(str(error).split())
-
-
-def _transmission_joints(root) -> list[str]:
-    names: list[str] = []
-    for transmission in root.iter("transmission"):
-        for joint in transmission.iter("joint"):
-            name = joint.get("name")
-            if name and name not in names:
-                names.append(name)
-    return names
 
 
 def _basis_values(kind: JointKind, coordinate: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -171,25 +174,17 @@ class RigidBodyInputAffineSystem:
         urdf_path: str | Path,
         *,
         include_damping: bool = True,
-        gravity: float = 9.81,
-        check_samples: int = 16,
-        check_seed: int = 0,
+        gravity: float = DEFAULT_GRAVITY,
+        check_samples: int = DEFAULT_CHECK_SAMPLES,
+        check_seed: int = DEFAULT_CHECK_SEED,
     ) -> None:
-        import pinocchio
-
-        self._pin = pinocchio
         document = read_urdf(urdf_path)
         self.path = document.path.resolve()
-        try:
-            model = pinocchio.buildModelFromXML(with_world_link(document))
-        except Exception as error:  # Pinocchio raises plain exceptions with multi-line text
-            raise InputError(f"Pinocchio cannot build a model from {self.path}: {_one_line(error)}") from None
-        self.model = model
-        self.data = model.createData()
-        model.gravity.linear = np.array([0.0, 0.0, -float(gravity)])
+        self.adapter = PinocchioAdapter(build_pinocchio_model(document, gravity=gravity))
+        self.model = model = self.adapter.model
         self.gravity = float(gravity)
         self.joints = self._movable_joints()
-        self.actuated_joint = self._actuated_joint(document.root)
+        self.actuated_joint = self._actuated_joint(transmission_joint_names(document))
         self.input_matrix = np.zeros(2)
         self.input_matrix[[joint.name for joint in self.joints].index(self.actuated_joint)] = 1.0
         self.include_damping = bool(include_damping)
@@ -223,8 +218,7 @@ class RigidBodyInputAffineSystem:
             raise InputError(f"{self.path}: joints {joints[0].name!r} and {joints[1].name!r} are not in series")
         return joints[0], joints[1]
 
-    def _actuated_joint(self, root) -> str:
-        named = _transmission_joints(root)
+    def _actuated_joint(self, named: list[str]) -> str:
         movable = [joint.name for joint in self.joints]
         if len(named) != 1:
             raise InputError(
@@ -242,7 +236,7 @@ class RigidBodyInputAffineSystem:
         rng = np.random.default_rng(self._check_seed)
         for coordinates in self._random_coordinates(rng, self._check_samples):
             eigenvalues = np.linalg.eigvalsh(self.mass_matrix(coordinates))
-            if eigenvalues.min() <= 1e-12 * max(eigenvalues.max(), 1e-300):
+            if eigenvalues.min() <= POSITIVE_DEFINITE_MARGIN * max(eigenvalues.max(), np.finfo(float).tiny):
                 raise InputError(
                     f"{self.path}: the mass matrix is not positive definite at q = "
                     f"{np.round(coordinates, 3).tolist()} (eigenvalues {eigenvalues.tolist()}); "
@@ -275,7 +269,11 @@ class RigidBodyInputAffineSystem:
         return np.column_stack(columns)
 
     def configuration(self, coordinates: ArrayLike) -> NDArray[np.float64]:
-        """Pinocchio's q (nq entries) from the two joint coordinates."""
+        """Pinocchio's q (nq entries) from the two joint coordinates.
+
+        A continuous joint's pair is (cos θ, sin θ) as computed here, not through
+        ``pinocchio.integrate``, which renormalises the pair and may change its last bit.
+        """
         coordinates = np.asarray(coordinates, dtype=float)
         q = np.zeros(self.model.nq)
         for joint, value in zip(self.joints, coordinates):
@@ -288,21 +286,16 @@ class RigidBodyInputAffineSystem:
     # -- Pinocchio, one configuration at a time ------------------------------------------------
 
     def mass_matrix(self, coordinates: ArrayLike) -> NDArray[np.float64]:
-        """M(q) from ``crba`` (upper triangle, symmetrised)."""
-        upper = np.triu(np.array(self._pin.crba(self.model, self.data, self.configuration(coordinates)), copy=True))
-        return upper + np.triu(upper, 1).T
+        """M(q)."""
+        return self.adapter.mass_matrix(self.configuration(coordinates))
 
     def gravity_torque(self, coordinates: ArrayLike) -> NDArray[np.float64]:
-        """φ(q) = ∂V/∂q (Pinocchio's generalized gravity; M v̇ + h + φ = τ)."""
-        return np.array(
-            self._pin.computeGeneralizedGravity(self.model, self.data, self.configuration(coordinates)), copy=True
-        )
+        """φ(q) = ∂V/∂q (M v̇ + h + φ = τ)."""
+        return self.adapter.gravity_torque(self.configuration(coordinates))
 
     def bias(self, coordinates: ArrayLike, rates: ArrayLike) -> NDArray[np.float64]:
-        """h(q, v): ``rnea`` at zero acceleration minus gravity."""
-        q = self.configuration(coordinates)
-        total = np.array(self._pin.rnea(self.model, self.data, q, np.asarray(rates, float), np.zeros(2)), copy=True)
-        return total - self.gravity_torque(coordinates)
+        """h(q, v): centrifugal and Coriolis torques."""
+        return self.adapter.bias(self.configuration(coordinates), rates)
 
     # -- vector fields and first derivatives (Pinocchio) --------------------------------------
 
@@ -319,7 +312,7 @@ class RigidBodyInputAffineSystem:
         for index in np.ndindex(x.shape[:-1]):
             q, v = self.configuration(x[index][:2]), x[index][2:]
             out[index][:2] = v
-            out[index][2:] = self._pin.aba(self.model, self.data, q, v, -self.damping * v)
+            out[index][2:] = self.adapter.forward_dynamics(q, v, -self.damping * v)
         return out
 
     def g(self, x: ArrayLike) -> NDArray[np.float64]:
@@ -327,10 +320,7 @@ class RigidBodyInputAffineSystem:
         x = self._as_states(x)
         out = np.zeros(x.shape)
         for index in np.ndindex(x.shape[:-1]):
-            q = self.configuration(x[index][:2])
-            minverse = np.array(self._pin.computeMinverse(self.model, self.data, q), copy=True)
-            minverse = np.triu(minverse) + np.triu(minverse, 1).T
-            out[index][2:] = minverse @ self.input_matrix
+            out[index][2:] = self.adapter.inverse_mass_matrix(self.configuration(x[index][:2])) @ self.input_matrix
         return out
 
     def first_order(self, x: ArrayLike) -> tuple[NDArray[np.float64], ...]:
@@ -347,23 +337,20 @@ class RigidBodyInputAffineSystem:
         g = np.zeros((count, 4))
         f_jacobian = np.zeros((count, 4, 4))
         g_jacobian = np.zeros((count, 4, 4))
-        pin, model, data = self._pin, self.model, self.data
+        adapter = self.adapter
+        zero = np.zeros(2)
         for row, state in enumerate(x):
             q, v = self.configuration(state[:2]), state[2:]
             torque = -self.damping * v
-            # computeABADerivatives returns views into ``data``: copy before the next call.
-            da_dq, da_dv, minverse = (
-                np.array(array, copy=True) for array in pin.computeABADerivatives(model, data, q, v, torque)
-            )
-            minverse = np.triu(minverse) + np.triu(minverse, 1).T
+            da_dq, da_dv, minverse = adapter.forward_dynamics_derivatives(q, v, torque)
             f[row, :2] = v
-            f[row, 2:] = pin.aba(model, data, q, v, torque)
+            f[row, 2:] = adapter.forward_dynamics(q, v, torque)
             f_jacobian[row, :2, 2:] = np.eye(2)
             f_jacobian[row, 2:, :2] = da_dq
             f_jacobian[row, 2:, 2:] = da_dv - minverse @ np.diag(self.damping)
-            zero = np.zeros(2)
-            with_input = np.array(pin.computeABADerivatives(model, data, q, zero, self.input_matrix)[0], copy=True)
-            without_input = np.array(pin.computeABADerivatives(model, data, q, zero, zero)[0], copy=True)
+            # v̇ is affine in τ: the difference of ∂v̇/∂q at τ = B and τ = 0 is ∂(M⁻¹B)/∂q exactly.
+            with_input = adapter.forward_dynamics_derivatives(q, zero, self.input_matrix)[0]
+            without_input = adapter.forward_dynamics_derivatives(q, zero, zero)[0]
             g[row, 2:] = minverse @ self.input_matrix
             g_jacobian[row, 2:, :2] = with_input - without_input
         return f, g, f_jacobian, g_jacobian
@@ -412,7 +399,7 @@ class RigidBodyInputAffineSystem:
         floors = (mass_scale, self.gravity * mass_scale, mass_scale)
         residual = 0.0
         for block, floor in zip((slice(0, 4), slice(4, 6), slice(6, 14)), floors):
-            scale = max(np.abs(reference[:, block]).max(), floor, 1e-300)
+            scale = max(np.abs(reference[:, block]).max(), floor, np.finfo(float).tiny)
             residual = max(residual, np.abs(predicted[:, block] - reference[:, block]).max() / scale)
         self.interpolation_residual = float(residual)
         if not self.interpolation_residual <= INTERPOLATION_TOLERANCE:
@@ -424,7 +411,7 @@ class RigidBodyInputAffineSystem:
         return coefficients
 
     def interpolated_terms(self, coordinates: ArrayLike) -> tuple[NDArray[np.float64], ...]:
-        """M (…, 2, 2), φ (…, 2), S (…, 2, 2, 2) from the interpolant (for tests)."""
+        """M (…, 2, 2), φ (…, 2), S (…, 2, 2, 2) from the interpolant at joint coordinates (…, 2)."""
         coordinates = np.asarray(coordinates, dtype=float)
         flat = self._tensor_basis(coordinates) @ self._coefficients
         lead = coordinates.shape[:-1]
@@ -472,7 +459,7 @@ class RigidBodyInputAffineSystem:
         f, g, f_jacobian, g_jacobian = self.first_order(x)
         discrepancy = 0.0
         for jet, value, jacobian in ((f_jet, f, f_jacobian), (g_jet, g, g_jacobian)):
-            scale = max(np.abs(value).max(), 1e-300)
+            scale = max(np.abs(value).max(), np.finfo(float).tiny)
             discrepancy = max(discrepancy, np.abs(jet.value - value).max() / scale)
             jet.coefficients[..., 0] = value
             if order >= 1:

@@ -1,59 +1,80 @@
-r"""Generate a planar acrobot URDF from :class:`~qtoolkit.core.params.AcrobotParams`.
+r"""The one URDF generator: the acrobot, the pendubot and the cart-pole, from their parameters.
 
-The generated robot is built so that its joint angles *are* the paper's (x1, x2) (see
+``python -m qtoolkit.robots.urdf_gen`` writes the three bundled files of
+:data:`qtoolkit.robots.registry.BUNDLED_URDF_FILES` (tests check that they are current):
+``urdf/acrobot_table1.urdf`` (:func:`bundled_acrobot_urdf_text`), ``urdf/pendubot_table1.urdf``
+(:func:`pendubot_urdf_text`) and ``urdf/cartpole.urdf`` (:func:`cartpole_urdf_text`). Their
+joint coordinates are the coordinates of :mod:`qtoolkit.model.systems` (see
 :mod:`qtoolkit.core.conventions`)::
 
         +z (up)  o  link 2 tip, at z = l1 + l2 when upright
                  |
-                 |  lower_link: centre of mass at lc2 along +z of the elbow frame
-                 o  elbow (continuous, axis +y, actuated), at z = l1 in the upper_link frame
+                 |  link 2: centre of mass at lc2 along +z of the elbow frame
+                 o  elbow (continuous, axis +y), at z = l1 in the link 1 frame
                  |
-                 |  upper_link: centre of mass at lc1 along +z of the shoulder frame
+                 |  link 1: centre of mass at lc1 along +z of the shoulder frame
         ---------o---------  shoulder (continuous, axis +y), at the base origin
 
-* both joint axes are +y and both links point along +z at zero, so zero is upright and a
-  positive angle tips the arm towards +x: x_link = l sin x1, z_link = l cos x1, as in
-  :func:`qtoolkit.model.derivation.derive_physical`;
-* each link's inertia is given about its centre of mass with ``iyy = I`` (the joint axis) and
-  ``ixx = I``; ``izz`` (about the link's own axis) never enters planar dynamics and is set to
-  the small positive ``AXIAL_INERTIA_FRACTION * I`` so that the tensor passes Drake's physical
-  validity checks (principal moments positive, triangle inequality);
-* only the elbow is actuated, declared by a ``<transmission>`` as in Drake's ``Acrobot.urdf``;
-* joint damping b1, b2 is written as ``<dynamics damping>`` (Drake applies it, Pinocchio only
-  parses it);
-* the root link ``base`` is left free: loaders fix it to the world (Pinocchio without a root
-  joint, :class:`qtoolkit.robots.drake_adapter.DrakeMultibodyEvaluator` by welding it).
-
-``urdf/acrobot_table1.urdf`` is this module's output for :meth:`AcrobotParams.table1`;
-regenerate it with ``python -m qtoolkit.robots.urdf_gen`` (a test checks that the file is current).
+* two-link arms (acrobot, pendubot): both joint axes are +y and both links point along +z at
+  zero, so zero is upright and a positive angle tips the arm towards +x:
+  x_link = l sin x1, z_link = l cos x1, as in :func:`qtoolkit.model.derivation.derive_physical`.
+  Each link's inertia is given about its centre of mass with ``iyy = ixx = I`` (the joint axis);
+  ``izz``, about the link's own axis, never enters planar dynamics and is set small and
+  positive so that the tensor passes Drake's physical validity checks (principal moments
+  positive, triangle inequality): :data:`ACROBOT_AXIAL_INERTIA_FRACTION` · I for the acrobot,
+  :data:`PENDUBOT_AXIAL_INERTIA` for the pendubot;
+* the cart-pole: a prismatic joint along +x (the cart position x1 [m]) and a hinge about +y (the
+  pole angle x2 from the upward vertical); the pole's ``izz`` is
+  :data:`CARTPOLE_POLE_AXIAL_INERTIA`, the cart's inertia that of a box of
+  :data:`CART_BOX_DIMENSIONS` (it never enters: the cart only translates);
+* the actuated joint is the one named by the file's single ``<transmission>`` (Drake's format:
+  ``<actuator>`` and ``<joint>`` children): the acrobot's elbow, the pendubot's shoulder, the
+  cart;
+* the acrobot's joint damping b1, b2 is written as ``<dynamics damping>`` (Drake applies it,
+  Pinocchio only parses it); the other two are undamped;
+* the root link is left free: loaders fix it to the world (Pinocchio without a root joint,
+  :func:`qtoolkit.robots.drake_adapter.load_multibody_acrobot` by welding it).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
+from typing import Literal
 from xml.sax.saxutils import escape
 
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.files import write_atomically
 from qtoolkit.core.params import TABLE1_ASSUMPTION, AcrobotParams
+from qtoolkit.model.systems import CartPoleParams
+from qtoolkit.robots.registry import BUNDLED_URDF_FILES, URDF_DIRECTORY
 
-#: izz / I of each link (the moment about the link's own axis; irrelevant for planar motion).
-AXIAL_INERTIA_FRACTION = 1e-3
-#: Radius [m] of the cylinders drawn for the links (visual only).
-VISUAL_RADIUS = 0.025
+__all__ = [
+    "ACROBOT_AXIAL_INERTIA_FRACTION", "ACROBOT_VISUAL_RADIUS", "CARTPOLE_POLE_AXIAL_INERTIA",
+    "CART_BOX_DIMENSIONS", "CART_RAIL_LIMIT", "GENERATORS", "PENDUBOT_AXIAL_INERTIA", "acrobot_urdf_text",
+    "bundled_acrobot_urdf_text", "cartpole_urdf_text", "pendubot_urdf_text", "two_link_urdf_text",
+    "write_bundled_urdfs", "write_urdf"
+]
 
-#: The bundled Table I URDF, in the repository's ``urdf/`` folder.
-BUNDLED_URDF_PATH = Path(__file__).resolve().parents[2] / "urdf" / "acrobot_table1.urdf"
+#: The acrobot's izz / I of each link (the moment about the link's own axis; irrelevant for
+#: planar motion, small enough for that, positive for Drake's checks).
+ACROBOT_AXIAL_INERTIA_FRACTION = 1e-3
+#: Radius [m] of the cylinders drawn for the acrobot's links (visual only).
+ACROBOT_VISUAL_RADIUS = 0.025
+#: izz [kg·m²] of each pendubot link, a thin rod along z: small, positive, and enough for
+#: Drake's triangle-inequality check of rotational inertias.
+PENDUBOT_AXIAL_INERTIA = 1e-6
+#: izz [kg·m²] of the cart-pole's pole, a thin rod along z (as :data:`PENDUBOT_AXIAL_INERTIA`).
+CARTPOLE_POLE_AXIAL_INERTIA = 1e-6
+#: Size [m] (along x, y, z) of the box whose inertia the cart is given.
+CART_BOX_DIMENSIONS = (0.3, 0.2, 0.1)
+#: The cart's rail limits, written into the prismatic joint's ``<limit>`` (position [m], effort
+#: [N], velocity [m/s]): far beyond any motion, since the dynamics have no limits.
+CART_RAIL_LIMIT = "1e6"
 
-
-def bundled_urdf_path() -> Path:
-    """Path of ``urdf/acrobot_table1.urdf``; :class:`InputError` if the file is missing."""
-    if not BUNDLED_URDF_PATH.is_file():
-        raise InputError(
-            f"the bundled URDF {BUNDLED_URDF_PATH} is missing; regenerate it with "
-            "`python -m qtoolkit.robots.urdf_gen`"
-        )
-    return BUNDLED_URDF_PATH
+#: This module's import path, which the generated files name (``__name__`` is ``"__main__"``
+#: when it runs as ``python -m``).
+_MODULE = __spec__.name if __spec__ is not None else __name__
 
 
 def _number(value: float) -> str:
@@ -68,33 +89,54 @@ def _xml_comment(text: str) -> str:
     return f"<!-- {text} -->"
 
 
-def _link(name: str, mass: float, centre: float, inertia: float, length: float) -> str:
-    axial = AXIAL_INERTIA_FRACTION * inertia
-    return f"""  <link name="{name}">
-    <inertial>
-      <origin xyz="0 0 {_number(centre)}" rpy="0 0 0"/>
-      <mass value="{_number(mass)}"/>
-      <inertia ixx="{_number(inertia)}" ixy="0" ixz="0" iyy="{_number(inertia)}" iyz="0" izz="{_number(axial)}"/>
-    </inertial>
-    <visual>
-      <origin xyz="0 0 {_number(length / 2)}" rpy="0 0 0"/>
-      <geometry>
-        <cylinder length="{_number(length)}" radius="{_number(VISUAL_RADIUS)}"/>
-      </geometry>
-    </visual>
-  </link>
-"""
+def _inertial(mass: float, com_z: float, ixx: float, iyy: float, izz: float, indent: str) -> str:
+    return (
+        f"{indent}<inertial>\n"
+        f'{indent}  <origin xyz="0 0 {_number(com_z)}" rpy="0 0 0"/>\n'
+        f'{indent}  <mass value="{_number(mass)}"/>\n'
+        f'{indent}  <inertia ixx="{_number(ixx)}" ixy="0" ixz="0" iyy="{_number(iyy)}" iyz="0" '
+        f'izz="{_number(izz)}"/>\n'
+        f"{indent}</inertial>\n"
+    )
 
 
-def _joint(name: str, parent: str, child: str, height: float, damping: float) -> str:
-    return f"""  <joint name="{name}" type="continuous">
-    <parent link="{parent}"/>
-    <child link="{child}"/>
-    <origin xyz="0 0 {_number(height)}" rpy="0 0 0"/>
-    <axis xyz="0 1 0"/>
-    <dynamics damping="{_number(damping)}"/>
-  </joint>
-"""
+def _transmission(joint: str, actuator: str) -> str:
+    return (
+        f'  <transmission type="SimpleTransmission" name="{joint}_transmission">\n'
+        f'    <actuator name="{actuator}"/>\n'
+        f'    <joint name="{joint}"/>\n'
+        f"    <mechanicalReduction>1</mechanicalReduction>\n"
+        f"  </transmission>\n"
+    )
+
+
+# -- the acrobot ---------------------------------------------------------------------------------------
+
+
+def _acrobot_link(name: str, mass: float, centre: float, inertia: float, length: float) -> str:
+    return (
+        f'  <link name="{name}">\n'
+        + _inertial(mass, centre, inertia, inertia, ACROBOT_AXIAL_INERTIA_FRACTION * inertia, "    ")
+        + "    <visual>\n"
+        f'      <origin xyz="0 0 {_number(length / 2)}" rpy="0 0 0"/>\n'
+        "      <geometry>\n"
+        f'        <cylinder length="{_number(length)}" radius="{_number(ACROBOT_VISUAL_RADIUS)}"/>\n'
+        "      </geometry>\n"
+        "    </visual>\n"
+        "  </link>\n"
+    )
+
+
+def _acrobot_joint(name: str, parent: str, child: str, height: float, damping: float) -> str:
+    return (
+        f'  <joint name="{name}" type="continuous">\n'
+        f'    <parent link="{parent}"/>\n'
+        f'    <child link="{child}"/>\n'
+        f'    <origin xyz="0 0 {_number(height)}" rpy="0 0 0"/>\n'
+        '    <axis xyz="0 1 0"/>\n'
+        f'    <dynamics damping="{_number(damping)}"/>\n'
+        "  </joint>\n"
+    )
 
 
 def acrobot_urdf_text(
@@ -123,29 +165,24 @@ def acrobot_urdf_text(
     body = (
         f'<robot name="{escape(robot_name)}">\n'
         '  <link name="base"/>\n'
-        + _link("upper_link", params.m1, params.lc1, params.I1, params.l1)
-        + _link("lower_link", params.m2, params.lc2, params.I2, params.l2)
-        + _joint("shoulder", "base", "upper_link", 0.0, params.b1)
-        + _joint("elbow", "upper_link", "lower_link", params.l1, params.b2)
-        + """  <transmission type="SimpleTransmission" name="elbow_transmission">
-    <actuator name="elbow"/>
-    <joint name="elbow"/>
-    <mechanicalReduction>1</mechanicalReduction>
-  </transmission>
-</robot>
-"""
+        + _acrobot_link("upper_link", params.m1, params.lc1, params.I1, params.l1)
+        + _acrobot_link("lower_link", params.m2, params.lc2, params.I2, params.l2)
+        + _acrobot_joint("shoulder", "base", "upper_link", 0.0, params.b1)
+        + _acrobot_joint("elbow", "upper_link", "lower_link", params.l1, params.b2)
+        + _transmission("elbow", "elbow")
+        + "</robot>\n"
     )
     return "\n".join(['<?xml version="1.0"?>', *header, body])
 
 
-def bundled_urdf_text() -> str:
+def bundled_acrobot_urdf_text() -> str:
     """The text that ``urdf/acrobot_table1.urdf`` must contain: Table I, with its assumption."""
     return acrobot_urdf_text(
         AcrobotParams.table1(),
         robot_name="acrobot_table1",
         comments=(
-            "Generated by qtoolkit.robots.urdf_gen.bundled_urdf_text() from AcrobotParams.table1(); "
-            "do not edit, regenerate with `python -m qtoolkit.robots.urdf_gen`.",
+            f"Generated by {_MODULE}.bundled_acrobot_urdf_text() from AcrobotParams.table1(); "
+            f"do not edit, regenerate with `python -m {_MODULE}`.",
             "The paper's Table I acrobot: l1 = 1 m, l2 = 2 m, m1 = 1 kg, m2 = 2 kg, "
             "I1 = 0.083 kg m^2, I2 = 0.667 kg m^2 (about the centres of mass), no damping.",
             "Assumption: " + TABLE1_ASSUMPTION,
@@ -153,6 +190,121 @@ def bundled_urdf_text() -> str:
             "only the elbow is actuated.",
         ),
     )
+
+
+# -- the pendubot and the cart-pole ----------------------------------------------------------------------
+
+
+def two_link_urdf_text(
+    params: AcrobotParams, *, actuated_joint: Literal["shoulder", "elbow"], robot_name: str, header: str
+) -> str:
+    """URDF text of an undamped planar two-link arm (joints ``shoulder`` and ``elbow``, about +y),
+    each link's izz :data:`PENDUBOT_AXIAL_INERTIA`."""
+    if actuated_joint not in ("shoulder", "elbow"):
+        raise InputError(f"actuated_joint must be 'shoulder' or 'elbow', got {actuated_joint!r}")
+    if params.b1 != 0.0 or params.b2 != 0.0:
+        raise InputError("the generated two-link URDFs are undamped; got b1, b2 ≠ 0")
+    return (
+        '<?xml version="1.0"?>\n'
+        f"<!--\n{header}\n-->\n"
+        f'<robot name="{robot_name}">\n'
+        '  <link name="base"/>\n'
+        '  <link name="link1">\n'
+        + _inertial(params.m1, params.lc1, params.I1, params.I1, PENDUBOT_AXIAL_INERTIA, "    ")
+        + "  </link>\n"
+        '  <link name="link2">\n'
+        + _inertial(params.m2, params.lc2, params.I2, params.I2, PENDUBOT_AXIAL_INERTIA, "    ")
+        + "  </link>\n"
+        '  <joint name="shoulder" type="continuous">\n'
+        '    <parent link="base"/>\n'
+        '    <child link="link1"/>\n'
+        '    <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+        '    <axis xyz="0 1 0"/>\n'
+        "  </joint>\n"
+        '  <joint name="elbow" type="continuous">\n'
+        '    <parent link="link1"/>\n'
+        '    <child link="link2"/>\n'
+        f'    <origin xyz="0 0 {_number(params.l1)}" rpy="0 0 0"/>\n'
+        '    <axis xyz="0 1 0"/>\n'
+        "  </joint>\n"
+        + _transmission(actuated_joint, f"{actuated_joint}_actuator")
+        + "</robot>\n"
+    )
+
+
+def pendubot_urdf_text(params: AcrobotParams | None = None) -> str:
+    """The pendubot: Table I links (unless given), shoulder actuated."""
+    params = AcrobotParams.table1() if params is None else params
+    values = ", ".join(f"{name} = {value:g}" for name, value in params.as_dict().items())
+    header = (
+        f"  Generated by {_MODULE}.pendubot_urdf_text (python -m {_MODULE});\n"
+        "  do not edit. The pendubot: the paper's Table I links with the SHOULDER actuated.\n"
+        f"  Parameters (SI): {values}.\n"
+        f"  {TABLE1_ASSUMPTION}\n"
+        "  Joint angles are the paper's x1 (from the upward vertical) and x2 (elbow); I about the CoM."
+    )
+    return two_link_urdf_text(params, actuated_joint="shoulder", robot_name="pendubot_table1", header=header)
+
+
+def cartpole_urdf_text(params: CartPoleParams | None = None) -> str:
+    """The cart-pole of :class:`qtoolkit.model.systems.CartPoleParams` (defaults unless given)."""
+    params = CartPoleParams() if params is None else params
+    length, width, height = CART_BOX_DIMENSIONS
+    header = (
+        f"  Generated by {_MODULE}.cartpole_urdf_text (python -m {_MODULE});\n"
+        "  do not edit. A cart on a rail along +x (prismatic joint 'cart', actuated by a force)\n"
+        "  carrying a pole on an unactuated hinge about +y ('pole', angle from the upward vertical).\n"
+        f"  Parameters (SI): cart mass {params.cart_mass:g} kg, pole mass {params.pole_mass:g} kg,\n"
+        f"  pole length {params.pole_length:g} m, hinge to pole CoM {params.pole_com:g} m,\n"
+        f"  pole inertia about its CoM {params.pole_inertia:.6g} kg m^2 (uniform rod m L^2/12 by default).\n"
+        f"  The cart's inertia tensor (a {length:g} x {width:g} x {height:g} m box) never enters: the cart only translates."
+    )
+    cart_inertia = {
+        "ixx": params.cart_mass * (width**2 + height**2) / 12.0,
+        "iyy": params.cart_mass * (length**2 + height**2) / 12.0,
+        "izz": params.cart_mass * (length**2 + width**2) / 12.0,
+    }
+    limit = CART_RAIL_LIMIT
+    return (
+        '<?xml version="1.0"?>\n'
+        f"<!--\n{header}\n-->\n"
+        '<robot name="cartpole">\n'
+        '  <link name="rail"/>\n'
+        '  <link name="cart">\n'
+        + _inertial(params.cart_mass, 0.0, cart_inertia["ixx"], cart_inertia["iyy"], cart_inertia["izz"], "    ")
+        + "  </link>\n"
+        '  <link name="pole">\n'
+        + _inertial(
+            params.pole_mass, params.pole_com, params.pole_inertia, params.pole_inertia,
+            CARTPOLE_POLE_AXIAL_INERTIA, "    ",
+        )
+        + "  </link>\n"
+        '  <joint name="cart" type="prismatic">\n'
+        '    <parent link="rail"/>\n'
+        '    <child link="cart"/>\n'
+        '    <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+        '    <axis xyz="1 0 0"/>\n'
+        f'    <limit lower="-{limit}" upper="{limit}" effort="{limit}" velocity="{limit}"/>\n'
+        "  </joint>\n"
+        '  <joint name="pole" type="continuous">\n'
+        '    <parent link="cart"/>\n'
+        '    <child link="pole"/>\n'
+        '    <origin xyz="0 0 0" rpy="0 0 0"/>\n'
+        '    <axis xyz="0 1 0"/>\n'
+        "  </joint>\n"
+        + _transmission("cart", "cart_actuator")
+        + "</robot>\n"
+    )
+
+
+# -- the bundled files -----------------------------------------------------------------------------------
+
+#: The generator of each bundled file of :data:`qtoolkit.robots.registry.BUNDLED_URDF_FILES`.
+GENERATORS: dict[str, Callable[[], str]] = {
+    "acrobot": bundled_acrobot_urdf_text,
+    "pendubot": pendubot_urdf_text,
+    "cartpole": cartpole_urdf_text,
+}
 
 
 def write_urdf(path: str | Path, text: str) -> Path:
@@ -163,10 +315,15 @@ def write_urdf(path: str | Path, text: str) -> Path:
     return write_atomically(path, text)
 
 
+def write_bundled_urdfs(directory: Path = URDF_DIRECTORY) -> list[Path]:
+    """(Re)write the bundled URDFs into ``directory``; returns their paths."""
+    return [write_urdf(Path(directory) / BUNDLED_URDF_FILES[name], generate()) for name, generate in GENERATORS.items()]
+
+
 def main() -> int:
-    """Regenerate ``urdf/acrobot_table1.urdf``."""
-    path = write_urdf(BUNDLED_URDF_PATH, bundled_urdf_text())
-    print(f"wrote {path}")
+    """Regenerate the bundled URDFs."""
+    for path in write_bundled_urdfs():
+        print(f"wrote {path}")
     return 0
 
 

@@ -1,21 +1,36 @@
-"""Reading URDF files safely, and the small in-memory repairs that loaders need.
+"""Reading URDF files safely, the checks every URDF goes through, and in-memory repairs.
 
 A URDF never needs a document type declaration, so any ``<!DOCTYPE``/``<!ENTITY`` is refused
-before a parser could expand it (the "billion laughs" entity bomb). Files on disk are never
-modified: repairs such as :func:`with_world_link` return new text.
+before a parser could expand it (the "billion laughs" entity bomb). Every URDF that a loader
+builds a model from is read here (:func:`read_urdf`, :func:`parse_urdf_text`) and its inertias
+checked here (:func:`check_inertials`); which joints it actuates is read here too
+(:func:`transmission_joint_names`). Files on disk are never modified: repairs such as
+:func:`with_world_link` return new text.
 """
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ElementTree
 import xml.parsers.expat
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from qtoolkit.core.errors import InputError
+
+__all__ = [
+    "INERTIA_TRIANGLE_SLACK", "MAX_URDF_BYTES", "UrdfDocument", "check_inertials", "parse_urdf_text",
+    "read_urdf", "transmission_joint_names", "with_world_link"
+]
 
 #: Larger files are refused unread (the largest URDF this project loads is a few kB).
 MAX_URDF_BYTES = 16 * 1024 * 1024
+#: Slack of the inertia checks, relative to the largest principal moment: the rounding of
+#: ``eigvalsh`` on a tensor written with ~16 digits, so that a thin rod whose moments satisfy
+#: the triangle inequality with equality is not refused.
+INERTIA_TRIANGLE_SLACK = 1e-12
 
 
 class _DeclarationRefused(Exception):
@@ -103,3 +118,68 @@ def with_world_link(document: UrdfDocument) -> str:
     root = ElementTree.fromstring(document.text)
     root.insert(0, ElementTree.Element("link", {"name": "world"}))
     return ElementTree.tostring(root, encoding="unicode")
+
+
+def transmission_joint_names(document: UrdfDocument) -> list[str]:
+    """Names of the joints that the URDF's ``<transmission>`` elements actuate, in file order.
+
+    Drake's format: each ``<transmission>`` (a child of ``<robot>``) names its joint in a
+    ``<joint name=...>`` child. A joint named twice is listed once.
+    """
+    names: list[str] = []
+    for transmission in document.root.findall("transmission"):
+        for joint in transmission.findall("joint"):
+            name = joint.get("name")
+            if name and name not in names:
+                names.append(name)
+    return names
+
+
+def _float_attribute(element, attribute: str, where: str, default: float) -> float:
+    text = element.get(attribute) if element is not None else None
+    if text is None:
+        return default
+    try:
+        value = float(text)
+    except ValueError:
+        raise InputError(f"{where}: {attribute}={text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise InputError(f"{where}: {attribute}={text!r} is not finite")
+    return value
+
+
+def check_inertials(document: UrdfDocument) -> None:
+    """Every ``<inertial>``: mass ≥ 0, inertia tensor physically valid (as Drake demands).
+
+    Physically valid: principal moments ≥ 0 that satisfy the triangle inequality
+    (each at most the sum of the other two), up to :data:`INERTIA_TRIANGLE_SLACK`.
+    """
+    for link in document.root.findall("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        where = f"{document.path}: link {link.get('name')!r}"
+        mass = _float_attribute(inertial.find("mass"), "value", f"{where} <mass>", default=0.0)
+        if mass < 0:
+            raise InputError(f"{where} has a negative mass ({mass} kg)")
+        inertia = inertial.find("inertia")
+        names = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+        values = {name: _float_attribute(inertia, name, f"{where} <inertia>", default=0.0) for name in names}
+        for name in ("ixx", "iyy", "izz"):
+            if values[name] < 0:
+                raise InputError(f"{where} has a negative moment of inertia {name} = {values[name]} kg·m²")
+        tensor = np.array(
+            [
+                [values["ixx"], values["ixy"], values["ixz"]],
+                [values["ixy"], values["iyy"], values["iyz"]],
+                [values["ixz"], values["iyz"], values["izz"]],
+            ]
+        )
+        principal = np.linalg.eigvalsh(tensor)
+        slack = INERTIA_TRIANGLE_SLACK * max(float(np.max(np.abs(principal))), np.finfo(float).tiny)
+        if principal[0] < -slack or principal[2] > principal[0] + principal[1] + slack:
+            raise InputError(
+                f"{where} has a physically invalid inertia (principal moments "
+                f"{', '.join(f'{p:.6g}' for p in principal)} kg·m² must be ≥ 0 and satisfy the "
+                "triangle inequality)"
+            )

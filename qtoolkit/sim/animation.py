@@ -17,12 +17,18 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from qtoolkit.core.files import atomic_output_path
 from qtoolkit.core.errors import InputError
+from qtoolkit.core.files import atomic_output_path
 from qtoolkit.core.params import AcrobotParams
 
+__all__ = ["FRAMES_PER_SECOND", "joint_positions", "link_directions", "resample", "write_run_html"]
+
+#: Drawn radius of the links [m]: thin against Table I's link lengths (1 m and 2 m).
 _LINK_RADIUS = 0.03
+#: Drawn radius of the elbow sphere [m]; the base and the tip are drawn relative to it.
 _JOINT_RADIUS = 0.06
+#: Default animation rate [frames/s]: smooth playback at real time, small files.
+FRAMES_PER_SECOND = 30.0
 
 
 def link_directions(x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -55,9 +61,9 @@ def resample(t: ArrayLike, x: ArrayLike, frames_per_second: float) -> tuple[NDAr
 
 
 def write_run_html(
-    run, params: AcrobotParams, path: str | Path, *, frames_per_second: float = 30.0
+    run, params: AcrobotParams, path: str | Path, *, frames_per_second: float = FRAMES_PER_SECOND
 ) -> Path:
-    """Record ``run`` (a :class:`qtoolkit.sim.closed_loop.ClosedLoopRun`) in Meshcat and write its HTML.
+    """Record ``run`` (a :class:`qtoolkit.sim.simulation.ClosedLoopRun`) in Meshcat and write its HTML.
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
 """Summaries of closed-loop runs: converged or not (criterion stated), peaks, effort, wrap crossings.
 
 All quantities are computed from the logged samples of a
-:class:`qtoolkit.sim.closed_loop.ClosedLoopRun` (paper convention, angles unwrapped). Angles are
+:class:`qtoolkit.sim.simulation.ClosedLoopRun` (paper convention, angles unwrapped). Angles are
 taken modulo 2π (wrapped to (−π, π]) wherever "upright" is judged, since x1 = 2π is the same
 upright configuration as x1 = 0.
 """
@@ -15,6 +15,19 @@ from numpy.typing import NDArray
 
 from qtoolkit.core.conventions import wrap_paper_angles
 from qtoolkit.core.errors import InputError
+
+__all__ = [
+    "UPRIGHT_BALL", "UPRIGHT_HOLD", "RunSummary", "convergence_criterion", "count_wrap_crossings",
+    "inside_ball", "summarize_run", "wrap_sheet_index"
+]
+
+#: Radius of the upright ball of the convergence criterion, Euclidean over (x1, x2, x3, x4) with
+#: the angles wrapped [rad, rad/s]: small against a swing (angles of order π, rates of order
+#: 10 rad/s), so that a run that stays inside it is balancing at the upright, not passing by.
+UPRIGHT_BALL = 0.1
+#: How long a run must end inside :data:`UPRIGHT_BALL` to count as converged [s]: long enough
+#: that a pass through the ball on a swing does not count.
+UPRIGHT_HOLD = 2.0
 
 
 @dataclass(frozen=True)
@@ -100,8 +113,8 @@ def inside_ball(x: NDArray[np.float64], ball: float) -> NDArray[np.bool_]:
     return np.linalg.norm(wrap_paper_angles(np.asarray(x, dtype=float)), axis=-1) <= ball
 
 
-def summarize_run(run, *, ball: float = 0.1, hold: float = 2.0) -> RunSummary:
-    """Summarise a :class:`qtoolkit.sim.closed_loop.ClosedLoopRun` (criterion: :func:`convergence_criterion`).
+def summarize_run(run, *, ball: float = UPRIGHT_BALL, hold: float = UPRIGHT_HOLD) -> RunSummary:
+    """Summarise a :class:`qtoolkit.sim.simulation.ClosedLoopRun` (criterion: :func:`convergence_criterion`).
 
     Parameters
     ----------

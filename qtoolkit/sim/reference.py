@@ -21,16 +21,34 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
-import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit.core import notation
-from qtoolkit.model import derivation
-from qtoolkit.sim.closed_loop import ClosedLoopRun, ControllerSpec, PlantSpec
 from qtoolkit.core.conventions import as_paper_state, wrap_angle
 from qtoolkit.core.errors import InputError
-from qtoolkit.sim.metrics import RunSummary, summarize_run
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.model import derivation
+from qtoolkit.model.codegen import compile_plain
+from qtoolkit.robots.registry import PlantSpec
+from qtoolkit.sim.diagram import ControllerSpec
+from qtoolkit.sim.metrics import UPRIGHT_BALL, UPRIGHT_HOLD, RunSummary, summarize_run
+from qtoolkit.sim.simulation import DEFAULT_LOG_PERIOD, DIVERGENCE_BOUND, ClosedLoopRun
+
+__all__ = [
+    "FINAL_STATE_TOLERANCE", "REFERENCE_METHOD", "REFERENCE_TOLERANCE", "SEPARATION_THRESHOLD",
+    "CrossValidation", "cross_validate", "integrate_reference", "reference_for", "scalar_xdot"
+]
+
+#: The reference integrator: scipy's explicit 8th-order Runge–Kutta with error control, a
+#: method unrelated to Drake's, so that agreement is evidence rather than a shared error.
+REFERENCE_METHOD = "DOP853"
+#: solve_ivp's rtol and atol [dimensionless, rad or rad/s]: a tenth of the accuracy the Drake runs
+#: request by default (:data:`qtoolkit.sim.simulation.DEFAULT_ACCURACY`), so that the reference is
+#: the more accurate of the two.
+REFERENCE_TOLERANCE = 1e-10
+#: Relative slack [dimensionless] on duration / period when counting log samples, so that a
+#: duration that is a whole number of periods up to rounding gets its last sample.
+_SAMPLE_COUNT_SLACK = 1e-9
 
 #: Final-state tolerance of :func:`cross_validate` [rad, rad/s], on the angle-wrapped difference.
 #: Both integrators run at ≤ 1e-9 local accuracy; once a run has settled (or stopped at an
@@ -38,20 +56,24 @@ from qtoolkit.core.params import AcrobotParams
 #: A disagreement larger than 1e-4 means the runs went to different places.
 FINAL_STATE_TOLERANCE = 1e-4
 
+#: Deviation ‖x_drake − x_ref‖₂ [rad, rad/s mixed] at which two integrations of the same closed
+#: loop count as having separated: a million times their local accuracy, so rounding and
+#: truncation alone do not reach it until chaos amplifies them.
+SEPARATION_THRESHOLD = 1e-3
+
 
 @lru_cache(maxsize=None)
 def _scalar_closed_loop_field():
-    """ẋ(x, u; physical parameters) lambdified with ``math`` (one state at a time).
+    """ẋ(x, u; physical parameters) compiled for ``math`` (one state at a time).
 
-    The same symbolic equations as :class:`qtoolkit.model.dynamics.AcrobotModel` (derive_physical, damping
-    included); ~5 µs a call against ~300 µs for the broadcasting ``AcrobotModel.xdot``, measured
-    on this project's machine — it is what makes a 1e-10 DOP853 integration of a 30 s swing-up
-    take seconds rather than minutes.
+    The same symbolic equations as :class:`qtoolkit.model.dynamics.AcrobotModel` (derive_physical,
+    damping included), without the broadcasting overhead of ``AcrobotModel.xdot`` on a single
+    state: it is what makes a tight DOP853 integration of a 30 s swing-up affordable.
     """
     symbolic = derivation.derive_physical()
     field = list(symbolic.f + symbolic.g * notation.u)
     arguments = (*notation.STATE, notation.u, *derivation.PHYSICAL_PARAMETERS)
-    return sp.lambdify(arguments, field, modules="math", cse=True)
+    return compile_plain(arguments, field, backend="math", cse=True)
 
 
 def scalar_xdot(params: AcrobotParams):
@@ -79,12 +101,12 @@ def integrate_reference(
     x0_paper: ArrayLike,
     duration: float,
     sample_times: ArrayLike | None = None,
-    log_period: float = 0.01,
+    log_period: float = DEFAULT_LOG_PERIOD,
     torque_limit: float | None = None,
-    method: str = "DOP853",
-    rtol: float = 1e-10,
-    atol: float = 1e-10,
-    divergence_bound: float = 1e4,
+    method: str = REFERENCE_METHOD,
+    rtol: float = REFERENCE_TOLERANCE,
+    atol: float = REFERENCE_TOLERANCE,
+    divergence_bound: float = DIVERGENCE_BOUND,
     plant_name: str = "",
 ) -> ClosedLoopRun:
     """Integrate the closed loop with ``solve_ivp`` on the derived model of ``params``.
@@ -128,7 +150,7 @@ def integrate_reference(
 
     escaped.terminal = True
     if sample_times is None:
-        count = int(math.floor(duration / log_period + 1e-9))
+        count = int(math.floor(duration / log_period + _SAMPLE_COUNT_SLACK))
         sample_times = np.append(np.arange(count + 1) * log_period, duration)
         sample_times = np.unique(sample_times[sample_times <= duration])
     sample_times = np.asarray(sample_times, dtype=float)
@@ -191,7 +213,7 @@ def reference_for(run: ClosedLoopRun, *, plant: PlantSpec, controller: Controlle
         sample_times = samples
     else:
         # Sample past the Drake run's stop, on its own period, so that both stories are complete.
-        period = float(np.median(np.diff(samples))) if len(samples) > 1 else 0.01
+        period = float(np.median(np.diff(samples))) if len(samples) > 1 else DEFAULT_LOG_PERIOD
         sample_times = np.unique(np.concatenate([samples, np.arange(samples[-1], duration, period), [duration]]))
     return integrate_reference(
         params=plant.params,
@@ -224,8 +246,9 @@ class CrossValidation:
     max_deviation : float
         max over the common sample times of ‖x_drake − x_ref‖₂ (angles unwrapped).
     separation_time : float or None
-        The first common sample time at which that deviation exceeds 1e-3 (None: never), a
-        measure of how long the two integrations follow the same path before chaos separates them.
+        The first common sample time at which that deviation exceeds :data:`SEPARATION_THRESHOLD`
+        (None: never), a measure of how long the two integrations follow the same path before
+        chaos separates them.
     drake, reference : RunSummary
     explanation : str
     """
@@ -256,16 +279,13 @@ class CrossValidation:
         }
 
 
-SEPARATION_THRESHOLD = 1e-3
-
-
 def cross_validate(
     run: ClosedLoopRun,
     reference: ClosedLoopRun,
     *,
     tolerance: float = FINAL_STATE_TOLERANCE,
-    ball: float = 0.1,
-    hold: float = 2.0,
+    ball: float = UPRIGHT_BALL,
+    hold: float = UPRIGHT_HOLD,
 ) -> CrossValidation:
     """Compare a Drake run with the reference integration of the same closed loop."""
     drake_summary = summarize_run(run, ball=ball, hold=hold)

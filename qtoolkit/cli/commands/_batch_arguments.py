@@ -1,13 +1,15 @@
-"""Options shared by ``qtoolkit doa``, ``tune`` and ``robustness`` (argparse types give one-line errors)."""
+"""Options shared by ``qtoolkit doa``, ``tune`` and ``robustness`` (argparse types give one-line errors),
+and the way the three commands finish: files, then JSON or tables."""
 
 from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 
 from qtoolkit.cli.commands._arguments import non_negative_int, positive_float
 
-STATE_NAMES = ("x1", "x2", "x3", "x4")
+__all__ = ["add_common", "axes_pair", "finish", "grid_size", "interval", "limits_list", "print_json", "runner"]
 
 
 def grid_size(text: str) -> tuple[int, int]:
@@ -42,6 +44,8 @@ def interval(text: str) -> tuple[float, float]:
 
 def axes_pair(text: str) -> tuple[int, int]:
     """``xi,xj``: two distinct state components."""
+    from qtoolkit.studies.batch.doa import STATE_NAMES
+
     parts = [part.strip().lower() for part in text.split(",")]
     if len(parts) != 2 or any(part not in STATE_NAMES for part in parts) or parts[0] == parts[1]:
         raise argparse.ArgumentTypeError(f"axes: expected two distinct names of x1,x2,x3,x4, got {text!r}")
@@ -69,7 +73,7 @@ def limits_list(text: str) -> tuple[float, ...]:
 
 def add_common(parser: argparse.ArgumentParser, *, default_seed: int = 0) -> None:
     """--step, --duration, --out, --figure-format, --scheduler, --seed, --json, --no-progress."""
-    from qtoolkit.studies.batch.doa import DEFAULT_DURATION, DEFAULT_STEP
+    from qtoolkit.studies.batch.study import DEFAULT_DURATION, DEFAULT_STEP
 
     parser.add_argument("--step", type=positive_float, default=DEFAULT_STEP, metavar="H",
                         help=f"RK4 step [s] (default {DEFAULT_STEP:g}, justified by the step-halving study)")
@@ -86,10 +90,38 @@ def add_common(parser: argparse.ArgumentParser, *, default_seed: int = 0) -> Non
     parser.add_argument("--no-progress", action="store_true", help="no progress bars on stderr")
 
 
+def runner(args: argparse.Namespace):
+    """The command's :class:`~qtoolkit.studies.batch.distributed.Runner` (``--scheduler``, ``--no-progress``)."""
+    from qtoolkit.studies.batch.distributed import Runner
+
+    return Runner(scheduler=args.scheduler, progress=not args.no_progress)
+
+
 def print_json(data) -> None:
     """One JSON object on stdout, non-finite numbers as null."""
     import json
 
-    from qtoolkit.studies.batch.study import json_ready
+    from qtoolkit.core.jsonable import json_ready
 
     print(json.dumps(json_ready(data), indent=2, allow_nan=False, ensure_ascii=False))
+
+
+def finish(args: argparse.Namespace, *, stem: str, outputs: Callable[[], tuple[dict, dict]], record: dict,
+           text: Callable[[], str]) -> int:
+    """Write ``--out`` files, then print either ``record`` as JSON (with the files written) or ``text()``.
+
+    ``outputs()`` gives the (arrays, figures) to write; it is called only with ``--out``.
+    """
+    from qtoolkit.studies.batch.study import write_outputs
+
+    written = []
+    if args.out:
+        arrays, figures = outputs()
+        written = write_outputs(args.out, arrays=arrays, figures=figures, stem=stem, figure_format=args.figure_format)
+    if args.json:
+        print_json({**record, "written": [str(path) for path in written]})
+        return 0
+    print(text())
+    for path in written:
+        print(f"wrote {path}")
+    return 0

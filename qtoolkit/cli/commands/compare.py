@@ -1,6 +1,6 @@
 """``qtoolkit compare``: the quotient controller against Drake's energy swing-up (Spong).
 
-Runs :func:`qtoolkit.studies.comparison.run_comparison` (every run in a Drake diagram, cross-validated
+Runs :func:`qtoolkit.studies.comparison.runner.run_comparison` (every run in a Drake diagram, cross-validated
 with solve_ivp) and prints the table, or with ``--json`` a JSON list of row objects. One progress
 line per run goes to stderr. Exit codes: 0 when the comparison ran (a controller that fails to
 swing up is a finding in the table), 2 on bad input.
@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 
 from qtoolkit.cli.commands._arguments import float_list, positive_float, positive_int
+
+__all__ = ["HELP", "NAME", "ORDER", "add_arguments", "run"]
 
 NAME = "compare"
 HELP = "compare the quotient controller with Drake's energy swing-up (Spong) on Table I and Drake's plants"
@@ -27,13 +29,14 @@ def _name_list(text: str) -> list[str]:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``[--duration T] [--plants A,B] [--controllers A,B] [--torque-limits U1,U2]
     [--limited-plants A,B] [--x0 X1,X2,X3,X4 ...] [--workers N] [--figures DIR] [--json]``."""
-    from qtoolkit.studies.comparison import COMPARISON_PLANTS, DEFAULT_DURATION, LIMITED_PLANTS, QUOTIENT_TORQUE_LIMITS
+    from qtoolkit.control.registry import CONTROLLER_NAMES
+    from qtoolkit.studies.comparison.plan import COMPARISON_PLANTS, DEFAULT_DURATION, LIMITED_PLANTS, QUOTIENT_TORQUE_LIMITS
 
     parser.add_argument("--duration", type=positive_float, default=DEFAULT_DURATION, metavar="T",
                         help=f"simulated time of each run [s] (default {DEFAULT_DURATION:g})")
     parser.add_argument("--plants", type=_name_list, default=list(COMPARISON_PLANTS), metavar="A,B",
                         help=f"plants to run on (default {','.join(COMPARISON_PLANTS)})")
-    parser.add_argument("--controllers", type=_name_list, default=["quotient", "spong", "drake_spong"],
+    parser.add_argument("--controllers", type=_name_list, default=list(CONTROLLER_NAMES),
                         metavar="A,B", help="controller kinds: quotient (unwrapped, wrapped and torque-limited), "
                         "spong (the re-implementation), drake_spong (Drake's own); default all three")
     parser.add_argument("--torque-limits", type=float_list(name="--torque-limits"),
@@ -56,24 +59,21 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from qtoolkit.studies.comparison import (
-        CONTROLLER_KINDS,
-        comparison_figures,
-        default_controllers,
-        format_table,
-        run_comparison,
-        write_figures,
-    )
-    from qtoolkit.core.files import check_writable_directory
+    from qtoolkit.control.registry import CONTROLLER_NAMES
     from qtoolkit.core.errors import InputError
+    from qtoolkit.core.files import check_writable_directory
+    from qtoolkit.studies.comparison.figures import comparison_figures, write_figures
+    from qtoolkit.studies.comparison.plan import default_controllers
+    from qtoolkit.studies.comparison.runner import run_comparison
+    from qtoolkit.studies.comparison.text import format_table
 
     if any(limit <= 0 for limit in args.torque_limits):
         raise InputError(f"--torque-limits must be positive, got {args.torque_limits}")
-    unknown = sorted(set(args.controllers) - set(CONTROLLER_KINDS))
+    unknown = sorted(set(args.controllers) - set(CONTROLLER_NAMES))
     if unknown:
-        raise InputError(f"unknown controller(s) {', '.join(unknown)}; expected some of {', '.join(CONTROLLER_KINDS)}")
+        raise InputError(f"unknown controller(s) {', '.join(unknown)}; expected some of {', '.join(CONTROLLER_NAMES)}")
     controllers = [choice for choice in default_controllers(torque_limits=args.torque_limits)
-                   if choice.kind in args.controllers]
+                   if choice.name in args.controllers]
     if args.figures is not None:
         check_writable_directory(args.figures)
     initial_states = None

@@ -11,30 +11,46 @@ import argparse
 
 from qtoolkit.cli.commands._arguments import non_negative_int, positive_int
 
+__all__ = ["HELP", "NAME", "ORDER", "add_arguments", "run"]
+
 NAME = "crosscheck"
 HELP = "cross-check the paper's printed model and the derived model against Pinocchio and Drake"
 ORDER = 10
 
 
+def _robot_choices() -> str:
+    """The named robots of :data:`qtoolkit.robots.registry.ROBOTS`, each alias after its robot."""
+    from qtoolkit.robots.registry import ROBOT_ALIASES, ROBOTS
+
+    aliases = {robot: alias for alias, robot in ROBOT_ALIASES.items()}
+    return ", ".join(f"{name} (alias {aliases[name]})" if name in aliases else name for name in ROBOTS)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``[--urdf PATH | --robot NAME] [--samples N] [--seed S] [--json]``."""
+    from qtoolkit.checks.crosscheck import DEFAULT_SAMPLES, DEFAULT_SEED
+
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--urdf", metavar="PATH", help="a planar two-link acrobot URDF")
     source.add_argument(
-        "--robot",
-        metavar="NAME",
-        help="a named robot: bundled (alias table1), drake_acrobot, double_pendulum, "
-        "double_pendulum_continuous, double_pendulum_simple (default: bundled)",
+        "--robot", metavar="NAME", help=f"a named robot: {_robot_choices()} (default: bundled)"
     )
-    parser.add_argument("--samples", type=positive_int, default=1000, metavar="N", help="random states (default 1000)")
-    parser.add_argument("--seed", type=non_negative_int, default=0, metavar="S", help="random seed (default 0)")
+    parser.add_argument("--samples", type=positive_int, default=DEFAULT_SAMPLES, metavar="N",
+                        help=f"random states (default {DEFAULT_SAMPLES})")
+    parser.add_argument("--seed", type=non_negative_int, default=DEFAULT_SEED, metavar="S",
+                        help=f"random seed (default {DEFAULT_SEED})")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run the cross-check and print its table or its JSON; see the module docstring for exit codes."""
     import json
 
-    from qtoolkit.checks.crosscheck import format_crosscheck_table, result_json_ready, run_crosscheck
+    from qtoolkit.checks.crosscheck import (
+        format_crosscheck_table,
+        result_json_ready,
+        run_crosscheck,
+    )
 
     result = run_crosscheck(args.urdf, robot=args.robot, samples=args.samples, seed=args.seed)
     if args.json:

@@ -10,11 +10,13 @@ import argparse
 import math
 
 from qtoolkit.cli.commands._arguments import float_list
-from qtoolkit.cli.commands._batch_arguments import add_common, axes_pair, grid_size, interval, print_json
+from qtoolkit.cli.commands._batch_arguments import add_common, axes_pair, finish, grid_size, interval, runner
 
 NAME = "doa"
 HELP = "domain-of-attraction map of the quotient or Spong controller (batch simulation, Dask optional)"
 ORDER = 60
+
+__all__ = ["HELP", "NAME", "ORDER", "add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,40 +44,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from qtoolkit.studies.batch.distributed import Runner
-    from qtoolkit.studies.batch.doa import ControllerChoice, StateSlice, default_settings, doa_map
-    from qtoolkit.studies.batch.study import format_table, write_outputs
-
+    from qtoolkit.control.registry import choice_from_name
     from qtoolkit.core.errors import InputError
+    from qtoolkit.studies.batch import tables
+    from qtoolkit.studies.batch.doa import StateSlice, doa_map
+    from qtoolkit.studies.batch.figures import doa_map_figure
+    from qtoolkit.studies.batch.study import default_settings
 
-    if args.controller == "spong":
-        if args.angles is not None or args.gains is not None:
-            raise InputError("--angles and --gains belong to the quotient controller, not to --controller spong")
-        controller = ControllerChoice.spong()
-    else:
-        controller = ControllerChoice.quotient(args.angles or "unwrapped", args.gains or (10.0, 1.0, 1.0, 1.0))
+    if args.controller == "spong" and (args.angles is not None or args.gains is not None):
+        raise InputError("--angles and --gains belong to the quotient controller, not to --controller spong")
+    controller = choice_from_name(args.controller, gains=args.gains, angles=args.angles)
     state_slice = StateSlice(axes=args.axes, ranges=(args.range_a, args.range_b), sizes=args.grid,
                              fixed=tuple(args.fixed))
     settings = default_settings(step=args.step, duration=args.duration)
-    with Runner(scheduler=args.scheduler, progress=not args.no_progress) as runner:
-        result = doa_map(controller=controller, state_slice=state_slice, settings=settings, runner=runner,
+    with runner(args) as batch_runner:
+        result = doa_map(controller=controller, state_slice=state_slice, settings=settings, runner=batch_runner,
                          find_equilibria=not args.no_equilibria)
-    written = []
-    if args.out:
-        stem = f"doa_{controller.family}"
-        written = write_outputs(args.out, arrays=result.arrays(), figures={"map": result.figure()}, stem=stem,
-                                figure_format=args.figure_format)
-    if args.json:
-        print_json({**result.as_dict(), "seed": args.seed, "written": [str(path) for path in written]})
-        return 0
-    print(format_table(("quantity", "value"), result.summary_rows()))
-    if result.equilibria:
-        print()
-        print("closed-loop equilibria where failed runs end:")
-        rows = [(f"E{number}", ", ".join(f"{value:.5f}" for value in equilibrium.state),
-                 f"{equilibrium.torque:.4g}", equilibrium.classification, str(equilibrium.runs))
-                for number, equilibrium in enumerate(result.equilibria, start=1)]
-        print(format_table(("", "x* (paper, unwrapped)", "u* [N·m]", "classification", "runs"), rows))
-    for path in written:
-        print(f"wrote {path}")
-    return 0
+
+    def text() -> str:
+        lines = [tables.format_table(tables.QUANTITY_HEADER, tables.map_rows(result))]
+        if result.equilibria:
+            lines += ["", "closed-loop equilibria where failed runs end:",
+                      tables.format_table(tables.MAP_EQUILIBRIUM_HEADER, tables.map_equilibrium_rows(result))]
+        return "\n".join(lines)
+
+    return finish(args, stem=f"doa_{controller.family}",
+                  outputs=lambda: (result.arrays(), {"map": doa_map_figure(result)}),
+                  record={**result.as_dict(), "seed": args.seed}, text=text)

@@ -1,7 +1,8 @@
 """``qtoolkit eig``: closed-loop eigenvalues at the upright by three methods, and gain placement.
 
-The methods (see :mod:`qtoolkit.checks.eigenvalues`): the exact symbolic Jacobian, Drake's ``Linearize`` of
-the closed-loop diagram, central finite differences. Each eigenvalue is printed with its error
+The methods (see :mod:`qtoolkit.checks.eigenvalues`): the exact symbolic Jacobian
+(:mod:`qtoolkit.checks.linearization`), Drake's ``Linearize`` of the closed-loop diagram, central
+finite differences. Each eigenvalue is printed with its error
 against the exact one and the sensitivity that its multiplicity implies.
 """
 
@@ -14,6 +15,8 @@ from qtoolkit.cli.commands._arguments import float_list
 NAME = "eig"
 HELP = "closed-loop eigenvalues at the upright (exact, Drake Linearize, finite differences); --place designs gains"
 ORDER = 51
+
+__all__ = ["HELP", "NAME", "ORDER", "PARAMS", "add_arguments", "run"]
 
 PARAMS = ("table1", "drake", "drake_undamped")
 
@@ -35,10 +38,11 @@ def run(args: argparse.Namespace) -> int:
     """Print the three methods' eigenvalues (and the placed gains)."""
     import json
 
+    from qtoolkit.checks.eigenvalues import compare_eigenvalues
+    from qtoolkit.checks.linearization import place_gains, symbolic_linearization
     from qtoolkit.method.backward import check_gains
-    from qtoolkit.sim.closed_loop import named_plant
-    from qtoolkit.checks.eigenvalues import compare_eigenvalues, place_gains, symbolic_linearization
     from qtoolkit.paper.section4 import GAINS_AS_PRINTED
+    from qtoolkit.robots.registry import named_plant
 
     params = named_plant(args.params).params
     placed = None

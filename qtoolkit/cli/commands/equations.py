@@ -6,6 +6,8 @@ import argparse
 
 from qtoolkit.cli.commands._arguments import non_negative_int, positive_int
 
+__all__ = ["HELP", "NAME", "ORDER", "add_arguments", "run"]
+
 NAME = "equations"
 HELP = "check Section III of the paper equation by equation (forward sweep, ζ, y3d) against the dynamics"
 ORDER = 30

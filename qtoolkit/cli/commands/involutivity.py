@@ -3,8 +3,14 @@
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from qtoolkit.cli.commands._arguments import non_negative_int, positive_int
+
+if TYPE_CHECKING:
+    from qtoolkit.lie.involutivity import InvolutivityStudy
+
+__all__ = ["HELP", "NAME", "ORDER", "SYSTEM_CHOICES", "add_arguments", "render_text", "run"]
 
 NAME = "involutivity"
 HELP = (
@@ -41,7 +47,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from qtoolkit.lie.involutivity import render_text, run_study
+    from qtoolkit.lie.involutivity import run_study
 
     methods = None
     if args.method == "both":
@@ -55,3 +61,107 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(render_text(study))
     return 0 if study.self_consistent else 1
+
+
+def _format(value: float | None) -> str:
+    return "—" if value is None else f"{value:.2e}"
+
+
+def _yes_no(value: bool | None) -> str:
+    return "—" if value is None else ("yes" if value else "no")
+
+
+def render_text(study: InvolutivityStudy) -> str:
+    """The readable report of ``qtoolkit involutivity``: the table of Δ0 … Δ3 by method, the
+    brackets' membership, the verdicts and the paper's claims."""
+    from qtoolkit.lie.involutivity import DISTRIBUTION_DEPTH
+
+    lines = [f"System: {study.system} — {study.title}"]
+    if study.urdf:
+        lines.append(f"URDF: {study.urdf}")
+    if study.numeric_model:
+        model = study.numeric_model
+        lines.append(
+            f"Numeric model: Pinocchio, joints {', '.join(model['joints'])} "
+            f"({', '.join(model['joint_kinds'])}), actuated {model['actuated_joint']}, damping "
+            f"{model['damping']}; interpolant residual {model['interpolation_residual']:.1e}, "
+            f"first-order consistency {model['first_order_consistency']:.1e}"
+        )
+    lines.append(
+        f"{study.samples} seeded states (seed {study.seed}; angles uniform in [−π, π], positions in "
+        f"[−1, 1] m, rates normal σ = 1). Rank: σ ≤ {study.rank_tolerance:.0e} σ₁ counts as zero."
+    )
+    lines.append(
+        "Relative singular values (σ/σ₁): smallest retained / largest discarded, minimum / maximum over the samples."
+    )
+    lines.append("")
+    header = (
+        f"{'':7} {'method':9} {'rank':>4} {'invol.':>6} {'exact':>5}  {'σ_min':>9}  "
+        f"{'generators: kept / dropped':>27}  {'with brackets: kept / dropped':>30}"
+    )
+    lines.append(header)
+    lines.append("-" * len(header))
+    for result in study.distributions:
+        retained, discarded = result.assessment.generator_gap
+        augmented_retained, augmented_discarded = result.assessment.augmented_gap
+        lines.append(
+            f"{result.name:7} {result.method:9} {result.rank:>4} {_yes_no(result.involutive):>6} "
+            f"{_yes_no(result.exact):>5}  {result.assessment.min_singular_value:9.2e}  "
+            f"{_format(retained):>13} / {_format(discarded):<11}  "
+            f"{_format(augmented_retained):>14} / {_format(augmented_discarded):<13}"
+        )
+    lines.append("")
+    names = {result.name: result for result in study.distributions}
+    for name, result in names.items():
+        brackets = ""
+        if result.bracket_in_span:
+            brackets = "; " + ", ".join(
+                f"{label} {'∈' if inside else '∉'} {name}" for label, inside in result.bracket_in_span.items()
+            )
+        lines.append(f"{name} = span{{{', '.join(result.generators)}}}{brackets}")
+    lines.append(
+        f"(Delta{DISTRIBUTION_DEPTH}: rank only; 'involutive' is yes when the rank is 4, the whole tangent space.)"
+    )
+    lines.append("")
+    for method, verdict in study.feedback_linearizable_by_method.items():
+        lines.append(f"Feedback linearizable ({method}; rank Δ3 = 4 and Δ2 involutive): {_yes_no(verdict)}")
+    if study.agreement is not None:
+        agreement = study.agreement
+        lines.append(
+            f"Engines agree: {_yes_no(agreement.agree)} (largest relative difference "
+            f"{agreement.max_relative_difference:.1e}, tolerance {agreement.tolerance:.0e})"
+        )
+    if study.general_parameters:
+        lines.append("")
+        lines.append(
+            "Exact, with the parameters as symbols (involutive: an identity, so for every parameter "
+            "value; not involutive: for generic values):"
+        )
+        for result in study.general_parameters:
+            lines.append(
+                f"  {result.name}: rank {result.rank}, involutive {_yes_no(result.involutive)} "
+                f"(parameters {', '.join(result.parameters)})"
+            )
+            for span in result.span:
+                lines.append(f"    {span}")
+    if study.claims:
+        lines.append("")
+        lines.append("The paper's claims:")
+        for verdict in study.claims:
+            claim = verdict.claim
+            found = ", ".join(f"{method}: {_yes_no(value)}" for method, value in verdict.found.items())
+            subject = (
+                f"Δ{claim.distribution} involutive" if claim.property == "involutive" else "feedback linearizable"
+            )
+            lines.append(
+                f"  [{verdict.verdict}] {claim.where}: {subject} = {_yes_no(claim.expected)} "
+                f"(found {found})"
+            )
+            lines.append(f"      “{claim.quote}”")
+            if claim.premise:
+                lines.append(f"      premise: {claim.premise}")
+    if study.problems:
+        lines.append("")
+        lines.append("SELF-CONSISTENCY PROBLEMS:")
+        lines.extend(f"  {problem}" for problem in study.problems)
+    return "\n".join(lines)

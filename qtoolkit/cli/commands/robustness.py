@@ -9,11 +9,13 @@ from __future__ import annotations
 import argparse
 
 from qtoolkit.cli.commands._arguments import positive_int
-from qtoolkit.cli.commands._batch_arguments import add_common, interval, print_json
+from qtoolkit.cli.commands._batch_arguments import add_common, finish, interval, runner
 
 NAME = "robustness"
 HELP = "robustness of the quotient and Spong controllers to model errors, noise, delay and torque limits"
 ORDER = 62
+
+__all__ = ["HELP", "NAME", "ORDER", "add_arguments", "run"]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,33 +36,31 @@ def run(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from qtoolkit.studies.batch.distributed import Runner
+    from qtoolkit.core.errors import InputError
+    from qtoolkit.studies.batch import tables
+    from qtoolkit.studies.batch.claims import claim_records, robustness_claims
+    from qtoolkit.studies.batch.figures import robustness_figure
     from qtoolkit.studies.batch.robustness import default_perturbations, run_robustness_study
-    from qtoolkit.studies.batch.study import check_range, format_table, write_outputs
+    from qtoolkit.studies.batch.study import check_range
 
     perturbations = default_perturbations(quick=args.quick)
     if args.scale_range is not None:
         low, high = check_range("the scale range", *args.scale_range)
         if low <= 0:
-            from qtoolkit.core.errors import InputError
-
             raise InputError(f"scale factors must be positive, got the range [{low:g}, {high:g}]")
         scales = tuple(sorted(set(np.round(np.linspace(low, high, args.scale_levels), 10).tolist()) | {1.0}))
         perturbations = tuple(replace(p, levels=scales) if p.kind == "scale" else p for p in perturbations)
-    with Runner(scheduler=args.scheduler, progress=not args.no_progress) as runner:
+    with runner(args) as batch_runner:
         study = run_robustness_study(repeats=args.repeats, seed=args.seed, perturbations=perturbations,
-                                     step=args.step, duration=args.duration, runner=runner)
-    written = []
-    if args.out:
-        written = write_outputs(args.out, arrays=study.arrays(), figures={"success_rates": study.figure()},
-                                stem="robustness", figure_format=args.figure_format)
-    if args.json:
-        print_json({**study.as_dict(), "written": [str(path) for path in written]})
-        return 0
-    print(f"criterion: {study.settings.criterion()}; {study.repeats} runs per level, seed {study.seed}")
-    print(format_table(study.header(), study.rows()))
-    print("\nrobustness score (mean success over the levels that change the closed loop):")
-    print(format_table(("controller", "score"), study.score_rows()))
-    for path in written:
-        print(f"wrote {path}")
-    return 0
+                                     step=args.step, duration=args.duration, runner=batch_runner)
+
+    def text() -> str:
+        return "\n".join([
+            f"criterion: {study.settings.criterion()}; {study.repeats} runs per level, seed {study.seed}",
+            tables.format_table(tables.robustness_header(study), tables.robustness_rows(study)),
+            "\nrobustness score (mean success over the levels that change the closed loop):",
+            tables.format_table(tables.SCORE_HEADER, tables.score_rows(study)),
+        ])
+
+    return finish(args, stem="robustness", outputs=lambda: (study.arrays(), {"success_rates": robustness_figure(study)}),
+                  record={**study.as_dict(), "claims": claim_records(robustness_claims(study))}, text=text)

@@ -12,43 +12,46 @@ from pathlib import Path
 
 from qtoolkit.cli.commands._arguments import float_list, positive_float
 
+__all__ = ["HELP", "NAME", "ORDER", "add_arguments", "run"]
+
 NAME = "simulate"
 HELP = "simulate the quotient (or Spong) controller on an acrobot from a paper-coordinate initial state"
 ORDER = 50
 
-CONTROLLERS = ("quotient", "spong")
-PLANTS = ("table1", "drake", "drake_undamped")
-ANGLES = ("unwrapped", "wrapped")
-DEFAULT_DURATION = 30.0
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``qtoolkit simulate``."""
+    from qtoolkit.control.registry import PLANT_DESIGNED_CONTROLLERS
+    from qtoolkit.method.backward import ANGLE_TREATMENTS
+    from qtoolkit.paper.section4 import GAINS_AS_PRINTED, SIMULATION_DURATION
+    from qtoolkit.robots.registry import PLANT_NAMES
+    from qtoolkit.sim.simulation import DEFAULT_ACCURACY, DEFAULT_INTEGRATOR, DEFAULT_MAX_STEP
+
     parser.add_argument("--x0", type=float_list(4, name="--x0"), required=True, metavar="X1,X2,X3,X4",
                         help="initial state in the paper's coordinates (x1 from the upward vertical; "
                         "hanging is 3.14159,0,0,0) [rad, rad, rad/s, rad/s]")
-    parser.add_argument("--controller", choices=CONTROLLERS, default="quotient",
+    parser.add_argument("--controller", choices=PLANT_DESIGNED_CONTROLLERS, default="quotient",
                         help="quotient (default) or spong (the energy swing-up re-implemented on the plant's parameters)")
     plant = parser.add_mutually_exclusive_group()
-    plant.add_argument("--plant", choices=PLANTS, default="table1",
+    plant.add_argument("--plant", choices=PLANT_NAMES, default="table1",
                        help="pydrake.examples.AcrobotPlant with Table I (default), Drake's default "
                        "parameters (damping 0.1 N·m·s/rad), or Drake's without damping")
     plant.add_argument("--urdf", type=Path, metavar="PATH", help="a MultibodyPlant parsed from this URDF instead")
-    parser.add_argument("--angles", choices=ANGLES, default=None,
+    parser.add_argument("--angles", choices=ANGLE_TREATMENTS, default=None,
                         help="angle treatment of the quotient law: unwrapped (continuous ζ, no wrapping; "
                         "the default) or wrapped (angles wrapped to (−π, π], principal-branch ζ)")
     parser.add_argument("--gains", type=float_list(4, name="--gains"), default=None, metavar="K1,K2,K3,K4",
-                        help="quotient gains k1..k4 (default the paper's 10,1,1,1)")
+                        help=f"quotient gains k1..k4 (default the paper's {','.join(f'{k:g}' for k in GAINS_AS_PRINTED)})")
     parser.add_argument("--torque-limit", type=positive_float, default=None, metavar="U",
                         help="saturate the torque to ±U N·m (default: no limit)")
-    parser.add_argument("--duration", type=positive_float, default=DEFAULT_DURATION, metavar="T",
-                        help=f"simulated time [s] (default {DEFAULT_DURATION:g})")
-    parser.add_argument("--integrator", default="runge_kutta3", metavar="NAME",
-                        help="Drake integration scheme (default runge_kutta3, error-controlled)")
-    parser.add_argument("--accuracy", type=positive_float, default=1e-9, metavar="A",
+    parser.add_argument("--duration", type=positive_float, default=SIMULATION_DURATION, metavar="T",
+                        help=f"simulated time [s] (default {SIMULATION_DURATION:g})")
+    parser.add_argument("--integrator", default=DEFAULT_INTEGRATOR, metavar="NAME",
+                        help=f"Drake integration scheme (default {DEFAULT_INTEGRATOR}, error-controlled)")
+    parser.add_argument("--accuracy", type=positive_float, default=DEFAULT_ACCURACY, metavar="A",
                         help="target accuracy of an error-controlled integrator (default 1e-9)")
-    parser.add_argument("--max-step", type=positive_float, default=0.01, metavar="H",
-                        help="maximum (or fixed) step [s] (default 0.01)")
+    parser.add_argument("--max-step", type=positive_float, default=DEFAULT_MAX_STEP, metavar="H",
+                        help=f"maximum (or fixed) step [s] (default {DEFAULT_MAX_STEP:g})")
     parser.add_argument("--out", type=Path, metavar="FILE", help="write t, x, u to FILE.npz or FILE.csv (atomically)")
     parser.add_argument("--html", type=Path, metavar="FILE", help="write a self-contained Meshcat animation")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -66,15 +69,10 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from qtoolkit.sim.closed_loop import (
-        check_integrator,
-        check_run_file,
-        named_plant,
-        plant_from_urdf,
-        simulate_closed_loop,
-        write_run,
-    )
-    from qtoolkit.control.quotient import controller_from_name
+    from qtoolkit.robots.registry import named_plant, plant_from_urdf
+    from qtoolkit.sim.run_files import check_run_file, write_run
+    from qtoolkit.sim.simulation import check_integrator, simulate_closed_loop
+    from qtoolkit.control.registry import controller_from_name
     from qtoolkit.core.errors import ComputationFailed
     from qtoolkit.sim.reference import cross_validate, reference_for
 
@@ -125,6 +123,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _readable(result: dict, summary) -> str:
+    from qtoolkit.sim.metrics import UPRIGHT_BALL
+
     def vector(values) -> str:
         return "(" + ", ".join(f"{value:.6g}" for value in values) + ")"
 
@@ -138,7 +138,7 @@ def _readable(result: dict, summary) -> str:
         + ("" if result["status"] == "ok" else f" — {result['status']}: {result['message']}"),
         f"final state {vector(result['final_state'])} (unwrapped), {vector(result['final_state_wrapped'])} (angles mod 2π)",
         f"converged: {'yes' if result['converged'] else 'no'} ({summary.criterion})",
-        f"time to upright (enter and stay in the 0.1 ball): "
+        f"time to upright (enter and stay in the {UPRIGHT_BALL:g} ball): "
         + (f"{result['time_to_upright']:.3f} s" if result["time_to_upright"] is not None else "—"),
         f"peak |x3| = {result['peak_abs_x3']:.4g} rad/s, peak |x4| = {result['peak_abs_x4']:.4g} rad/s, "
         f"peak |u| = {result['peak_abs_u']:.4g} N·m, ∫u² dt = {result['integral_u_squared']:.4g} N²·m²·s",

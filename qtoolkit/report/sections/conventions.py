@@ -9,6 +9,8 @@ from matplotlib.patches import Arc
 from qtoolkit.core.params import TABLE1_ASSUMPTION
 from qtoolkit.report.blocks import Anchor, Figure, Heading, SectionOutput, Table, Text
 
+__all__ = ["acrobot_drawing", "build"]
+
 
 def acrobot_drawing(params, *, x1: float = 0.55, x2: float = 0.75) -> MplFigure:
     """The arm at paper angles (x1, x2), drawn to scale, with the three angle references."""

@@ -1,14 +1,32 @@
-"""Section II of the paper against Pinocchio and Drake: the cross-check tables and the evidence."""
+"""Section II of the paper against Pinocchio and Drake: the cross-check tables and the evidence.
+
+The blocks are built here from :class:`qtoolkit.checks.crosscheck.CrosscheckResult` data; the
+cross-check itself computes no text for the report.
+"""
 
 from __future__ import annotations
 
 import sympy as sp
 
 from qtoolkit.checks import crosscheck
-from qtoolkit.report.blocks import Anchor, Heading, Math, SectionOutput, Table, Text
+from qtoolkit.report.blocks import (
+    Anchor,
+    Claim,
+    Heading,
+    Math,
+    SectionOutput,
+    Table,
+    Text,
+)
 from qtoolkit.report.front_matter import VERDICT_COLOURS
 
-ROBOTS = ("bundled", "drake_acrobot", "double_pendulum_simple", "double_pendulum", "double_pendulum_continuous")
+__all__ = ["QUICK_SAMPLES", "REPORT_ROBOTS", "build", "crosscheck_claim"]
+
+#: The robots of :data:`qtoolkit.robots.registry.ROBOTS` in the report's model-class table, in
+#: its order: the two acrobots in the model class, then the double pendulums, in-class first.
+REPORT_ROBOTS = ("bundled", "drake_acrobot", "double_pendulum_simple", "double_pendulum", "double_pendulum_continuous")
+#: Sample states per robot in the quick report (the full report uses the cross-check's default).
+QUICK_SAMPLES = 100
 _TERM_STATEMENTS = {
     "c1": "c1 = m1 lc1² + m2 l1² + I1",
     "c2": "c2 = m1 lc2² + I2",
@@ -102,12 +120,13 @@ def _evidence_blocks(term, result) -> list:
 
 
 def build(context) -> SectionOutput:
-    samples = context.choose(full=1000, quick=100)
+    """The section's blocks and its Section II claims, from a cross-check of every report robot."""
+    samples = context.choose(full=crosscheck.DEFAULT_SAMPLES, quick=QUICK_SAMPLES)
     results = {
         robot: context.cached(
             f"crosscheck:{robot}", lambda robot=robot: crosscheck.run_crosscheck(robot=robot, samples=samples, seed=context.seed)
         )
-        for robot in ROBOTS
+        for robot in REPORT_ROBOTS
     }
     bundled = results["bundled"]
     blocks: list = [
@@ -195,9 +214,8 @@ def build(context) -> SectionOutput:
     return SectionOutput(blocks=blocks, claims=claims)
 
 
-def crosscheck_claim(name, statement, verdict, reason, anchor):
-    from qtoolkit.report.blocks import Claim
-
+def crosscheck_claim(name: str, statement: str, verdict: str, reason: str, anchor: str) -> Claim:
+    """The report's claim on one printed term or constant of Section II."""
     return Claim(id=f"sec2_{name}", statement=f"Section II: {statement}", verdict=verdict, reason=reason, anchor=anchor)
 
 

@@ -6,15 +6,19 @@ import numpy as np
 import sympy as sp
 
 from qtoolkit.checks import eigenvalues as eigen
-from qtoolkit.method.backward import QuotientLaw
-from qtoolkit.core.conventions import PAPER_HANGING
-from qtoolkit.model.dynamics import AcrobotModel
+from qtoolkit.checks.linearization import place_gains, symbolic_linearization
 from qtoolkit.paper.section4 import CLAIMED_EIGENVALUES, GAINS_AS_PRINTED
 from qtoolkit.report.blocks import Anchor, Claim, Heading, Math, SectionOutput, Table, Text
 
+__all__ = ["build"]
+
+#: An eigenvalue whose imaginary part is below this is written as a real number: the exact
+#: eigenvalues are real, and a double eigensolver leaves imaginary parts of rounding size.
+REAL_DISPLAY_THRESHOLD = 5e-16
+
 
 def _complex(value: complex) -> str:
-    if abs(value.imag) < 5e-16:
+    if abs(value.imag) < REAL_DISPLAY_THRESHOLD:
         return f"{value.real:.10f}"
     return f"{value.real:.8f} {'+' if value.imag >= 0 else '−'} {abs(value.imag):.2e} j"
 
@@ -42,10 +46,10 @@ def _method_table(comparison) -> Table:
 
 def build(context) -> SectionOutput:
     params = context.params
-    linearization = eigen.symbolic_linearization()
+    linearization = symbolic_linearization()
     comparison = context.cached("eigen:paper", lambda: eigen.compare_eigenvalues(params, GAINS_AS_PRINTED))
     claim = eigen.paper_eigenvalue_claim(params)
-    placed = eigen.place_gains(CLAIMED_EIGENVALUES, params)
+    placed = place_gains(CLAIMED_EIGENVALUES, params)
     placed_exact = eigen.exact_eigenvalues(params, placed)
     placed_comparison = eigen.compare_eigenvalues(params, placed)
     blocks: list = [
@@ -102,19 +106,15 @@ def build(context) -> SectionOutput:
         ),
         _method_table(placed_comparison),
     ]
-    law = QuotientLaw(params, GAINS_AS_PRINTED, angles="unwrapped")
-    hanging_torque = float(law.torque(PAPER_HANGING))
-    hanging_rate = AcrobotModel(params).xdot(PAPER_HANGING, hanging_torque)
+    hanging = eigen.hanging_closed_loop(params, GAINS_AS_PRINTED)
     blocks.append(Anchor("eigenvalues-hanging"))
     blocks.append(
         Text(
-            f"At the open-loop stable equilibrium x = (π, 0, 0, 0) the law gives u = {hanging_torque:.6g} N·m and "
-            f"the closed-loop rate ẋ = ({', '.join(f'{v:.4g}' for v in hanging_rate)}): it is "
-            f"{'not ' if np.linalg.norm(hanging_rate) > 1e-9 else ''}an equilibrium of the closed loop."
+            f"At the open-loop stable equilibrium x = (π, 0, 0, 0) the law gives u = {hanging.torque:.6g} N·m and "
+            f"the closed-loop rate ẋ = ({', '.join(f'{v:.4g}' for v in hanging.rate)}): it is "
+            f"{'' if hanging.is_equilibrium else 'not '}an equilibrium of the closed loop."
         )
     )
-    # sympy decides the sign from the symbols' assumptions (gains and c1…c5 positive).
-    stable_for_all = all(value.is_negative is True for value in linearization.eigenvalues)
     claims = [
         Claim(
             id="eigenvalues_at_minus_one",
@@ -129,15 +129,15 @@ def build(context) -> SectionOutput:
         Claim(
             id="local_stability_all_positive_gains",
             statement="Section V: local stability is guaranteed for all sets of positive controller gains",
-            verdict="holds" if stable_for_all else "fails",
+            verdict="holds" if linearization.negative_for_all_positive_gains() else "fails",
             reason=f"closed form {linearization.closed_form_text()}: negative for positive gains (undamped design model)",
             anchor="eigenvalues",
         ),
         Claim(
             id="hanging_not_closed_loop_equilibrium",
             statement="Section III-B: (π, 0, 0, 0) is no longer an equilibrium point of the closed-loop system",
-            verdict="holds" if np.linalg.norm(hanging_rate) > 1e-9 else "fails",
-            reason=f"u(π, 0, 0, 0) = {hanging_torque:.4g} N·m, |ẋ| = {np.linalg.norm(hanging_rate):.3g}",
+            verdict="fails" if hanging.is_equilibrium else "holds",
+            reason=f"u(π, 0, 0, 0) = {hanging.torque:.4g} N·m, |ẋ| = {np.linalg.norm(hanging.rate):.3g}",
             anchor="eigenvalues-hanging",
         ),
     ]

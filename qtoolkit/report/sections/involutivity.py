@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from qtoolkit.lie import involutivity
+from qtoolkit.model.systems import SYSTEM_NAMES
 from qtoolkit.report.blocks import Anchor, Claim, Heading, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
 
-SYSTEMS = ("acrobot", "pendubot", "cartpole")
+__all__ = ["build"]
 
 
 def _relative(value) -> str:
@@ -26,7 +27,7 @@ def build(context) -> SectionOutput:
                 system, samples=samples, seed=context.seed, general_parameters=not context.quick
             ),
         )
-        for system in SYSTEMS
+        for system in SYSTEM_NAMES
     }
     first = studies["acrobot"]
     blocks: list = [

@@ -2,23 +2,36 @@
 
 from __future__ import annotations
 
-from qtoolkit.studies import paper_runs as paper_simulations
 from qtoolkit.method.backward import ANGLE_TREATMENTS
 from qtoolkit.paper.section4 import INITIAL_STATES_AS_PRINTED, OBSERVATIONS_AS_PRINTED, SIMULATION_DURATION
 from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
+from qtoolkit.sim.reference import REFERENCE_METHOD, REFERENCE_TOLERANCE
+from qtoolkit.studies.comparison.plan import COMPARISON_INTEGRATOR
+from qtoolkit.studies.paper_runs.crossings import SWITCHING_JUMP
+from qtoolkit.studies.paper_runs.figures import treatment_figure
+from qtoolkit.sim.simulation import DEFAULT_ACCURACY
+from qtoolkit.studies.paper_runs.runs import reproduce_paper_simulations
+
+__all__ = ["build", "simulations_for_report"]
+
+#: Horizon [s] and requested accuracy [dimensionless, per step] of the quick report's runs:
+#: enough to show the start of each swing-up and keep the check against solve_ivp meaningful.
+_QUICK_DURATION = 2.5
+_QUICK_ACCURACY = 1e-5
 
 
 def simulations_for_report(context):
-    """The six runs (cached per report): 30 s at 1e-9 in full mode, shorter and looser when quick."""
-    duration = context.choose(full=SIMULATION_DURATION, quick=2.5)
-    accuracy = context.choose(full=1e-9, quick=1e-5)
+    """The six runs (cached per report): the paper's 30 s at the runs' default accuracy in full
+    mode, shorter and looser when quick."""
+    duration = context.choose(full=SIMULATION_DURATION, quick=_QUICK_DURATION)
+    accuracy = context.choose(full=DEFAULT_ACCURACY, quick=_QUICK_ACCURACY)
     return context.cached(
         "paper_simulations",
-        lambda: paper_simulations.reproduce_paper_simulations(
-            # runge_kutta5 reaches the same accuracy in ~5× fewer torque evaluations than the
-            # default runge_kutta3 on these runs (measured by the comparison study).
-            params=context.params, duration=duration, accuracy=accuracy, integrator="runge_kutta5"
+        lambda: reproduce_paper_simulations(
+            # The comparison's integrator: it takes far fewer steps than the default
+            # runge_kutta3 at the same requested accuracy.
+            params=context.params, duration=duration, accuracy=accuracy, integrator=COMPARISON_INTEGRATOR
         ),
     )
 
@@ -61,7 +74,8 @@ def build(context) -> SectionOutput:
             f"states, in both angle treatments: <b>unwrapped</b> (the law on the real line, continuous ζ) and "
             f"<b>wrapped</b> (x1, x2 wrapped to (−π, π] before the law, ζ by its principal closed form). Each run is "
             f"a Drake diagram (AcrobotPlant + the controller LeafSystem; {first.run.integrator}) cross-validated "
-            f"against scipy solve_ivp (DOP853, rtol = atol = 1e-10). Criterion — {first.summary.criterion}. "
+            f"against scipy solve_ivp ({REFERENCE_METHOD}, rtol = atol = {REFERENCE_TOLERANCE:g}). Criterion — "
+            f"{first.summary.criterion}. "
             "Wrap crossings count passages of x1 or x2 through odd multiples of π, where the wrapped law is "
             "discontinuous; the jump is the difference of the law's one-sided limits there."
         ),
@@ -73,7 +87,7 @@ def build(context) -> SectionOutput:
         blocks.append(Heading(f"Angles {angles}", level=2))
         blocks.append(Anchor(f"simulations-{angles}"))
         blocks.append(
-            Figure(paper_simulations.treatment_figure(simulations, angles),
+            Figure(treatment_figure(simulations, angles),
                    caption=f"The three runs overlaid, {angles} angles, in the style of Figs. 2 and 3, with u(t).",
                    width=0.95)
         )
@@ -150,7 +164,7 @@ def build(context) -> SectionOutput:
         Claim(
             id="no_switching",
             statement="Abstract: one smooth controller, it does not require switching",
-            verdict="holds with qualification" if largest_wrapped_jump > 1e-6 else "holds",
+            verdict="holds with qualification" if largest_wrapped_jump > SWITCHING_JUMP else "holds",
             reason=(
                 f"the law on the real line (unwrapped) is continuous (largest one-sided difference "
                 f"{largest_unwrapped_jump:.1e} N·m at a crossing); on the circle (wrapped, principal ζ) it jumps by up "

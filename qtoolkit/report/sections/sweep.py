@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import sympy as sp
 
-from qtoolkit.checks import equations
+from qtoolkit.checks.comparison import ATOL, RTOL
+from qtoolkit.checks.equations import run_equation_checks
 from qtoolkit.report.blocks import Anchor, Claim, Heading, Math, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
-from qtoolkit.core.notation import Zeta
+
+__all__ = ["ZETA_IDS", "build", "math_lines"]
 
 #: Left-hand sides for the rows of printed vectors (mathtext has no matrix environment).
 _ROW_NAMES = {
@@ -74,7 +76,7 @@ def build(context) -> SectionOutput:
     params = context.params
     samples = context.choose(full=200, quick=30)
     report = context.cached(
-        "equations", lambda: equations.run_equation_checks(samples=samples, seed=context.seed, params=params)
+        "equations", lambda: run_equation_checks(samples=samples, seed=context.seed, params=params)
     )
     if not report.self_consistent:
         failed = [check for check in report.self_consistency if not check.passed]
@@ -86,8 +88,8 @@ def build(context) -> SectionOutput:
             f"Each printed equation of Section III-A (and the ė1 equation and y3d of III-B) is transcribed as "
             f"printed and checked against the chain rule along the toolkit's model at {report.samples} seeded "
             f"states (seed {report.seed}, Table I parameters), and symbolically against the toolkit's recomputed "
-            f"sweep where sympy can decide. A check holds when |printed − truth| ≤ {equations.ATOL:g} + "
-            f"{equations.RTOL:g}·|truth| at every sample. Where printed equations are mutually inconsistent the "
+            f"sweep where sympy can decide. A check holds when |printed − truth| ≤ {ATOL:g} + "
+            f"{RTOL:g}·|truth| at every sample. Where printed equations are mutually inconsistent the "
             "verdict names its premise, and the other readings are listed. The toolkit's own sweep passed all "
             f"{len(report.self_consistency)} self-consistency checks (each step verified against the dynamics)."
         ),
@@ -162,5 +164,3 @@ def _check_blocks(check) -> list:
         blocks.extend(_math_blocks(math_lines(check.id, check.corrected, check.corrected_latex), "corrected"))
     return blocks
 
-
-__all__ = ["build", "math_lines", "Zeta"]

@@ -5,8 +5,18 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure as MplFigure
 
-from qtoolkit.report.blocks import Anchor, Figure, Heading, SectionOutput, Table, Text
 from qtoolkit.method.zeta import zeta, zeta_by_quadrature, zeta_findings
+from qtoolkit.report.blocks import Anchor, Figure, Heading, SectionOutput, Table, Text
+
+__all__ = ["build", "zeta_figure"]
+
+#: About this many quadrature points are marked on the curve (quadrature is the slow method).
+QUADRATURE_MARKERS = 60
+#: A step of the principal form larger than this [rad] between neighbouring plot points is one of
+#: its jumps (a smooth step on the plotted grids is a few hundredths), not drawn as a line.
+PLOTTED_JUMP = 0.1
+#: Added to the differences [rad] before a logarithmic axis, where an exact agreement (0) has no place.
+LOG_FLOOR = 1e-17
 
 
 def zeta_figure(c1: float, c2: float, c3: float, *, periods: int, points: int) -> MplFigure:
@@ -15,12 +25,12 @@ def zeta_figure(c1: float, c2: float, c3: float, *, periods: int, points: int) -
     z = np.linspace(-limit, limit, points)
     continuous = zeta(z, c1, c2, c3, branch="continuous")
     principal = zeta(z, c1, c2, c3, branch="principal")
-    quadrature_grid = z[:: max(1, points // 60)]
+    quadrature_grid = z[:: max(1, points // QUADRATURE_MARKERS)]
     quadrature = zeta_by_quadrature(quadrature_grid, c1, c2, c3)
     figure = MplFigure(figsize=(7.0, 5.2))
     top, bottom = figure.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": (2.2, 1)})
     top.plot(z, continuous, color="#1f4e9c", linewidth=1.6, label="continuous branch")
-    jumps = np.abs(np.diff(principal)) > 0.1
+    jumps = np.abs(np.diff(principal)) > PLOTTED_JUMP
     principal_plot = principal.copy()
     principal_plot[1:][jumps] = np.nan  # do not draw the vertical jumps as lines
     top.plot(z, principal_plot, color="#d2691e", linewidth=1.2, linestyle="--", label="principal closed form (tan(z/2))")
@@ -30,9 +40,9 @@ def zeta_figure(c1: float, c2: float, c3: float, *, periods: int, points: int) -
     top.set_ylabel("ζ(z2) [rad]")
     top.legend(loc="upper left")
     top.set_title("ζ(z2) = ∫ (c2 + c3 cos z2)/(c1 + c2 + 2 c3 cos z2) dz2, ζ(0) = 0 (Table I)")
-    bottom.semilogy(quadrature_grid, np.abs(zeta(quadrature_grid, c1, c2, c3, branch="continuous") - quadrature) + 1e-17,
+    bottom.semilogy(quadrature_grid, np.abs(zeta(quadrature_grid, c1, c2, c3, branch="continuous") - quadrature) + LOG_FLOOR,
                     color="#1f4e9c", label="|continuous − quadrature|")
-    bottom.semilogy(quadrature_grid, np.abs(zeta(quadrature_grid, c1, c2, c3, branch="principal") - quadrature) + 1e-17,
+    bottom.semilogy(quadrature_grid, np.abs(zeta(quadrature_grid, c1, c2, c3, branch="principal") - quadrature) + LOG_FLOOR,
                     color="#d2691e", linestyle="--", label="|principal − quadrature|")
     bottom.set_xlabel("z2 = x2 [rad] (dotted: odd multiples of π)")
     bottom.set_ylabel("difference [rad]")

@@ -6,16 +6,25 @@ Layout (imports point down the list, never up):
     numba source generated from the toolkit's sympy expressions — the quotient law
     (:func:`qtoolkit.method.backward.law_expression`, both angle treatments), the Spong law (the
     algorithm of :mod:`qtoolkit.control.spong`) and the plant (:func:`qtoolkit.model.derivation.derive_physical`)
-    — assembled with ``kernel_template`` into one module per controller family, compiled once
-    and cached in the user's cache (never in the repository).
+    — assembled with ``kernel_template`` into one module per controller family
+    (:data:`qtoolkit.control.registry.KERNEL_FAMILIES`), compiled once and cached in the user's
+    cache (never in the repository).
 ``simulator``
     :class:`BatchProblem` (every per-run input as an array) and :func:`simulate` (fixed-step RK4,
     continuous or zero-order-hold control, torque limit, delay, noise, early stop), with the
-    success criterion of :mod:`qtoolkit.sim.metrics`.
+    success criterion of :mod:`qtoolkit.sim.metrics`; :func:`choice_problem` builds a problem for a
+    :class:`qtoolkit.control.registry.ControllerChoice`.
 ``distributed``
     :func:`run_batch`: local on all cores by default, or chunked over a Dask cluster
     (``scheduler=ADDRESS``), with the same results whatever the chunking.
+``study``
+    What every study shares: the step and horizon, the controllers compared, progress, output files.
 ``doa``, ``tune``, ``robustness``
-    The studies: domain-of-attraction maps and spurious equilibria, the gain search and the
-    saturation study, the RealAIGym-style robustness table.
+    The studies, which compute and return data: domain-of-attraction maps and spurious
+    equilibria, the gain search and the saturation study, the RealAIGym-style robustness table.
+``claims``, ``tables``, ``figures``
+    What is made of a finished study: verdicts on the paper's claims, rows of text for the command
+    line and the report, matplotlib figures.
 """
+
+__all__: list[str] = []

@@ -17,16 +17,16 @@ each run may simulate a different (perturbed, damped) plant. Three lane function
 per family: ``controller_torque_lane`` (zero-order hold), ``plant_terms_lane`` (zero-order hold)
 and ``closed_loop_lane`` (law and plant together, continuous control).
 
-Why generated source and hand-written sin, cos and atan (measured on this project's 2-core
-machine, numba 0.68 without SVML): a per-state loop calling libm reached 0.9 × 10⁶ RK4
-state-steps/s per core; evaluating :data:`LANES` runs in lock-step with branch-free polynomial
-sin/cos/atan lets LLVM vectorise the whole law with AVX2 (2.0 × 10⁶ per core, CPU time);
-hoisting the parameter-only subexpressions out of the stages (:func:`split_parameter_subexpressions`),
-fused multiply-adds (2.4 × 10⁶) and evaluating law and plant in one function that shares their
-trigonometry and inertia terms (``closed_loop_lane``) brought it to ≈ 3.9 × 10⁶ per core. The polynomials are Taylor
-series whose coefficients are computed exactly here (mpmath) and whose degree is chosen so that
-the truncation error is below 2⁻⁵⁶ on the reduced interval; their accuracy against numpy is
-tested (``tests/test_batch_law.py``).
+Why generated source and hand-written sin, cos and atan: a per-state loop calling libm cannot
+be vectorised (numba without SVML has no vector libm); evaluating :data:`LANES` runs in lock-step
+with branch-free polynomial sin/cos/atan lets LLVM vectorise the whole law. Hoisting the
+parameter-only subexpressions out of the stages (:func:`split_parameter_subexpressions`), fused
+multiply-adds and evaluating law and plant in one function that shares their trigonometry and
+inertia terms (``closed_loop_lane``) remove most of the remaining work; ``analysis/bench_batch.py``
+measures the result. The polynomials are Taylor series whose coefficients are computed exactly
+here (mpmath) and whose degree is chosen so that the truncation error is below 2⁻⁵⁶
+(:data:`SERIES_TRUNCATION_BITS`) on the reduced interval; their accuracy against numpy is tested
+(``tests/test_batch_law.py``).
 
 The generated module is written to :func:`cache_directory` (the virtual environment's, or the
 user's cache) under a name hashed from every source it depends on, and imported from there, so
@@ -48,14 +48,27 @@ from types import ModuleType
 import sympy as sp
 from sympy.printing.pycode import PythonCodePrinter
 
+from qtoolkit.control.registry import KERNEL_FAMILIES
 from qtoolkit.core import notation
 from qtoolkit.core.errors import ComputationFailed, InputError
 
-#: Runs evaluated in lock-step by one vectorised loop (4 doubles = one AVX2 register; 8 and 16
-#: were measured slower on this machine because the law's temporaries no longer fit in registers).
+__all__ = [
+    "CODY_WAITE_PART_BITS", "KERNEL_FAMILIES", "LANES", "PLANT_PARAMETER_NAMES", "QUOTIENT_PARAMETER_NAMES",
+    "SERIES_TRUNCATION_BITS", "SPONG_PARAMETER_NAMES", "cache_directory", "cache_key", "check_family",
+    "controller_parameter_names", "function_source", "generate_module_source", "kernel_module",
+    "lane_function_sources", "plant_terms", "quotient_law", "split_parameter_subexpressions", "spong_law"
+]
+
+#: Runs evaluated in lock-step by one vectorised loop: 4 doubles fill one AVX2 register; with
+#: more lanes the law's temporaries no longer fit in the registers.
 LANES = 4
-#: The controller families (one compiled module each).
-KERNEL_FAMILIES: tuple[str, ...] = ("quotient_unwrapped", "quotient_wrapped", "spong")
+#: The Taylor series of sin, cos and atan are truncated where the first omitted term is below
+#: 2^-56 on the reduced interval: an eighth of the half-ulp of 1 (2^-53), so that truncation adds
+#: nothing visible to the rounding of the Horner evaluation.
+SERIES_TRUNCATION_BITS = 56
+#: Cody–Waite reduction by π/2 splits π/2 into parts of this many bits, so that k·part is exact
+#: for |k| < 2²³, i.e. |x| < 1.3e7 rad.
+CODY_WAITE_PART_BITS = 30
 #: Plant parameters of every run, in this order (those of :data:`qtoolkit.model.derivation.PHYSICAL_PARAMETERS`).
 PLANT_PARAMETER_NAMES: tuple[str, ...] = ("m1", "m2", "l1", "lc1", "lc2", "I1", "I2", "g", "b1", "b2")
 #: Quotient-law parameters: the gains, then the design constants (see :data:`qtoolkit.method.backward.LAW_PARAMETERS`).
@@ -69,7 +82,7 @@ SPONG_PARAMETER_NAMES: tuple[str, ...] = (
     *(f"{name}_design" for name in PLANT_PARAMETER_NAMES),
 )
 
-_STATE_NAMES = ("x1", "x2", "x3", "x4")
+_STATE_NAMES = tuple(symbol.name for symbol in notation.STATE)
 _THIS_DIRECTORY = Path(__file__).resolve().parent
 _PACKAGE_DIRECTORY = _THIS_DIRECTORY.parents[1]
 #: The files whose content determines the generated module (its cache key).
@@ -185,8 +198,8 @@ def split_parameter_subexpressions(
     For a sum or product with some state-free terms, those terms are grouped into one. The
     state-free part depends only on a run's parameters, so the kernel evaluates it once per run
     instead of at every RK4 stage (LLVM cannot hoist it: the parameters are loads from a buffer the
-    loop writes to). Measured: about a third of the law's operations and most of its divisions
-    and square roots.
+    loop writes to). For the quotient law that is about a third of its operations and most of its
+    divisions and square roots.
     """
     state_set = set(state)
     found: dict[sp.Expr, sp.Symbol] = {}
@@ -252,8 +265,6 @@ def lane_function_sources(
     call short: CPython 3.11 compiles calls with more than 30 arguments to ``f(*args)``, which numba
     cannot inline. Returns the sources and the number of derived rows.
     """
-    from qtoolkit.core import notation
-
     reduced, derived = split_parameter_subexpressions([sp.sympify(output) for output in outputs], notation.STATE)
     bases = tuple(base for base, _ in groups)
     reads = tuple(f"{parameter} = B[{base} + {index} * LANES + j]"
@@ -359,11 +370,10 @@ def _exact_constants_source() -> str:
             mantissa, exponent = mpmath.frexp(value)
             return float(mpmath.ldexp(mpmath.floor(mpmath.ldexp(mantissa, bits)), exponent - bits))
 
-        # 30-bit heads keep k·head exact for |k| < 2²³, i.e. |x| < 1.3e7 rad.
-        high = head(half_pi, 30)
-        middle = head(half_pi - high, 30)
+        high = head(half_pi, CODY_WAITE_PART_BITS)
+        middle = head(half_pi - high, CODY_WAITE_PART_BITS)
         low = float(half_pi - high - middle)
-        limit = mpmath.mpf(2) ** -56
+        limit = mpmath.mpf(2) ** -SERIES_TRUNCATION_BITS
         quarter_pi = mpmath.pi / 4
         sixteenth_tan = mpmath.tan(mpmath.pi / 16)
 
@@ -581,9 +591,9 @@ def _compile_in_a_child(family: str) -> None:
 def kernel_module(family: str) -> ModuleType:
     """The compiled module of a controller family (generated and cached on first use).
 
-    The module provides ``simulate_runs`` (see
-    :mod:`qtoolkit.studies.batch.kernel_template`), ``closed_loop_rates_many``,
-    ``elementary_functions_many`` and ``normal_draws`` (evaluations for tests).
+    The module provides ``simulate_runs`` and ``closed_loop_rates_many`` (see
+    :mod:`qtoolkit.studies.batch.kernel_template`), and its inlined building blocks (``_sincos``,
+    ``_atan``, ``_wrap_angle``, ``_normal``) for tests to compile against.
     """
     check_family(family)
     with _LOCK:

@@ -20,8 +20,10 @@ import math
 import sys
 from collections.abc import Iterator
 
-from qtoolkit.studies.batch.simulator import BatchProblem, BatchResult, simulate
 from qtoolkit.core.errors import InputError
+from qtoolkit.studies.batch.simulator import BatchProblem, BatchResult, available_cores, simulate
+
+__all__ = ["CONNECT_TIMEOUT_S", "MINIMUM_CHUNK", "TARGET_CHUNKS", "Runner", "chunk_bounds", "connect", "run_batch"]
 
 #: Seconds to wait for a scheduler before reporting it unreachable.
 CONNECT_TIMEOUT_S = 3.0
@@ -159,8 +161,6 @@ class Runner:
     def where(self) -> str:
         """A description for reports: local with its cores, or the scheduler and its workers."""
         if self._client is None:
-            from qtoolkit.studies.batch.simulator import available_cores
-
             return f"local, {available_cores()} threads"
         workers = self._client.scheduler_info().get("workers", {})
         threads = sum(info.get("nthreads", 0) for info in workers.values())

@@ -17,8 +17,8 @@ as a digital controller running at the integration step, RealAIGym's simulator's
 
 Compiler flags: ``error_model="numpy"`` (a division by zero gives inf/NaN instead of raising, which
 keeps loops branch-free — the NaN is then detected) and ``fastmath={"contract"}`` only (fused
-multiply-add, measured +18 % on this machine; results move at the last bit). None of the
-flags that assume no NaN or infinity are set, so the non-finite checks keep their meaning.
+multiply-add: fewer operations, and results that move at the last bit). None of the flags that
+assume no NaN or infinity are set, so the non-finite checks keep their meaning.
 
 Per step and lane, after the update: a non-finite state stops the lane with status
 ``STATUS_NON_FINITE``; ``max |x_i| > divergence_bound`` with ``STATUS_DIVERGED``; the wrapped
@@ -32,6 +32,9 @@ import math
 
 import numpy as np
 from numba import njit
+
+#: The kernel's entry points, as the generated module provides them.
+__all__ = ["closed_loop_rates_many", "simulate_runs"]
 
 # Provided by the generated prelude (listed for readers and linters; never used from here).
 LANES = CONTROLLER_PARAMETER_COUNT = PLANT_PARAMETER_COUNT = 0
@@ -145,15 +148,6 @@ def _normal(key, counter):
     """A standard normal draw (Box–Muller on two uniforms of counters 2c and 2c + 1)."""
     radius = math.sqrt(-2.0 * math.log(_uniform(key, 2 * counter)))
     return radius * math.cos(_TWO_PI * _uniform(key, 2 * counter + 1))
-
-
-@njit(cache=True)
-def normal_draws(key, counters):
-    """The kernel's normal draws for one key (tests of the generator)."""
-    out = np.empty(counters.shape[0])
-    for index in range(counters.shape[0]):
-        out[index] = _normal(key, counters[index])
-    return out
 
 
 @njit(inline="always", error_model="numpy", fastmath={"contract"})
@@ -386,8 +380,7 @@ def simulate_runs(
 
     Parallelism comes from the caller: several threads each call this on a slice of the runs
     (:func:`qtoolkit.studies.batch.simulator.simulate`), or Dask worker threads each on a chunk. A thread
-    pool of nogil calls scales to both cores (7.5e6 state-steps/s against 3.9e6 per core, measured)
-    and, unlike ``prange``, needs no parfor compilation (~6 s per family on this machine).
+    pool of nogil calls scales with the cores and, unlike ``prange``, needs no parfor compilation.
     """
     blocks = (initial_states.shape[0] + LANES - 1) // LANES
     for block in range(blocks):
@@ -401,7 +394,7 @@ def simulate_runs(
 
 @njit(error_model="numpy", cache=True)
 def closed_loop_rates_many(states, plant_parameters, controller_parameters, torque_limits):
-    """(ẋ, u) at many states through the kernel's own continuous-control lane code (for tests)."""
+    """(ẋ, u) at many states through the kernel's own continuous-control lane code."""
     count = states.shape[0]
     rates = np.empty((count, 4))
     torques = np.empty(count)
@@ -424,19 +417,6 @@ def closed_loop_rates_many(states, plant_parameters, controller_parameters, torq
                     rates[first + j, c] = B[(_ROW_RATE + c) * LANES + j]
                 torques[first + j] = B[_ROW_TORQUE * LANES + j]
     return rates, torques
-
-
-@njit(error_model="numpy", fastmath={"contract"}, cache=True)
-def elementary_functions_many(values):
-    """(_sincos, _atan, _wrap_angle) of many values (tests of the polynomial functions)."""
-    out = np.empty((values.shape[0], 4))
-    for index in range(values.shape[0]):
-        sine, cosine = _sincos(values[index])
-        out[index, 0] = sine
-        out[index, 1] = cosine
-        out[index, 2] = _atan(values[index])
-        out[index, 3] = _wrap_angle(values[index])
-    return out
 
 
 # ---- kernel ends ----

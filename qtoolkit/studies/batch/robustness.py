@@ -17,27 +17,53 @@ every perturbation is therefore the same sampled-data closed loop. Each level is
 draws around it (each component N(0, 0.05²) [rad, rad/s]), the same draws for every level and
 controller (common random numbers); noise streams differ per run (seeded from (seed, run index)).
 The success rate of a level is the fraction of its runs that meet the study's criterion; the
-*robustness score* of a controller is the mean success rate over all perturbed levels.
+*robustness score* of a controller is the mean success rate over the levels that change the
+closed loop.
+
+The study also linearises the quotient law with the paper's gains, designed on the nominal
+model, on each scaled plant (:func:`mismatch_eigenvalues`): the paper guarantees local stability
+on the design model only.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from qtoolkit.studies.batch.distributed import Runner
-from qtoolkit.studies.batch.doa import DEFAULT_DURATION, DEFAULT_STEP, ControllerChoice
-from qtoolkit.studies.batch.simulator import IntegrationSettings, make_problem, plant_parameter_row
-from qtoolkit.core.verdicts import ClaimCheck
-from qtoolkit.studies.batch.study import Progress, announce, bars_enabled, check_grid_size
+from qtoolkit.control.registry import ControllerChoice
 from qtoolkit.core.conventions import PAPER_HANGING
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.paper.section4 import GAINS_AS_PRINTED
+from qtoolkit.studies.batch.distributed import Runner
+from qtoolkit.studies.batch.simulator import IntegrationSettings, choice_problem, plant_parameter_row
+from qtoolkit.studies.batch.study import (
+    DEFAULT_DURATION,
+    DEFAULT_STEP,
+    STUDIED_CONTROLLERS,
+    Progress,
+    announce,
+    check_grid_size,
+    study_runner,
+)
+from qtoolkit.studies.batch.tune import upright_eigenvalues
+
+__all__ = [
+    "DEFAULT_SCALES", "INITIAL_OFFSET_STD", "INITIAL_STATE_STREAM", "MODEL_PARAMETERS", "Perturbation",
+    "RobustnessStudy", "default_perturbations", "initial_states", "mismatch_eigenvalues",
+    "run_robustness_study"
+]
 
 #: Standard deviation of the initial-state offsets of the repeats [rad, rad/s].
 INITIAL_OFFSET_STD = 0.05
+#: Second word of the seed of the repeats' initial offsets, ``default_rng([seed, INITIAL_STATE_STREAM])``:
+#: the noise of run i is seeded by ``SeedSequence([seed, i])``
+#: (:func:`qtoolkit.studies.batch.simulator.noise_keys`), so this word keeps the initial states a
+#: stream of their own, unrelated to every run's noise, as long as a study has fewer runs than
+#: 0x0B057 = 45 143 (the default sizes have about a thousand).
+INITIAL_STATE_STREAM = 0x0B057
 MODEL_PARAMETERS = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2")
 #: Scale factors of the model parameters: 0.5 … 1.5, denser near 1 (where the quotient law's
 #: success changes: a 10 % error in a gravity parameter already destabilises its upright).
@@ -96,7 +122,7 @@ def default_perturbations(*, quick: bool = False) -> tuple[Perturbation, ...]:
 def initial_states(repeats: int, *, seed: int) -> NDArray[np.float64]:
     """The hanging state and ``repeats − 1`` seeded offsets around it, shape (repeats, 4)."""
     repeats = check_grid_size("repeats", repeats)
-    rng = np.random.default_rng([seed, 0x0B057])
+    rng = np.random.default_rng([seed, INITIAL_STATE_STREAM])
     offsets = rng.normal(0.0, INITIAL_OFFSET_STD, size=(repeats - 1, 4))
     return np.vstack([PAPER_HANGING, PAPER_HANGING + offsets])
 
@@ -145,7 +171,11 @@ def _rows_for(perturbation: Perturbation, level: float, nominal: AcrobotParams) 
 class RobustnessStudy:
     """Success rates per controller, perturbation and level.
 
-    ``success_rate[c][p]`` is an array over the levels of perturbation p for controller c.
+    ``success_rate[c][p]`` is an array over the levels of perturbation p for controller c;
+    ``changes[p][l]`` whether level l of perturbation p changes the closed loop at all (a scale of
+    l2, which does not enter the dynamics, does not); ``upright_largest_real_part[p]`` the largest
+    real part of the upright's eigenvalues at each level of a model-scale perturbation p
+    (:func:`mismatch_eigenvalues`; NaN for the other perturbations).
     """
 
     controllers: tuple[ControllerChoice, ...]
@@ -154,10 +184,8 @@ class RobustnessStudy:
     repeats: int
     seed: int
     settings: IntegrationSettings
-    claims: tuple[ClaimCheck, ...] = field(default=())
-    #: ``changes[p][l]``: whether level l of perturbation p changes the closed loop at all (a scale
-    #: of l2, which does not enter the dynamics, does not).
     changes: tuple[NDArray[np.bool_], ...] = field(default=())
+    upright_largest_real_part: tuple[NDArray[np.float64], ...] = field(default=())
 
     def score(self) -> NDArray[np.float64]:
         """Per controller: the mean success rate over the levels that change the closed loop."""
@@ -166,73 +194,6 @@ class RobustnessStudy:
             values = [rate for p, family in enumerate(rates) for l, rate in enumerate(family) if self.changes[p][l]]
             scores.append(float(np.mean(values)) if values else float("nan"))
         return np.array(scores)
-
-    def header(self) -> tuple[str, ...]:
-        return ("perturbation", "level", *(controller.label for controller in self.controllers))
-
-    def rows(self) -> list[tuple[str, ...]]:
-        """One row per (perturbation, level): the success rate of each controller."""
-        rows = []
-        for p, perturbation in enumerate(self.perturbations):
-            for l, level in enumerate(perturbation.levels):
-                level_text = "none" if not np.isfinite(level) else f"{level:g}"
-                if self.changes and not self.changes[p][l] and level != perturbation.nominal:
-                    level_text += " (plant unchanged)"
-                rows.append((perturbation.label(), level_text,
-                             *(f"{self.success_rate[c][p][l]:.2f}" for c in range(len(self.controllers)))))
-        return rows
-
-    def summary_rows(self) -> list[tuple[str, ...]]:
-        return self.rows()
-
-    def compact_header(self) -> tuple[str, ...]:
-        return ("perturbation", "levels", *(f"success: {controller.label}" for controller in self.controllers))
-
-    def compact_rows(self) -> list[tuple[str, ...]]:
-        """One row per perturbation: its levels, and each controller's success rates in the same order."""
-        rows = []
-        for p, perturbation in enumerate(self.perturbations):
-            levels = " ".join("none" if not np.isfinite(level) else f"{level:g}" for level in perturbation.levels)
-            if self.changes and not np.any(self.changes[p]):
-                levels += " (plant unchanged)"
-            rates = [" ".join(f"{rate:.2f}" for rate in self.success_rate[c][p]) for c in range(len(self.controllers))]
-            rows.append((perturbation.label(), levels, *rates))
-        return rows
-
-    def score_rows(self) -> list[tuple[str, str]]:
-        return [(controller.label, f"{score:.3f}") for controller, score in zip(self.controllers, self.score())]
-
-    def figure(self):
-        """Success rate against level, one panel per perturbation, one line per controller."""
-        from matplotlib.figure import Figure
-
-        count = len(self.perturbations)
-        columns = 4
-        rows = int(np.ceil(count / columns))
-        figure = Figure(figsize=(10.0, 2.3 * rows))
-        axes = figure.subplots(rows, columns, squeeze=False).ravel()
-        colours = ("#1f4e9c", "#6a1b9a", "#ef6c00", "#2e7d32", "#c62828")
-        for p, perturbation in enumerate(self.perturbations):
-            levels = np.asarray(perturbation.levels)
-            finite = np.isfinite(levels)
-            shown = np.where(finite, levels, np.nanmax(levels[finite]) * 3 if finite.any() else 1.0)
-            order = np.argsort(shown)
-            for c, controller in enumerate(self.controllers):
-                axes[p].plot(shown[order], self.success_rate[c][p][order], marker="o", markersize=3,
-                             color=colours[c % len(colours)], label=controller.label if p == 0 else None)
-            if perturbation.kind in ("torque_limit",) or (perturbation.kind != "scale" and np.all(shown[shown > 0] > 0)
-                                                          and shown.max() / max(shown[shown > 0].min(), 1e-300) > 50):
-                axes[p].set_xscale("symlog", linthresh=float(shown[shown > 0].min()) if np.any(shown > 0) else 1.0)
-            axes[p].set_ylim(-0.05, 1.05)
-            axes[p].set_title(perturbation.label() + (" (rightmost: none)" if not finite.all() else ""), fontsize=8)
-            axes[p].tick_params(labelsize=6)
-            axes[p].grid(True, linewidth=0.3)
-        for extra in axes[count:]:
-            extra.set_visible(False)
-        axes[0].set_ylabel("success rate", fontsize=7)
-        figure.legend(loc="lower center", ncol=len(self.controllers), fontsize=7)
-        figure.tight_layout(rect=(0, 0.05, 1, 1))
-        return figure
 
     def arrays(self) -> dict[str, NDArray]:
         arrays = {}
@@ -244,21 +205,21 @@ class RobustnessStudy:
         return arrays
 
     def as_dict(self) -> dict:
+        """JSON-ready (the claims are judged separately: :func:`qtoolkit.studies.batch.claims.robustness_claims`)."""
         return {
-            "controllers": [controller.label for controller in self.controllers],
+            "controllers": [controller.long_label for controller in self.controllers],
             "repeats": self.repeats,
             "seed": self.seed,
             "criterion": self.settings.criterion(),
-            "score": dict(zip((controller.label for controller in self.controllers), self.score().tolist())),
+            "score": dict(zip((controller.long_label for controller in self.controllers), self.score().tolist())),
             "score_definition": "mean success rate over the levels that change the closed loop",
             "perturbations": [
                 {"name": perturbation.name, "unit": perturbation.unit, "changes_closed_loop": self.changes[p].tolist(),
                  "levels": [None if not np.isfinite(level) else level for level in perturbation.levels],
-                 "success_rate": {controller.label: self.success_rate[c][p].tolist()
+                 "success_rate": {controller.long_label: self.success_rate[c][p].tolist()
                                   for c, controller in enumerate(self.controllers)}}
                 for p, perturbation in enumerate(self.perturbations)
             ],
-            "claims": [claim.as_dict() for claim in self.claims],
         }
 
 
@@ -267,7 +228,7 @@ def run_robustness_study(
     repeats: int,
     seed: int,
     perturbations: tuple[Perturbation, ...] | None = None,
-    controllers: tuple[ControllerChoice, ...] | None = None,
+    controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS,
     params: AcrobotParams | None = None,
     step: float = DEFAULT_STEP,
     duration: float = DEFAULT_DURATION,
@@ -277,8 +238,6 @@ def run_robustness_study(
     """Every (perturbation, level, repeat) for each controller, one batch per controller."""
     nominal = params or AcrobotParams.table1()
     perturbations = perturbations or default_perturbations()
-    controllers = controllers or (ControllerChoice.quotient("unwrapped"), ControllerChoice.quotient("wrapped"),
-                                  ControllerChoice.spong())
     settings = IntegrationSettings(step=step, duration=duration, control="zero_order_hold", seed=seed)
     starts = initial_states(repeats, seed=seed)
     levels = [(p, l, _rows_for(perturbation, level, nominal))
@@ -296,82 +255,29 @@ def run_robustness_study(
     inputs = dict(initial_states=np.tile(starts, (len(levels), 1)), plant_parameters=stack("plant"),
                   torque_limits=stack("limit"), measurement_std=stack("measurement"), torque_std=stack("torque_noise"),
                   delays=stack("delay"))
-    own_runner = runner is None
-    runner = runner or Runner(progress=bars_enabled(progress))
     rates = []
-    try:
+    with study_runner(runner, progress) as batch_runner:
         for controller in controllers:
-            announce(progress, f"robustness: {controller.label}, {count} runs")
-            problem = make_problem(family=controller.family, controller_parameters=controller.controller_parameters(nominal),
-                                   settings=settings, **inputs)
-            result = runner.run(problem, description=f"robustness {controller.family}")
+            announce(progress, f"robustness: {controller.long_label}, {count} runs")
+            problem = choice_problem(controller, design=nominal, settings=settings, **inputs)
+            result = batch_runner.run(problem, description=f"robustness {controller.family}")
             success = result.converged.reshape(len(levels), repeats).mean(axis=1)
             per_family = [np.zeros(len(perturbation.levels)) for perturbation in perturbations]
             for (p, l, _), rate in zip(levels, success):
                 per_family[p][l] = rate
             rates.append(tuple(per_family))
-    finally:
-        if own_runner:
-            runner.close()
-    study = RobustnessStudy(controllers=tuple(controllers), perturbations=tuple(perturbations),
-                            success_rate=tuple(rates), repeats=repeats, seed=seed, settings=settings,
-                            changes=tuple(changes))
-    return replace(study, claims=robustness_claims(study, nominal))
+    largest = tuple(mismatch_eigenvalues(perturbation, nominal) if perturbation.kind == "scale"
+                    else np.full(len(perturbation.levels), np.nan) for perturbation in perturbations)
+    return RobustnessStudy(controllers=tuple(controllers), perturbations=tuple(perturbations),
+                           success_rate=tuple(rates), repeats=repeats, seed=seed, settings=settings,
+                           changes=tuple(changes), upright_largest_real_part=largest)
 
 
-def mismatch_eigenvalues(perturbation: Perturbation, nominal: AcrobotParams, gains=(10.0, 1.0, 1.0, 1.0)):
+def mismatch_eigenvalues(perturbation: Perturbation, nominal: AcrobotParams, gains=GAINS_AS_PRINTED):
     """Per level of a model-scale perturbation: the largest real part of the quotient closed loop's
     eigenvalues at the upright, law designed on ``nominal``, plant perturbed (complex-step Jacobian)."""
-    from qtoolkit.studies.batch.tune import upright_eigenvalues
-
     values = []
     for level in perturbation.levels:
         plant = nominal.replace(**{perturbation.name: getattr(nominal, perturbation.name) * level})
         values.append(float(np.max(upright_eigenvalues(nominal, np.asarray(gains), plant=plant).real)))
     return np.array(values)
-
-
-def robustness_claims(study: RobustnessStudy, nominal: AcrobotParams | None = None) -> tuple[ClaimCheck, ...]:
-    """The toolkit's robustness findings (the paper makes no robustness claim, but Sec. V states that
-    local stability holds for every positive gain set — on the nominal model)."""
-    nominal = nominal or AcrobotParams.table1()
-    scores = study.score()
-    leaders = [controller.label for controller, score in zip(study.controllers, scores) if score == np.max(scores)]
-    parts = [f"{controller.label}: score {score:.3f}" for controller, score in zip(study.controllers, scores)]
-    claims = [ClaimCheck(
-        id="robustness_comparison",
-        statement="toolkit finding (no claim in the paper): success of each controller, designed on the nominal "
-                  "Table I model, under plant perturbations, noise, delay and a torque limit",
-        verdict="holds with qualification",
-        reason="; ".join(parts) + f" (mean success over the levels that change the closed loop — l2 does not enter "
-               f"the dynamics —, {study.repeats} runs per level); most "
-               f"robust: {' and '.join(leaders)}" + (" (tied)" if len(leaders) > 1 else ""),
-    )]
-    unstable = []
-    for perturbation in study.perturbations:
-        if perturbation.kind != "scale" or perturbation.name == "l2":
-            continue
-        largest = mismatch_eigenvalues(perturbation, nominal)
-        bad = [level for level, value in zip(perturbation.levels, largest) if value > 0]
-        if bad:
-            closest = min(bad, key=lambda level: abs(level - 1.0))
-            unstable.append(f"{perturbation.name} × {closest:g} (max Re λ = "
-                            f"{largest[perturbation.levels.index(closest)]:+.3g})")
-    if unstable:
-        claims.append(ClaimCheck(
-            id="local_stability_needs_exact_model",
-            statement="locally stabilizing behaviour is guaranteed for all positive controller gains (Sec. V) — "
-                      "on the design model; toolkit check: with the plant perturbed",
-            verdict="holds with qualification",
-            reason="k = (10, 1, 1, 1): the upright of the closed loop linearised with the nominal law on a perturbed "
-                   "plant becomes unstable for the smallest tested errors " + ", ".join(unstable)
-                   + "; the law cancels the gravity constants c4, c5 exactly",
-        ))
-    return tuple(claims)
-
-
-def run_robustness_for_report(*, quick: bool, seed: int, progress: Progress) -> tuple[RobustnessStudy, dict[str, object]]:
-    """The study at the report's size (quick: two levels per perturbation, 2 repeats; full: 8 repeats, all levels)."""
-    study = run_robustness_study(repeats=2 if quick else 8, seed=seed, perturbations=default_perturbations(quick=quick),
-                                 progress=progress)
-    return study, {"robustness": study.figure()}

@@ -33,26 +33,47 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from qtoolkit.control.registry import ControllerChoice
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.sim.metrics import UPRIGHT_BALL, UPRIGHT_HOLD
 from qtoolkit.studies.batch.codegen import (
     PLANT_PARAMETER_NAMES,
     check_family,
     controller_parameter_names,
     kernel_module,
 )
-from qtoolkit.core.errors import InputError
-from qtoolkit.core.params import AcrobotParams
+
+__all__ = [
+    "CONTROL_MODES", "DIVERGENCE_BOUND", "SETTLE_BALL", "STATUS_CONVERGED", "STATUS_DIVERGED", "STATUS_NAMES",
+    "STATUS_NON_FINITE", "STATUS_NOT_CONVERGED", "TASK_RUNS", "WHOLE_STEPS_TOLERANCE", "BatchProblem",
+    "BatchResult", "ControlMode", "IntegrationSettings", "available_cores", "choice_problem",
+    "closed_loop_rates", "compile_kernels", "controller_parameter_row", "make_problem", "noise_keys",
+    "plant_parameter_row", "quotient_controller_parameters", "simulate", "spong_controller_parameters"
+]
 
 ControlMode = Literal["continuous", "zero_order_hold"]
 CONTROL_MODES: tuple[ControlMode, ...] = ("continuous", "zero_order_hold")
 #: Kernel status codes, by index.
 STATUS_NAMES: tuple[str, ...] = ("not_converged", "converged", "diverged", "non_finite")
 STATUS_NOT_CONVERGED, STATUS_CONVERGED, STATUS_DIVERGED, STATUS_NON_FINITE = range(4)
+
+#: Wrapped norm [rad, rad/s] below which a run stops early as converged: a hundredth of the
+#: ball, deep in the upright's exponential basin (its eigenvalues are near −1), from where the
+#: run stays inside the ball until the horizon.
+SETTLE_BALL = 1e-3
+#: max |x_i| [rad, rad/s] beyond which a run stops as diverged: far outside any swing-up, and
+#: well inside the range where the kernel's polynomial sin and cos are accurate (|x| < 1.3e7).
+DIVERGENCE_BOUND = 1e4
+#: Relative tolerance [-] on "a whole number of steps" (T/h, a delay/h): decimal steps such as
+#: 2e-3 s are not binary fractions, so T/h is an integer only up to rounding.
+WHOLE_STEPS_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -68,9 +89,10 @@ class IntegrationSettings:
     control : {"continuous", "zero_order_hold"}
         See the module docstring.
     ball : float
-        Radius of the upright ball, Euclidean norm of the wrapped state [rad, rad/s].
+        Radius of the upright ball, Euclidean norm of the wrapped state [rad, rad/s]; by default
+        :data:`qtoolkit.sim.metrics.UPRIGHT_BALL`, so that a batch verdict is a single simulation's.
     hold : float
-        How long a run must end inside the ball [s].
+        How long a run must end inside the ball [s]; by default :data:`qtoolkit.sim.metrics.UPRIGHT_HOLD`.
     settle_ball : float
         Early stop as converged below this wrapped norm (0 disables early convergence stops).
     divergence_bound : float
@@ -82,10 +104,10 @@ class IntegrationSettings:
     step: float
     duration: float
     control: ControlMode = "continuous"
-    ball: float = 0.1
-    hold: float = 2.0
-    settle_ball: float = 1e-3
-    divergence_bound: float = 1e4
+    ball: float = UPRIGHT_BALL
+    hold: float = UPRIGHT_HOLD
+    settle_ball: float = SETTLE_BALL
+    divergence_bound: float = DIVERGENCE_BOUND
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -104,7 +126,7 @@ class IntegrationSettings:
         if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
             raise InputError(f"seed must be a non-negative integer, got {self.seed!r}")
         steps = self.duration / self.step
-        if abs(steps - round(steps)) > 1e-9 * max(1.0, steps) or round(steps) < 1:
+        if abs(steps - round(steps)) > WHOLE_STEPS_TOLERANCE * max(1.0, steps) or round(steps) < 1:
             raise InputError(f"duration {self.duration:g} s is not a whole number of steps of {self.step:g} s")
         if self.hold > self.duration:
             raise InputError(f"hold ({self.hold:g} s) is longer than the duration ({self.duration:g} s)")
@@ -117,7 +139,7 @@ class IntegrationSettings:
     @property
     def hold_steps(self) -> int:
         """Steps a run must end inside the ball: ⌈hold/h⌉."""
-        return int(math.ceil(self.hold / self.step - 1e-9))
+        return int(math.ceil(self.hold / self.step - WHOLE_STEPS_TOLERANCE))
 
     def criterion(self) -> str:
         """The success criterion in words, with its numbers."""
@@ -214,14 +236,6 @@ def plant_parameter_row(params: AcrobotParams) -> NDArray[np.float64]:
     return np.array([getattr(params, name) for name in PLANT_PARAMETER_NAMES])
 
 
-def quotient_family(angles: str) -> str:
-    """The kernel family of the quotient law with an angle treatment."""
-    from qtoolkit.method.backward import _check_treatment
-
-    _check_treatment(angles)
-    return f"quotient_{angles}"
-
-
 def quotient_controller_parameters(design: AcrobotParams, gains: ArrayLike) -> NDArray[np.float64]:
     """Rows (k1…k4, c1…c5, g) for gain sets ``gains`` of shape (4,) or (m, 4), design ``design``.
 
@@ -259,6 +273,16 @@ def spong_controller_parameters(design: AcrobotParams, controller_parameters=Non
         ]
     )
     return row[None, :]
+
+
+def controller_parameter_row(choice: ControllerChoice, design: AcrobotParams) -> NDArray[np.float64]:
+    """The kernel's controller-parameter row of ``choice`` designed on ``design`` (for its
+    :attr:`~qtoolkit.control.registry.ControllerChoice.family`)."""
+    if choice.name == "spong":
+        return spong_controller_parameters(design)
+    if choice.name == "quotient":
+        return quotient_controller_parameters(design, choice.gains)
+    raise InputError(f"the {choice.name} controller has no batch kernel")
 
 
 def make_problem(
@@ -319,7 +343,8 @@ def make_problem(
     if not np.all(np.isfinite(delay_seconds)) or np.any(delay_seconds < 0):
         raise InputError("control delays must be finite and non-negative")
     delay_steps = np.round(delay_seconds / settings.step)
-    if np.any(np.abs(delay_steps * settings.step - delay_seconds) > 1e-9 * max(1.0, float(np.max(delay_seconds)))):
+    tolerance = WHOLE_STEPS_TOLERANCE * max(1.0, float(np.max(delay_seconds)))
+    if np.any(np.abs(delay_steps * settings.step - delay_seconds) > tolerance):
         raise InputError(f"control delays must be whole multiples of the step {settings.step:g} s")
     if settings.control == "continuous" and (np.any(noise > 0) or np.any(torque_noise > 0) or np.any(delay_steps > 0)):
         raise InputError("noise and delay need zero_order_hold control (continuous control has no sampling)")
@@ -340,6 +365,35 @@ def make_problem(
         delay_steps=delay_steps.astype(np.int64),
         run_indices=indices,
         settings=settings,
+    )
+
+
+def choice_problem(
+    choice: ControllerChoice,
+    *,
+    design: AcrobotParams,
+    initial_states: ArrayLike,
+    settings: IntegrationSettings,
+    plant_parameters: ArrayLike | None = None,
+    **options,
+) -> BatchProblem:
+    """:func:`make_problem` for a controller choice designed on ``design``.
+
+    The plant is ``design`` itself unless ``plant_parameters`` (rows) are given; a torque limit
+    of the choice is every run's limit (then ``torque_limits`` may not be given too). Other
+    keywords go to :func:`make_problem`.
+    """
+    if choice.torque_limit is not None:
+        if "torque_limits" in options:
+            raise InputError("give the torque limit either in the controller choice or per run, not both")
+        options["torque_limits"] = choice.torque_limit
+    return make_problem(
+        family=choice.family,
+        initial_states=initial_states,
+        plant_parameters=plant_parameter_row(design) if plant_parameters is None else plant_parameters,
+        controller_parameters=controller_parameter_row(choice, design),
+        settings=settings,
+        **options,
     )
 
 
@@ -377,7 +431,6 @@ class BatchResult:
     run_indices: NDArray[np.int64]
     family: str
     settings: IntegrationSettings
-    extras: dict = field(default_factory=dict, compare=False)
 
     @property
     def size(self) -> int:
@@ -427,10 +480,6 @@ class BatchResult:
             "run_indices": self.run_indices,
         }
 
-    def take(self, selection: ArrayLike) -> "BatchResult":
-        """The runs selected by an index array or a boolean mask."""
-        return replace(self, **{name: values[selection] for name, values in self.arrays().items()})
-
     @classmethod
     def concatenate(cls, parts: list["BatchResult"]) -> "BatchResult":
         """Join results of consecutive chunks of one problem (order kept)."""
@@ -451,7 +500,7 @@ def noise_keys(seed: int, run_indices: NDArray[np.int64]) -> NDArray[np.uint64]:
 
 def _kernel_array(values: ArrayLike, dtype) -> NDArray:
     """A fresh, writable, C-ordered copy: numba compiles (and caches) one machine-code version per
-    array type, and read-only or strided views would each be a new type (a new 20-s compile)."""
+    array type, and read-only or strided views would each be a new type (a new compilation)."""
     return np.array(values, dtype=dtype, order="C", copy=True)
 
 
@@ -465,8 +514,8 @@ def available_cores() -> int:
         return os.cpu_count() or 1
 
 
-#: Runs per thread-pool task: small enough to balance early stops, large enough that the ~50 µs
-#: of a task is nothing next to its thousands of RK4 steps.
+#: Runs per thread-pool task: small enough to balance early stops, large enough that handing out
+#: a task costs nothing next to its thousands of RK4 steps.
 TASK_RUNS = 32
 _POOL = None
 _POOL_LOCK = threading.Lock()

@@ -1,4 +1,5 @@
-"""Pieces every batch study shares: progress, grid and range checks, atomic output files.
+"""Pieces every batch study shares: the step and horizon, the controllers, progress, the runner of
+a study, grid and range checks, output files.
 
 A study's progress is either ``True`` / ``False`` (tqdm bars on stderr, for the CLI) or a
 callable taking one line (the report's progress sink, which gets one line per batch instead).
@@ -7,17 +8,49 @@ callable taking one line (the report's progress sink, which gets one line per ba
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Union
 
 import numpy as np
 
+from qtoolkit.control.registry import ControllerChoice
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.files import atomic_output_path, write_atomically
 from qtoolkit.core.files import write_figure as save_figure
+from qtoolkit.core.jsonable import json_ready
+from qtoolkit.paper.section4 import SIMULATION_DURATION
+from qtoolkit.studies.batch.distributed import Runner
+from qtoolkit.studies.batch.simulator import IntegrationSettings
+
+__all__ = [
+    "DEFAULT_DURATION", "DEFAULT_STEP", "STUDIED_CONTROLLERS", "Progress", "announce", "bars_enabled",
+    "check_grid_size", "check_range", "default_settings", "study_runner", "write_figure", "write_json",
+    "write_npz", "write_outputs"
+]
+
+#: The RK4 step [s] of every study, justified by
+#: :func:`qtoolkit.studies.batch.doa.step_halving_study`, which the report runs: halving it
+#: changes fewer than 1 % of the quotient law's verdicts in either treatment (at twice the step,
+#: some runs diverge). Spong's 30-s
+#: verdicts change under *any* perturbation (chaos; see
+#: :class:`~qtoolkit.studies.batch.doa.StepHalving`), so no step can make them reproducible run by run.
+DEFAULT_STEP = 2e-3
+#: Horizon of every study [s]: the paper's Figs. 2 and 3.
+DEFAULT_DURATION = SIMULATION_DURATION
+#: The controllers every study compares: the quotient law with the paper's gains in both angle
+#: treatments, and the re-implemented Spong controller.
+STUDIED_CONTROLLERS: tuple[ControllerChoice, ...] = (
+    ControllerChoice.quotient("unwrapped"), ControllerChoice.quotient("wrapped"), ControllerChoice.spong(),
+)
 
 Progress = Union[bool, Callable[[str], None], None]
+
+
+def default_settings(*, step: float = DEFAULT_STEP, duration: float = DEFAULT_DURATION, **options) -> IntegrationSettings:
+    """The studies' settings: continuous control, the metrics' ball and hold, early stops."""
+    return IntegrationSettings(step=step, duration=duration, control="continuous", **options)
 
 
 def bars_enabled(progress: Progress) -> bool:
@@ -29,6 +62,16 @@ def announce(progress: Progress, line: str) -> None:
     """Send one line to a callable progress sink (bars need no lines)."""
     if callable(progress):
         progress(line)
+
+
+@contextmanager
+def study_runner(runner: Runner | None, progress: Progress) -> Iterator[Runner]:
+    """The study's runner: ``runner`` itself (left open), or a local one closed at the end."""
+    if runner is not None:
+        yield runner
+        return
+    with Runner(progress=bars_enabled(progress)) as own:
+        yield own
 
 
 def check_grid_size(name: str, value: int) -> int:
@@ -62,9 +105,9 @@ def write_figure(path: Path, figure) -> None:
 
 
 def write_json(path: Path, data) -> None:
-    """JSON (indented, UTF-8) atomically; creates the folder."""
+    """JSON (indented, UTF-8, non-finite numbers as null) atomically; creates the folder."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    write_atomically(path, json.dumps(data, indent=2) + "\n")
+    write_atomically(path, json.dumps(json_ready(data), indent=2, allow_nan=False) + "\n")
 
 
 def write_outputs(out_dir: Path, *, arrays: dict[str, np.ndarray], figures: dict[str, object], stem: str,
@@ -85,29 +128,3 @@ def write_outputs(out_dir: Path, *, arrays: dict[str, np.ndarray], figures: dict
         write_figure(target, figure)
         written.append(target)
     return written
-
-
-def format_table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> str:
-    """A plain-text table with aligned columns."""
-    table = [tuple(str(cell) for cell in header), *[tuple(str(cell) for cell in row) for row in rows]]
-    widths = [max(len(row[column]) for row in table) for column in range(len(header))]
-    lines = ["  ".join(cell.ljust(width) for cell, width in zip(row, widths)).rstrip() for row in table]
-    lines.insert(1, "  ".join("-" * width for width in widths))
-    return "\n".join(lines)
-
-
-def json_ready(value):
-    """Replace non-finite floats by None (JSON has no NaN or infinity), recursively."""
-    if isinstance(value, dict):
-        return {key: json_ready(item) for key, item in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [json_ready(item) for item in value]
-    if isinstance(value, (np.floating, float)):
-        return float(value) if np.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    if isinstance(value, np.ndarray):
-        return json_ready(value.tolist())
-    return value

@@ -10,11 +10,11 @@ with the set of largest domain of attraction among sampled feasible sets, compar
 paper's gains on the (x1, x2) map at rest.
 
 Linearised eigenvalues: the Jacobian of F(x) = f(x) + g(x) u(x) at x = 0 by complex-step
-differentiation (J e_j = Im F(i h e_j)/h with h = 1e-30: no subtraction, exact to rounding) of the
-symbolic law (:func:`qtoolkit.method.backward.raw_law`, which numpy evaluates on complex numbers) and
-plant (:func:`qtoolkit.model.derivation.derive_physical`), vectorised over the gain sets. Four
-eigenvalues near −1 form a nearly defective cluster, so they are known only to ~√ε; stability
-needs only their sign, which is far from in doubt for the sets kept.
+differentiation (J e_j = Im F(i h e_j)/h with h = :data:`COMPLEX_STEP`: no subtraction, exact to
+rounding) of the symbolic law (:func:`qtoolkit.method.backward.raw_law`, which numpy evaluates on
+complex numbers) and plant (:func:`qtoolkit.model.derivation.derive_physical`), vectorised over
+the gain sets. Four eigenvalues near −1 form a nearly defective cluster, so they are known only
+to ~√ε; stability needs only their sign, which is far from in doubt for the sets kept.
 
 The saturation study (:func:`run_saturation_study`) runs the paper's three initial states
 (:data:`qtoolkit.paper.section4.INITIAL_STATES_AS_PRINTED`) against a list of torque limits for
@@ -24,54 +24,71 @@ clips whatever the controller asks (Spong's own ±20 N·m bound stays part of it
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
+from qtoolkit.control.registry import ControllerChoice
+from qtoolkit.core.conventions import PAPER_HANGING
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.params import AcrobotParams
+from qtoolkit.paper.section4 import GAINS_AS_PRINTED, INITIAL_STATES_AS_PRINTED
 from qtoolkit.studies.batch.distributed import Runner
-from qtoolkit.studies.batch.doa import (
-    PAPER_GAINS,
-    ControllerChoice,
-    StateSlice,
-    default_settings,
-    doa_map,
-)
+from qtoolkit.studies.batch.doa import StateSlice, doa_map
 from qtoolkit.studies.batch.simulator import (
     IntegrationSettings,
+    choice_problem,
     make_problem,
     plant_parameter_row,
     quotient_controller_parameters,
 )
-from qtoolkit.core.verdicts import ClaimCheck
-from qtoolkit.studies.batch.study import Progress, announce, bars_enabled, check_grid_size, check_range
-from qtoolkit.core.conventions import PAPER_HANGING
-from qtoolkit.core.errors import InputError
-from qtoolkit.core.params import AcrobotParams
+from qtoolkit.studies.batch.study import (
+    STUDIED_CONTROLLERS,
+    Progress,
+    announce,
+    check_grid_size,
+    check_range,
+    default_settings,
+    study_runner,
+)
+
+__all__ = [
+    "COMPLEX_STEP", "DEFAULT_DOA_CANDIDATES", "DEFAULT_DOA_GRID", "DEFAULT_DOA_SCREEN_GRID",
+    "DEFAULT_GAIN_RANGES", "DEFAULT_TORQUE_LIMITS", "SCREENING_SEED_OFFSET", "ChosenGains", "GainSearch",
+    "SaturationStudy", "TuneStudy", "pareto_front", "run_gain_search", "run_saturation_study", "sample_gains",
+    "upright_eigenvalues", "upright_jacobian"
+]
 
 #: Default sampling ranges of k1…k4 (log-uniform), around the paper's (10, 1, 1, 1).
 DEFAULT_GAIN_RANGES: tuple[tuple[float, float], ...] = ((0.5, 50.0), (0.1, 10.0), (0.1, 10.0), (0.1, 10.0))
-OBJECTIVES = ("peak_torque", "peak_velocity", "time_to_upright")
-OBJECTIVE_LABELS = {"peak_torque": "peak |u| [N·m]", "peak_velocity": "peak max(|x3|, |x4|) [rad/s]",
-                    "time_to_upright": "time to upright [s]"}
+#: Default sizes of the domain-of-attraction comparison of the search: the grid of the chosen
+#: sets' maps, how many other feasible sets are screened for a wide one, and the screening grid.
+DEFAULT_DOA_GRID = 30
+DEFAULT_DOA_CANDIDATES = 16
+DEFAULT_DOA_SCREEN_GRID = 12
 #: Torque limits of the saturation study [N·m] (inf: none).
 DEFAULT_TORQUE_LIMITS = (5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5, np.inf)
+#: Imaginary step h [rad, rad/s] of the complex-step Jacobian: there is no subtraction, so h can
+#: be far below any rounding of x and the O(h²) truncation vanishes.
 COMPLEX_STEP = 1e-30
+#: The order in which feasible sets are screened for a wide domain of attraction is drawn from
+#: ``default_rng(seed + SCREENING_SEED_OFFSET)``: a stream other than the gain samples'
+#: ``default_rng(seed)``, so that the screening order is independent of the samples.
+SCREENING_SEED_OFFSET = 1
 
 
 @lru_cache(maxsize=None)
 def _complex_fields():
-    import sympy as sp
-
     from qtoolkit.core import notation
-
-    from qtoolkit.model import derivation
     from qtoolkit.method.backward import raw_law
+    from qtoolkit.model import derivation
+    from qtoolkit.model.codegen import compile_plain
 
     symbolic = derivation.derive_physical()
-    plant = sp.lambdify((*notation.STATE, notation.u, *derivation.PHYSICAL_PARAMETERS),
-                        list(symbolic.f + symbolic.g * notation.u), modules="numpy", cse=True)
+    plant = compile_plain((*notation.STATE, notation.u, *derivation.PHYSICAL_PARAMETERS),
+                          list(symbolic.f + symbolic.g * notation.u), backend="numpy", cse=True)
     return raw_law("unwrapped"), plant
 
 
@@ -81,8 +98,8 @@ def upright_jacobian(
     """∂F/∂x at the upright for gain sets (m, 4), shape (m, 4, 4), by complex-step differentiation.
 
     The law is designed on ``params``; the plant is ``plant`` (default the same model). The exact
-    route of :func:`qtoolkit.checks.eigenvalues.analytic_jacobian` (rational arithmetic) costs ~0.5 s per gain
-    set on this machine; this one ~1 ms, and a test checks that both give the same matrix.
+    route of :func:`qtoolkit.checks.eigenvalues.analytic_jacobian` (rational arithmetic) is orders
+    of magnitude slower per gain set; a test checks that both give the same matrix.
     """
     from qtoolkit.model import derivation
 
@@ -124,7 +141,7 @@ def sample_gains(count: int, *, seed: int, ranges=DEFAULT_GAIN_RANGES) -> NDArra
     low = np.log([pair[0] for pair in bounds])
     high = np.log([pair[1] for pair in bounds])
     draws = np.exp(rng.uniform(low, high, size=(count - 1, 4)))
-    return np.vstack([np.asarray(PAPER_GAINS)[None, :], draws])
+    return np.vstack([np.asarray(GAINS_AS_PRINTED)[None, :], draws])
 
 
 def pareto_front(objectives: NDArray[np.float64]) -> NDArray[np.bool_]:
@@ -189,95 +206,6 @@ class GainSearch:
     def feasible(self) -> NDArray[np.bool_]:
         return self.stable & self.swung_up
 
-    def objectives(self) -> NDArray[np.float64]:
-        return np.column_stack([self.peak_torque, self.peak_velocity, self.time_to_upright])
-
-    def pareto_rows(self) -> list[tuple[str, ...]]:
-        """The front, sorted by peak torque: gains and the three objectives."""
-        indices = np.flatnonzero(self.pareto)
-        indices = indices[np.argsort(self.peak_torque[indices])]
-        return [
-            (", ".join(f"{k:.3g}" for k in self.gains[i]), f"{self.peak_torque[i]:.4g}", f"{self.peak_velocity[i]:.4g}",
-             f"{self.time_to_upright[i]:.3f}", "paper" if i == 0 else "")
-            for i in indices
-        ]
-
-    PARETO_HEADER = ("k1, k2, k3, k4", "peak |u| [N·m]", "peak velocity [rad/s]", "time to upright [s]", "")
-
-    def chosen_rows(self) -> list[tuple[str, ...]]:
-        return [
-            (c.name, ", ".join(f"{k:.3g}" for k in c.gains), f"{c.peak_torque:.4g}", f"{c.peak_velocity:.4g}",
-             f"{c.time_to_upright:.3f}", f"{c.doa_fraction:.4f}", c.reason)
-            for c in self.chosen
-        ]
-
-    CHOSEN_HEADER = ("set", "k1, k2, k3, k4", "peak |u| [N·m]", "peak velocity [rad/s]", "time to upright [s]",
-                     "DoA fraction", "why")
-
-    def summary_rows(self) -> list[tuple[str, str]]:
-        return [
-            ("gain sets sampled", f"{len(self.gains)} (seed {self.seed}; k_i log-uniform over "
-                                  + ", ".join(f"[{a:g}, {b:g}]" for a, b in self.ranges) + ")"),
-            ("linearised-stable", f"{int(self.stable.sum())}"),
-            ("stable and swing up from (π, 0, 0, 0)", f"{int(self.feasible.sum())}"),
-            ("on the Pareto front", f"{int(self.pareto.sum())}"),
-            ("treatment", self.angles),
-            ("criterion", self.criterion),
-        ]
-
-    def figure(self):
-        """Peak torque vs peak velocity, coloured by time to upright; the front and the chosen sets marked."""
-        from matplotlib.figure import Figure
-
-        figure = Figure(figsize=(6.6, 4.8))
-        axes = figure.subplots()
-        feasible = self.feasible
-        if not feasible.any():
-            axes.text(0.5, 0.5, f"none of the {len(self.gains)} gain sets swings up from (π, 0, 0, 0)",
-                      ha="center", va="center", transform=axes.transAxes)
-            axes.set_xlabel(OBJECTIVE_LABELS["peak_torque"])
-            axes.set_ylabel(OBJECTIVE_LABELS["peak_velocity"])
-            return figure
-        scatter = axes.scatter(self.peak_torque[feasible], self.peak_velocity[feasible], c=self.time_to_upright[feasible],
-                               s=14, cmap="viridis", label="stable, swings up")
-        axes.scatter(self.peak_torque[self.pareto], self.peak_velocity[self.pareto], s=46, facecolors="none",
-                     edgecolors="#c62828", linewidths=1.0, label="Pareto front (3 objectives)")
-        for chosen in self.chosen:
-            axes.plot(chosen.peak_torque, chosen.peak_velocity, marker="*" if chosen.name == "paper" else "D",
-                      color="black", markersize=9 if chosen.name == "paper" else 5)
-            axes.annotate(chosen.name, (chosen.peak_torque, chosen.peak_velocity), textcoords="offset points",
-                          xytext=(5, 4), fontsize=7)
-        axes.set_xscale("log")
-        axes.set_yscale("log")
-        axes.set_xlabel(OBJECTIVE_LABELS["peak_torque"])
-        axes.set_ylabel(OBJECTIVE_LABELS["peak_velocity"])
-        axes.set_title(f"gain search from (π, 0, 0, 0), {self.angles} treatment", fontsize=9)
-        colourbar = figure.colorbar(scatter, ax=axes)
-        colourbar.set_label(OBJECTIVE_LABELS["time_to_upright"])
-        axes.legend(fontsize=7, loc="upper left")
-        axes.grid(True, which="both", linewidth=0.3)
-        figure.tight_layout()
-        return figure
-
-    def doa_figure(self):
-        """Domain-of-attraction fraction of each chosen set."""
-        from matplotlib.figure import Figure
-
-        figure = Figure(figsize=(6.0, 3.2))
-        axes = figure.subplots()
-        names = [c.name for c in self.chosen]
-        values = [100 * c.doa_fraction for c in self.chosen]
-        colours = ["#616161" if name == "paper" else "#1f4e9c" for name in names]
-        axes.bar(names, values, color=colours)
-        for index, value in enumerate(values):
-            axes.text(index, value, f"{value:.1f}", ha="center", va="bottom", fontsize=7)
-        axes.set_ylabel(f"swings up [% of (x1, x2) box, {self.doa_grid}²]")
-        axes.set_ylim(0, 105)
-        axes.tick_params(axis="x", labelsize=7, rotation=15)
-        axes.set_title(f"domain of attraction at rest, {self.angles} treatment", fontsize=9)
-        figure.tight_layout()
-        return figure
-
     def arrays(self) -> dict[str, NDArray]:
         return {
             "gains": self.gains, "eigenvalues": self.eigenvalues, "stable": self.stable, "swung_up": self.swung_up,
@@ -336,9 +264,9 @@ def run_gain_search(
     ranges=DEFAULT_GAIN_RANGES,
     params: AcrobotParams | None = None,
     settings: IntegrationSettings | None = None,
-    doa_grid: int = 30,
-    doa_candidates: int = 16,
-    doa_screen_grid: int = 12,
+    doa_grid: int = DEFAULT_DOA_GRID,
+    doa_candidates: int = DEFAULT_DOA_CANDIDATES,
+    doa_screen_grid: int = DEFAULT_DOA_SCREEN_GRID,
     runner: Runner | None = None,
     progress: Progress = False,
 ) -> GainSearch:
@@ -354,9 +282,7 @@ def run_gain_search(
     check_grid_size("DoA screening grid", doa_screen_grid)
     check_grid_size("DoA candidates", doa_candidates)
     gains = sample_gains(samples, seed=seed, ranges=ranges)
-    own_runner = runner is None
-    runner = runner or Runner(progress=bars_enabled(progress))
-    try:
+    with study_runner(runner, progress) as batch_runner:
         announce(progress, f"gain search: eigenvalues of {len(gains)} gain sets")
         eigenvalues = upright_eigenvalues(params, gains)
         stable = np.all(eigenvalues.real < 0, axis=1)
@@ -368,11 +294,13 @@ def run_gain_search(
         indices = np.flatnonzero(stable)
         if len(indices):
             announce(progress, f"gain search: {len(indices)} stable sets from the hanging state")
+            # One problem for every stable set: the gains are its batch dimension.
             problem = make_problem(
-                family=f"quotient_{angles}", initial_states=PAPER_HANGING, plant_parameters=plant_parameter_row(params),
+                family=ControllerChoice.quotient(angles).family, initial_states=PAPER_HANGING,
+                plant_parameters=plant_parameter_row(params),
                 controller_parameters=quotient_controller_parameters(params, gains[indices]), settings=settings,
             )
-            result = runner.run(problem, description="gain sets")
+            result = batch_runner.run(problem, description="gain sets")
             swung_up[indices] = result.converged
             converged = result.converged
             peak_torque[indices] = np.where(converged, result.peak_torque, np.nan)
@@ -386,12 +314,13 @@ def run_gain_search(
         picks = _choose(pareto, objectives)
         # DoA screening: other feasible sets (seeded order) on a coarse map; the widest joins the picks.
         picked = {index for _, index, _ in picks}
-        others = [int(i) for i in np.random.default_rng(seed + 1).permutation(np.flatnonzero(feasible)) if i not in picked]
+        order = np.random.default_rng(seed + SCREENING_SEED_OFFSET).permutation(np.flatnonzero(feasible))
+        others = [int(i) for i in order if i not in picked]
         screened = {}
         for index in others[:doa_candidates]:
             controller = ControllerChoice.quotient(angles, gains[index])
             screened[index] = doa_map(controller=controller, state_slice=StateSlice.angles(doa_screen_grid),
-                                      params=params, settings=settings, runner=runner, find_equilibria=False,
+                                      params=params, settings=settings, runner=batch_runner, find_equilibria=False,
                                       description=f"DoA screen {index}").fraction
         if screened:
             widest = max(screened, key=lambda index: (screened[index], -index))
@@ -402,16 +331,13 @@ def run_gain_search(
             announce(progress, f"gain search: DoA of the {name!r} set on a {doa_grid}×{doa_grid} map")
             controller = ControllerChoice.quotient(angles, gains[index])
             fraction = doa_map(controller=controller, state_slice=StateSlice.angles(doa_grid), params=params,
-                               settings=settings, runner=runner, find_equilibria=False,
+                               settings=settings, runner=batch_runner, find_equilibria=False,
                                description=f"DoA {name}").fraction
             chosen.append(ChosenGains(
                 name=name, gains=tuple(float(k) for k in gains[index]), reason=reason,
                 peak_torque=float(peak_torque[index]), peak_velocity=float(peak_velocity[index]),
                 time_to_upright=float(time_to_upright[index]), doa_fraction=fraction,
             ))
-    finally:
-        if own_runner:
-            runner.close()
     return GainSearch(
         angles=angles, gains=gains, eigenvalues=eigenvalues, stable=stable, swung_up=swung_up,
         peak_torque=peak_torque, peak_velocity=peak_velocity, time_to_upright=time_to_upright, pareto=pareto,
@@ -446,65 +372,6 @@ class SaturationStudy:
                     out[c, s] = self.limits[order][last_failure[-1] + 1] if len(last_failure) else self.limits[order][0]
         return out
 
-    def rows(self) -> list[tuple[str, ...]]:
-        """One row per (controller, initial state): ✓/✗ per limit, then the smallest sufficient limit."""
-        smallest = self.smallest_limit()
-        rows = []
-        for c, controller in enumerate(self.controllers):
-            for s, (name, _) in enumerate(self.initial_states):
-                marks = ["yes" if value else "no" for value in self.success[c, s]]
-                limit = smallest[c, s]
-                rows.append((controller.label, name, *marks, "none" if np.isnan(limit) else _limit_text(limit)))
-        return rows
-
-    def header(self) -> tuple[str, ...]:
-        return ("controller", "initial state", *(_limit_text(limit) for limit in self.limits), "smallest sufficient")
-
-    COMPACT_HEADER = ("controller", "initial state", "torque limits [N·m] that swing up", "smallest sufficient")
-
-    def compact_rows(self) -> list[tuple[str, ...]]:
-        """One row per (controller, state) with the limits that succeed listed (for narrow pages)."""
-        smallest = self.smallest_limit()
-        order = np.argsort(self.limits)
-        rows = []
-        for c, controller in enumerate(self.controllers):
-            for s, (name, _) in enumerate(self.initial_states):
-                good = [_limit_text(limit) for limit, ok in zip(self.limits[order], self.success[c, s, order]) if ok]
-                limit = smallest[c, s]
-                rows.append((controller.label, name, ", ".join(good) if good else "none",
-                             "none" if np.isnan(limit) else _limit_text(limit)))
-        return rows
-
-    def summary_rows(self) -> list[tuple[str, ...]]:
-        return self.rows()
-
-    def figure(self):
-        """Success (filled) or failure (open) per limit, one line per controller and initial state."""
-        from matplotlib.figure import Figure
-
-        figure = Figure(figsize=(7.0, 3.8))
-        axes = figure.subplots()
-        bounded = self.limits[np.isfinite(self.limits)]
-        finite = np.where(np.isfinite(self.limits), self.limits, bounded.max() * 4 if len(bounded) else 1.0)
-        labels = []
-        row = 0
-        for c, controller in enumerate(self.controllers):
-            for s, (name, _) in enumerate(self.initial_states):
-                ok = self.success[c, s]
-                axes.scatter(finite[ok], np.full(ok.sum(), row), marker="o", color="#2e7d32", s=22)
-                axes.scatter(finite[~ok], np.full((~ok).sum(), row), marker="o", facecolors="none",
-                             edgecolors="#c62828", s=22)
-                labels.append(f"{controller.label.split(' (')[0]} {controller.angles or ''} — {name}")
-                row += 1
-        axes.set_yticks(range(row))
-        axes.set_yticklabels(labels, fontsize=6)
-        axes.set_xscale("log")
-        axes.set_xlabel("torque limit [N·m] (rightmost column: no limit)")
-        axes.set_title("swing-up under a torque limit (filled: succeeds, open: fails)", fontsize=9)
-        axes.grid(True, axis="x", which="both", linewidth=0.3)
-        figure.tight_layout()
-        return figure
-
     def arrays(self) -> dict[str, NDArray]:
         return {"limits": self.limits, "success": self.success, "time_to_upright": self.time_to_upright,
                 "initial_states": np.array([state for _, state in self.initial_states])}
@@ -515,7 +382,7 @@ class SaturationStudy:
             "limits": [None if not np.isfinite(v) else float(v) for v in self.limits],
             "criterion": self.criterion,
             "rows": [
-                {"controller": controller.label, "initial_state": name,
+                {"controller": controller.long_label, "initial_state": name,
                  "success": self.success[c, s].tolist(),
                  "smallest_sufficient_limit": None if np.isnan(smallest[c, s]) else
                  (None if not np.isfinite(smallest[c, s]) else float(smallest[c, s]))}
@@ -524,153 +391,50 @@ class SaturationStudy:
         }
 
 
-def _limit_text(limit: float) -> str:
-    return "none" if not np.isfinite(limit) else f"{limit:g}"
-
-
 def run_saturation_study(
     *,
     limits=DEFAULT_TORQUE_LIMITS,
-    controllers: tuple[ControllerChoice, ...] | None = None,
+    controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS,
     params: AcrobotParams | None = None,
     settings: IntegrationSettings | None = None,
     runner: Runner | None = None,
     progress: Progress = False,
 ) -> SaturationStudy:
     """The paper's three initial states × ``limits`` for each controller (one batch per controller)."""
-    from qtoolkit.paper.section4 import INITIAL_STATES_AS_PRINTED
-
     params = params or AcrobotParams.table1()
     settings = settings or default_settings()
     limits = np.asarray(limits, dtype=float).reshape(-1)
     if len(limits) == 0 or np.any(np.isnan(limits)) or np.any(limits <= 0):
         raise InputError("torque limits must be a non-empty list of positive numbers (inf for none)")
-    controllers = controllers or (ControllerChoice.quotient("unwrapped"), ControllerChoice.quotient("wrapped"),
-                                  ControllerChoice.spong())
     states = tuple((name, tuple(state)) for name, state in INITIAL_STATES_AS_PRINTED.items())
-    own_runner = runner is None
-    runner = runner or Runner(progress=bars_enabled(progress))
     success = np.zeros((len(controllers), len(states), len(limits)), bool)
     time_to_upright = np.full(success.shape, np.nan)
-    try:
-        initial = np.repeat(np.array([state for _, state in states]), len(limits), axis=0)
-        per_run_limits = np.tile(limits, len(states))
+    initial = np.repeat(np.array([state for _, state in states]), len(limits), axis=0)
+    per_run_limits = np.tile(limits, len(states))
+    with study_runner(runner, progress) as batch_runner:
         for c, controller in enumerate(controllers):
-            announce(progress, f"saturation: {controller.label}, {len(initial)} runs")
-            problem = make_problem(
-                family=controller.family, initial_states=initial, plant_parameters=plant_parameter_row(params),
-                controller_parameters=controller.controller_parameters(params), torque_limits=per_run_limits,
-                settings=settings,
-            )
-            result = runner.run(problem, description=f"saturation {controller.family}")
+            announce(progress, f"saturation: {controller.long_label}, {len(initial)} runs")
+            problem = choice_problem(controller, design=params, initial_states=initial, settings=settings,
+                                     torque_limits=per_run_limits)
+            result = batch_runner.run(problem, description=f"saturation {controller.family}")
             success[c] = result.converged.reshape(len(states), len(limits))
             time_to_upright[c] = result.time_to_upright.reshape(len(states), len(limits))
-    finally:
-        if own_runner:
-            runner.close()
     return SaturationStudy(controllers=tuple(controllers), initial_states=states, limits=limits, success=success,
                            time_to_upright=time_to_upright, criterion=settings.criterion())
 
 
 @dataclass(frozen=True)
 class TuneStudy:
-    """The report's gain-tuning study: the search, the chosen sets, the saturation table, claims."""
+    """The gain-tuning study: the search with its chosen sets, and the saturation study."""
 
     search: GainSearch
     saturation: SaturationStudy
-    claims: tuple[ClaimCheck, ...] = field(default=())
 
-    def summary_rows(self) -> list[tuple[str, ...]]:
-        return self.search.summary_rows()
-
-    def figures(self) -> dict[str, object]:
-        return {"pareto": self.search.figure(), "doa_of_chosen_gains": self.search.doa_figure(),
-                "saturation": self.saturation.figure()}
+    def arrays(self) -> dict[str, NDArray]:
+        """npz content: the search's and the saturation study's arrays, prefixed by their part."""
+        return {**{f"search_{key}": value for key, value in self.search.arrays().items()},
+                **{f"saturation_{key}": value for key, value in self.saturation.arrays().items()}}
 
     def as_dict(self) -> dict:
-        return {"search": self.search.as_dict(), "saturation": self.saturation.as_dict(),
-                "claims": [claim.as_dict() for claim in self.claims]}
-
-
-def _gains_text(gains) -> str:
-    return "(" + ", ".join(f"{k:.3g}" for k in gains) + ")"
-
-
-def tune_claims(search: GainSearch, saturation: SaturationStudy) -> tuple[ClaimCheck, ...]:
-    """Verdicts on Sec. V's gain claim, Sec. IV's observations 2 and 3, and the saturation finding."""
-    from scipy.stats import spearmanr
-
-    claims = []
-    paper = next(c for c in search.chosen if c.name == "paper")
-    others = [c for c in search.chosen if c.name != "paper"]
-    if others:
-        widest = max(others, key=lambda c: c.doa_fraction)
-        larger = widest.doa_fraction > paper.doa_fraction
-        claims.append(ClaimCheck(
-            id="doa_enlarged_by_gains",
-            statement="the domain of attraction can be enlarged by appropriate choice of these gains (Sec. V); "
-                      "toolkit reading: some gain set swings up from more of the (x1, x2) box at rest than "
-                      "k = (10, 1, 1, 1)",
-            verdict="holds" if larger else "fails",
-            reason=f"{search.angles} treatment, {search.doa_grid}² map: k = (10, 1, 1, 1) swings up "
-                   f"{100 * paper.doa_fraction:.1f} %; the best of the {len(others)} other chosen sets, "
-                   f"'{widest.name}' k = {_gains_text(widest.gains)}, {100 * widest.doa_fraction:.1f} %"
-                   + ("" if larger else f" — no tested set enlarges it ({int(search.feasible.sum())} feasible of "
-                      f"{len(search.gains)} sampled; a search result, not a proof)"),
-        ))
-    feasible = search.feasible
-    if np.isfinite(paper.peak_velocity) and feasible.sum() >= 3:
-        paper_gains = np.asarray(PAPER_GAINS)
-        smaller = feasible & np.all(search.gains <= paper_gains + 1e-12, axis=1)
-        smaller[0] = False
-        best_any = np.flatnonzero(feasible)[np.nanargmin(search.peak_velocity[feasible])]
-        correlations = [spearmanr(search.gains[feasible, i], search.peak_velocity[feasible]).statistic for i in range(4)]
-        trend = ", ".join(f"k{i + 1} {value:+.2f}" for i, value in enumerate(correlations))
-        parts = [f"k = (10, 1, 1, 1) peaks at {paper.peak_velocity:.3g} rad/s; the lowest peak among "
-                 f"{int(feasible.sum())} feasible sets is {search.peak_velocity[best_any]:.3g} rad/s at k = "
-                 f"{_gains_text(search.gains[best_any])}; rank correlation of the peak velocity with the gains: {trend}"]
-        if smaller.any():
-            best_small = np.flatnonzero(smaller)[np.nanargmin(search.peak_velocity[smaller])]
-            parts.append(f"with every gain ≤ the paper's ({int(smaller.sum())} sets) the lowest peak is "
-                         f"{search.peak_velocity[best_small]:.3g} rad/s")
-            uniformly_smaller_helps = search.peak_velocity[best_small] < paper.peak_velocity
-        else:
-            parts.append("no feasible set has every gain ≤ the paper's")
-            uniformly_smaller_helps = False
-        lower_with_some_smaller = (search.peak_velocity[best_any] < paper.peak_velocity
-                                   and np.any(search.gains[best_any] < paper_gains))
-        verdict = "holds" if uniformly_smaller_helps else ("holds with qualification" if lower_with_some_smaller
-                                                           else "fails")
-        claims.append(ClaimCheck(
-            id="smaller_gains_lower_velocities",
-            statement="the angular velocities x3, x4 reach very large values, which calls for smaller controller "
-                      "gains (Sec. IV, observation 2)",
-            verdict=verdict, reason="; ".join(parts),
-        ))
-    smallest = saturation.smallest_limit()
-    parts = []
-    for c, controller in enumerate(saturation.controllers):
-        values = [("none" if np.isnan(v) else _limit_text(v)) for v in smallest[c]]
-        parts.append(f"{controller.label}: " + ", ".join(f"{name} → {value}" for (name, _), value
-                                                         in zip(saturation.initial_states, values)))
-    claims.append(ClaimCheck(
-        id="saturation_large_torques",
-        statement="sharp changes in angular velocities require large torques (Sec. IV, observation 3); input "
-                  "saturation is left for future work (Sec. V)",
-        verdict="holds with qualification",
-        reason=(f"unsaturated, k = (10, 1, 1, 1) peaks at {paper.peak_torque:.3g} N·m from hanging, yet clipped "
-                "the swing-up still succeeds; smallest torque limit from which every larger limit succeeds: "
-                if np.isfinite(paper.peak_torque) else "smallest sufficient torque limits: ") + "; ".join(parts),
-    ))
-    return tuple(claims)
-
-
-def run_tune_for_report(*, quick: bool, seed: int, progress: Progress) -> tuple[TuneStudy, dict[str, object]]:
-    """Gain search (quick: 24 samples, 8² maps; full: 300 samples, every feasible set screened on 10², 30² maps)
-    and the saturation study."""
-    search = run_gain_search(samples=24 if quick else 300, seed=seed, doa_grid=8 if quick else 30,
-                             doa_candidates=4 if quick else 300, doa_screen_grid=6 if quick else 10, progress=progress)
-    limits = (20.0, 1e3, np.inf) if quick else DEFAULT_TORQUE_LIMITS
-    saturation = run_saturation_study(limits=limits, progress=progress)
-    study = TuneStudy(search=search, saturation=saturation, claims=tune_claims(search, saturation))
-    return study, study.figures()
+        """JSON-ready (the claims are judged separately: :func:`qtoolkit.studies.batch.claims.tune_claims`)."""
+        return {"search": self.search.as_dict(), "saturation": self.saturation.as_dict()}

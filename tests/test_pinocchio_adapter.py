@@ -1,4 +1,5 @@
-"""The Pinocchio bridge: every loading path, every Pinocchio convention it relies on, identification."""
+"""The Pinocchio adapter and the acrobot built on it: every loading path, every Pinocchio
+convention the adapter handles, identification."""
 
 from __future__ import annotations
 
@@ -12,13 +13,19 @@ import pinocchio
 import pytest
 
 from qtoolkit.core.conventions import DRAKE_THETA_MAP
-from qtoolkit.robots.drake_adapter import drake_acrobot_urdf_path
 from qtoolkit.core.errors import InputError
-from qtoolkit.model.dynamics import AcrobotModel
+from qtoolkit.core.numerics import central_difference_jacobian
 from qtoolkit.core.params import AcrobotParams
-from qtoolkit.robots.pinocchio_adapter import (
+from qtoolkit.core.sampling import sample_paper_states
+from qtoolkit.model.dynamics import AcrobotModel
+from qtoolkit.robots.drake_adapter import (
+    drake_acrobot_urdf_path,
+    load_multibody_acrobot,
+)
+from qtoolkit.robots.pinocchio_acrobot import PinocchioAcrobot
+from qtoolkit.robots.pinocchio_adapter import symmetrised_from_upper
+from qtoolkit.robots.registry import (
     ROBOTS,
-    PinocchioAcrobot,
     example_robot_data_urdf_path,
     robot_names,
     robot_urdf_path,
@@ -27,16 +34,53 @@ from qtoolkit.robots.urdf_io import read_urdf, with_world_link
 
 DATA = Path(__file__).parent / "data"
 VALID_FIXTURES = ("flipped_elbow", "offset_frames", "tilted_plane")
+#: Step [rad, rad/s] of the central differences that check analytic Jacobians.
+FINITE_DIFFERENCE_STEP = 1e-6
 
 
 def random_states(count: int, seed: int) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    return np.concatenate([rng.uniform(-np.pi, np.pi, size=(count, 2)), rng.normal(0, 3, size=(count, 2))], axis=1)
+    """Paper states: angles uniform in [−π, π), rates normal with standard deviation 3 rad/s."""
+    return sample_paper_states(count, seed=seed, rate_scale=3.0, rates="normal")[0]
+
+
+def load_robot(name: str) -> PinocchioAcrobot:
+    return PinocchioAcrobot.from_urdf(robot_urdf_path(name), robot_name=name)
+
+
+def centres_of_mass(robot: PinocchioAcrobot, q) -> np.ndarray:
+    """World positions (2, 3) of the two links' centres of mass at paper angles q (2,)."""
+    angles, _ = robot.angle_map.paper_to_urdf(np.concatenate([q, np.zeros(2)]))
+    pinocchio.forwardKinematics(robot.model, robot.data, robot.configuration_urdf(angles))
+    return np.array([robot.data.oMi[joint].act(np.array(robot.model.inertias[joint].lever)) for joint in (1, 2)])
+
+
+def xdot(robot: PinocchioAcrobot, x, u) -> np.ndarray:
+    """ẋ = f(x) + g(x) u in paper coordinates, URDF damping included."""
+    return robot.f(x) + robot.g(x) * u
+
+
+def xdot_jacobian(robot: PinocchioAcrobot, x, u) -> np.ndarray:
+    """∂ẋ/∂x (4, 4) in paper coordinates from the adapter's ``computeABADerivatives``.
+
+    With the damping torque −B v folded into τ, ∂q̈/∂q is Pinocchio's ddq_dq at that τ and
+    ∂q̈/∂v = ddq_dv − M⁻¹ B.
+    """
+    angles, rates = robot.angle_map.paper_to_urdf(np.asarray(x, dtype=float))
+    sign = np.asarray(robot.angle_map.sign)
+    signs = sign[:, None] * sign[None, :]
+    damping = np.diag(robot.damping)
+    tau = np.array([0.0, sign[1] * u]) - damping @ rates
+    d_dq, d_dv, inverse_mass = robot.adapter.forward_dynamics_derivatives(robot.configuration_urdf(angles), rates, tau)
+    out = np.zeros((4, 4))
+    out[0:2, 2:4] = np.eye(2)
+    out[2:4, 0:2] = d_dq * signs
+    out[2:4, 2:4] = (d_dv - inverse_mass @ damping) * signs
+    return out
 
 
 @pytest.fixture(scope="module")
 def robots() -> dict[str, PinocchioAcrobot]:
-    loaded = {name: PinocchioAcrobot.from_robot(name) for name in ROBOTS}
+    loaded = {name: load_robot(name) for name in ROBOTS}
     loaded.update({name: PinocchioAcrobot.from_urdf(DATA / f"{name}.urdf") for name in VALID_FIXTURES})
     return loaded
 
@@ -63,7 +107,7 @@ def test_table1_is_an_alias_of_bundled():
 
 def test_unknown_robot_is_an_input_error_naming_the_known_ones():
     with pytest.raises(InputError, match="unknown robot 'nope'; known robots: bundled"):
-        PinocchioAcrobot.from_robot("nope")
+        robot_urdf_path("nope")
 
 
 @pytest.mark.parametrize(
@@ -103,7 +147,7 @@ def test_continuous_and_revolute_double_pendulums_have_the_same_dynamics(robots)
     np.testing.assert_allclose(continuous.g(x), revolute.g(x), rtol=1e-12, atol=1e-12)
 
 
-# -- Pinocchio's conventions and pitfalls ---------------------------------------------------------------
+# -- Pinocchio's conventions and pitfalls, and the adapter's handling of them ---------------------------
 
 
 def _pinocchio_state(robot: PinocchioAcrobot, seed: int):
@@ -112,8 +156,14 @@ def _pinocchio_state(robot: PinocchioAcrobot, seed: int):
     return robot.configuration_urdf(angles), rng.normal(0, 3, size=2), angles
 
 
+def test_symmetrised_from_upper_mirrors_the_upper_triangle():
+    matrix = np.array([[1.0, 2.0], [99.0, 3.0]])
+    np.testing.assert_array_equal(symmetrised_from_upper(matrix), [[1.0, 2.0], [2.0, 3.0]])
+    assert matrix[1, 0] == 99.0  # the argument is not modified
+
+
 def test_crba_upper_triangle_is_the_mass_matrix(robots):
-    # C++ crba fills only the upper triangle; pin's Python binding symmetrises. The bridge
+    # C++ crba fills only the upper triangle; pin's Python binding symmetrises. The adapter
     # symmetrises from the upper triangle, which must therefore be the right one.
     robot = robots["drake_acrobot"]
     q, _, angles = _pinocchio_state(robot, seed=2)
@@ -139,12 +189,13 @@ def test_generalized_gravity_is_plus_the_gradient_of_the_potential(robots):
 
 
 def test_drake_gravity_force_is_minus_pinocchios_phi(robots):
-    from qtoolkit.robots.drake_adapter import DrakeMultibodyEvaluator
-
     robot = robots["drake_acrobot"]
     _, _, angles = _pinocchio_state(robot, seed=4)
-    drake = DrakeMultibodyEvaluator(robot.urdf_path)
-    np.testing.assert_allclose(drake.gravity_generalized_force(angles), -robot.gravity_urdf(angles), rtol=1e-13, atol=1e-13)
+    drake = load_multibody_acrobot(robot.urdf_path)
+    drake.set_joint_state(angles, np.zeros(2))
+    drake_gravity_force = drake.plant.CalcGravityGeneralizedForces(drake.context)
+    np.testing.assert_allclose(drake_gravity_force, -robot.gravity_urdf(angles), rtol=1e-13, atol=1e-13)
+    np.testing.assert_allclose(drake.gravity_torque(angles), robot.gravity_urdf(angles), rtol=1e-13, atol=1e-13)
 
 
 def test_rnea_at_zero_acceleration_is_bias_plus_gravity(robots):
@@ -174,7 +225,7 @@ def test_damping_is_parsed_but_not_applied_by_pinocchio(robots):
     )
 
 
-def test_the_bridge_applies_the_damping_itself(robots):
+def test_the_acrobot_applies_the_damping_itself(robots):
     robot = robots["drake_acrobot"]
     x = random_states(20, seed=7)
     difference = robot.f(x, include_damping=True) - robot.f(x, include_damping=False)
@@ -193,19 +244,18 @@ def test_derivative_outputs_alias_data_and_are_overwritten(robots):
     assert not np.allclose(first[0], snapshot)  # the earlier result changed under our feet
 
 
-def test_the_bridges_jacobians_are_copies_and_match_finite_differences(robots):
+def test_the_adapters_derivatives_are_copies_and_match_finite_differences(robots):
     robot = robots["drake_acrobot"]
     x = random_states(2, seed=9)
-    first = robot.xdot_jacobian(x[0], 0.5)
-    kept = first.copy()
-    second = robot.xdot_jacobian(x[1], -0.5)
-    np.testing.assert_array_equal(first, kept)
-    assert not np.allclose(first, second)
-    step = 1e-6
-    numeric = np.stack(
-        [(robot.xdot(x[0] + step * unit, 0.5) - robot.xdot(x[0] - step * unit, 0.5)) / (2 * step) for unit in np.eye(4)],
-        axis=-1,
-    )
+    q, v, _ = _pinocchio_state(robot, seed=8)
+    outputs = robot.adapter.forward_dynamics_derivatives(q, v, np.zeros(2))
+    kept = [array.copy() for array in outputs]
+    robot.adapter.forward_dynamics_derivatives(q + 0.3, 2 * v, np.ones(2))
+    for array, copy in zip(outputs, kept):
+        np.testing.assert_array_equal(array, copy)
+    first = xdot_jacobian(robot, x[0], 0.5)
+    assert not np.allclose(first, xdot_jacobian(robot, x[1], -0.5))
+    numeric = central_difference_jacobian(lambda state: xdot(robot, state, 0.5), x[0], step=FINITE_DIFFERENCE_STEP)
     # Central differences of accelerations of order 10 rad/s²: error ~ 1e-8.
     np.testing.assert_allclose(first, numeric, atol=1e-6)
 
@@ -213,12 +263,8 @@ def test_the_bridges_jacobians_are_copies_and_match_finite_differences(robots):
 def test_jacobian_of_a_flipped_elbow_matches_finite_differences(robots):
     robot = robots["flipped_elbow"]
     x = random_states(1, seed=10)[0]
-    step = 1e-6
-    numeric = np.stack(
-        [(robot.xdot(x + step * unit, 0.2) - robot.xdot(x - step * unit, 0.2)) / (2 * step) for unit in np.eye(4)],
-        axis=-1,
-    )
-    np.testing.assert_allclose(robot.xdot_jacobian(x, 0.2), numeric, atol=1e-6)
+    numeric = central_difference_jacobian(lambda state: xdot(robot, state, 0.2), x, step=FINITE_DIFFERENCE_STEP)
+    np.testing.assert_allclose(xdot_jacobian(robot, x, 0.2), numeric, atol=1e-6)
 
 
 # -- identification ------------------------------------------------------------------------------
@@ -251,7 +297,7 @@ def test_paper_zero_is_upright_with_link2_continuing_link1(robots, name):
     shoulder and link 2's centre straight above the elbow, by forward kinematics through the identified map."""
     robot = robots[name]
     geometry = robot.geometry
-    centres = robot.centres_of_mass(np.zeros(2))
+    centres = centres_of_mass(robot, np.zeros(2))
     pinocchio.forwardKinematics(robot.model, robot.data, robot.configuration_urdf(robot.angle_map.paper_to_urdf(np.zeros(4))[0]))
     elbow = np.array(robot.data.oMi[2].translation)
     checks = [(elbow, geometry.shoulder), (centres[1], elbow)]

@@ -1,0 +1,281 @@
+"""The comparison's runs and their result.
+
+Every (plant, initial state, controller) of the plan (:mod:`qtoolkit.studies.comparison.plan`)
+is simulated in a Drake diagram (:func:`qtoolkit.sim.simulation.simulate_closed_loop`),
+summarised by :func:`qtoolkit.sim.metrics.summarize_run`, and cross-validated against an
+independent ``solve_ivp`` integration (:mod:`qtoolkit.sim.reference`). Before each run,
+:func:`qtoolkit.studies.comparison.start.analyse_start` asks whether the controller can leave the
+initial state at all.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from qtoolkit.control.registry import ControllerChoice, make_controller
+from qtoolkit.core.conventions import as_paper_state
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.jsonable import finite_or_none
+from qtoolkit.robots.registry import named_plant
+from qtoolkit.sim.metrics import UPRIGHT_BALL, UPRIGHT_HOLD, convergence_criterion, summarize_run
+from qtoolkit.sim.reference import SEPARATION_THRESHOLD, cross_validate, reference_for
+from qtoolkit.sim.simulation import simulate_closed_loop
+from qtoolkit.studies.comparison.plan import (
+    COMPARISON_ACCURACY,
+    COMPARISON_INTEGRATOR,
+    COMPARISON_MAX_STEP,
+    COMPARISON_PLANTS,
+    DEFAULT_DURATION,
+    LIMITED_PLANTS,
+    comparison_initial_states,
+    default_controllers,
+)
+from qtoolkit.studies.comparison.start import StartAnalysis, analyse_start, departure_time
+from qtoolkit.studies.comparison.text import progress_line
+
+__all__ = ["ComparisonResult", "ComparisonRow", "run_comparison"]
+
+
+@dataclass
+class ComparisonRow:
+    """One run of the comparison: a plant, an initial state, a controller.
+
+    ``summary`` is the :class:`qtoolkit.sim.metrics.RunSummary` of the Drake run, ``cross_validation``
+    the :class:`qtoolkit.sim.reference.CrossValidation` against ``solve_ivp``;
+    ``departure_time`` (rows that cannot start in exact arithmetic) the observed time at which
+    the Drake run got :data:`~qtoolkit.studies.comparison.start.ESCAPE_SIZE` away from the
+    equilibrium or the invariant set.
+    """
+
+    plant: str
+    initial_state: str
+    x0: NDArray[np.float64]
+    controller: str
+    kind: str
+    angles: str | None
+    design: str
+    torque_limit: float | None
+    status: str
+    message: str
+    summary: Any
+    cross_validation: Any
+    start: StartAnalysis
+    wall_time: float
+    integrator: str = ""
+    departure_time: float | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready values (one row object of ``qtoolkit compare --json``)."""
+        summary = self.summary
+        return {
+            "plant": self.plant,
+            "initial_state": self.initial_state,
+            "x0": [float(value) for value in self.x0],
+            "controller": self.controller,
+            "kind": self.kind,
+            "angles": self.angles,
+            "design": self.design,
+            "torque_limit": self.torque_limit,
+            "status": self.status,
+            "message": self.message,
+            "converged": bool(summary.converged),
+            "time_to_upright": finite_or_none(summary.time_to_upright),
+            "peak_abs_u": finite_or_none(summary.peak_abs_u),
+            "integral_u_squared": finite_or_none(summary.integral_u_squared),
+            "peak_abs_x3": finite_or_none(summary.peak_abs_x3),
+            "peak_abs_x4": finite_or_none(summary.peak_abs_x4),
+            "wrap_crossings": int(summary.wrap_crossings),
+            "final_state": [finite_or_none(value) for value in summary.final_state],
+            "final_state_wrapped": [finite_or_none(value) for value in summary.final_state_wrapped],
+            "cross_validation": self.cross_validation.as_dict() if self.cross_validation is not None else None,
+            "start": self.start.as_dict(),
+            "departure_time": finite_or_none(self.departure_time),
+            "integrator": self.integrator,
+            "wall_time_s": float(self.wall_time),
+        }
+
+
+@dataclass
+class ComparisonResult:
+    """The comparison: rows in run order, the logged runs, and what the table needs to say."""
+
+    rows: list[ComparisonRow]
+    runs: dict[tuple[str, str, str], Any] = field(repr=False)
+    duration: float
+    integrator: str
+    criterion: str
+    plants: tuple[str, ...]
+    initial_states: dict[str, NDArray[np.float64]]
+    controllers: tuple[ControllerChoice, ...]
+
+    def table_rows(self) -> list[dict[str, Any]]:
+        """One JSON-ready dict per row."""
+        return [row.as_dict() for row in self.rows]
+
+    def cannot_start(self) -> list[ComparisonRow]:
+        """Rows whose controller cannot leave the initial state in exact arithmetic."""
+        return [row for row in self.rows if not row.start.can_start]
+
+    def spong_pairs(self) -> dict[str, dict[str, tuple[float, float | None]]]:
+        """For Drake's default plant (where both Spong controllers have the same design model):
+        state → (max ‖x_mine − x_drake‖ over the log, first time it exceeds
+        :data:`qtoolkit.sim.reference.SEPARATION_THRESHOLD` or None)."""
+        pairs: dict[str, dict[str, tuple[float, float | None]]] = {}
+        for plant in self.plants:
+            if plant != "drake":
+                continue
+            pairs[plant] = {}
+            for state in self.initial_states:
+                mine = self.runs.get((plant, state, ControllerChoice.spong().label))
+                drakes = self.runs.get((plant, state, ControllerChoice.drake_spong().label))
+                if mine is None or drakes is None:
+                    continue
+                count = min(len(mine.t), len(drakes.t))
+                deviation = np.linalg.norm(mine.x[:count] - drakes.x[:count], axis=1)
+                separated = np.flatnonzero(deviation > SEPARATION_THRESHOLD)
+                separation = float(mine.t[separated[0]]) if len(separated) else None
+                pairs[plant][state] = (float(np.max(deviation)), separation)
+        return pairs
+
+
+@dataclass(frozen=True)
+class _Case:
+    plant: str
+    state_name: str
+    x0: tuple[float, float, float, float]
+    choice: ControllerChoice
+    duration: float
+    integrator: str
+    accuracy: float
+    max_step: float
+    cross_validate: bool
+
+
+def _run_case(case: _Case) -> tuple[ComparisonRow, Any]:
+    """Simulate, summarise and cross-validate one case (module level: picklable for processes)."""
+    started = time.perf_counter()
+    plant = named_plant(case.plant)
+    choice = case.choice
+    x0 = np.array(case.x0, dtype=float)
+    controller = make_controller(choice, plant.params)
+    start = analyse_start(controller, plant.params, x0, torque_limit=choice.torque_limit)
+    run = simulate_closed_loop(
+        plant=plant, controller=controller, x0_paper=x0, duration=case.duration, integrator=case.integrator,
+        accuracy=case.accuracy, max_step=case.max_step, torque_limit=choice.torque_limit,
+    )
+    summary = summarize_run(run)
+    check = None
+    if case.cross_validate:
+        reference = reference_for(run, plant=plant, controller=controller)
+        check = cross_validate(run, reference)
+    row = ComparisonRow(
+        plant=plant.name, initial_state=case.state_name, x0=x0, controller=choice.label, kind=choice.name,
+        angles=choice.angles, design=choice.design_description(plant.name), torque_limit=choice.torque_limit,
+        status=run.status, message=run.message, summary=summary, cross_validation=check, start=start,
+        wall_time=time.perf_counter() - started, integrator=run.integrator,
+        departure_time=departure_time(run, start),
+    )
+    return row, run
+
+
+def run_comparison(
+    *,
+    duration: float = DEFAULT_DURATION,
+    plants: Sequence[str] = COMPARISON_PLANTS,
+    initial_states: dict[str, ArrayLike] | None = None,
+    controllers: Sequence[ControllerChoice] | None = None,
+    integrator: str = COMPARISON_INTEGRATOR,
+    accuracy: float = COMPARISON_ACCURACY,
+    max_step: float = COMPARISON_MAX_STEP,
+    cross_validate: bool = True,
+    limited_plants: Sequence[str] = LIMITED_PLANTS,
+    workers: int = 1,
+    progress: Callable[[str], None] | None = None,
+) -> ComparisonResult:
+    """Run every (plant, initial state, controller) of the comparison.
+
+    Parameters
+    ----------
+    duration : float
+        Horizon of each run [s] (:data:`~qtoolkit.studies.comparison.plan.DEFAULT_DURATION`).
+    plants : names for :func:`qtoolkit.robots.registry.named_plant`
+    initial_states : dict name → paper state, optional
+        Default :func:`~qtoolkit.studies.comparison.plan.comparison_initial_states`.
+    controllers : sequence of ControllerChoice, optional
+        Default :func:`~qtoolkit.studies.comparison.plan.default_controllers`.
+    integrator, accuracy, max_step : the Drake simulator's (see ``simulate_closed_loop``)
+    cross_validate : bool
+        Integrate each run again with ``solve_ivp`` and compare (the studies always do).
+    limited_plants : names
+        The plants on which controllers with a ``torque_limit`` are run
+        (:data:`~qtoolkit.studies.comparison.plan.LIMITED_PLANTS`).
+    workers : int
+        Processes to spread the runs over (1: in this process). The rows come back in the same
+        order and with the same numbers whatever the count.
+    progress : callable, optional
+        Called with one line after each run.
+    """
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise InputError(f"duration must be positive and finite, got {duration!r} s")
+    if not (isinstance(workers, int) and workers >= 1):
+        raise InputError(f"workers must be a positive integer, got {workers!r}")
+    plant_specs = [named_plant(name) for name in plants]
+    if not plant_specs:
+        raise InputError("no plants to compare")
+    states = comparison_initial_states() if initial_states is None else {
+        name: as_paper_state(x, name=f"initial state {name!r}") for name, x in initial_states.items()
+    }
+    if not states:
+        raise InputError("no initial states to compare")
+    choices = tuple(default_controllers() if controllers is None else controllers)
+    if not choices:
+        raise InputError("no controllers to compare")
+
+    cases = [
+        _Case(plant=plant.name, state_name=state_name, x0=tuple(float(value) for value in x0), choice=choice,
+              duration=float(duration), integrator=integrator, accuracy=float(accuracy), max_step=float(max_step),
+              cross_validate=cross_validate)
+        for plant in plant_specs for state_name, x0 in states.items() for choice in choices
+        if choice.torque_limit is None or plant.name in limited_plants
+    ]
+    if not cases:
+        raise InputError("nothing to compare: every chosen controller is torque-limited and no chosen plant is "
+                         f"among the limited plants {tuple(limited_plants)}")
+    results: list[tuple[ComparisonRow, Any] | None] = [None] * len(cases)
+    done = 0
+
+    def record(index: int, outcome: tuple[ComparisonRow, Any]) -> None:
+        nonlocal done
+        results[index] = outcome
+        done += 1
+        if progress is not None:
+            progress(progress_line(done, len(cases), outcome[0]))
+
+    if workers == 1:
+        for index, case in enumerate(cases):
+            record(index, _run_case(case))
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # spawn, not fork: the parent holds Drake and compiled-law state that a fork would copy
+        # half-initialised into the children.
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = {pool.submit(_run_case, case): index for index, case in enumerate(cases)}
+            for future in as_completed(futures):
+                record(futures[future], future.result())
+    rows = [outcome[0] for outcome in results]
+    runs = {(row.plant, row.initial_state, row.controller): outcome[1] for row, outcome in zip(rows, results)}
+    return ComparisonResult(
+        rows=rows, runs=runs, duration=float(duration), integrator=results[0][1].integrator,
+        criterion=convergence_criterion(ball=UPRIGHT_BALL, hold=UPRIGHT_HOLD),
+        plants=tuple(plant.name for plant in plant_specs),
+        initial_states={name: np.array(x, dtype=float) for name, x in states.items()}, controllers=choices,
+    )
