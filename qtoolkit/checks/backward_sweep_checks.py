@@ -15,7 +15,7 @@ from qtoolkit.checks.comparison import compare, symbolic_status
 from qtoolkit.checks.context import CheckContext
 from qtoolkit.checks.display import display_latex, display_string
 from qtoolkit.checks.equation_results import Reading
-from qtoolkit.checks.equation_spec import TOOLKIT_COORDINATES, Corrected, EquationSpec, Outcome
+from qtoolkit.checks.equation_spec import TOOLKIT_COORDINATES, EquationSpec, Outcome, outcome_of
 from qtoolkit.core.notation import Y, k1, k2, y1, y2, y3, y3d
 from qtoolkit.method.backward import backward_sweep
 from qtoolkit.method.sweep import forward_sweep
@@ -86,22 +86,18 @@ def e1_rate_truth(
         relative_status, _ = symbolic_status([right_in_y - combination], numeric_holds=relative.holds)
         readings.append(
             Reading.of(
-                f"relative: the printed right-hand side equals {label}",
-                relative,
-                symbolic=relative_status,
+                f"relative: the printed right-hand side equals {label}", relative, symbolic=relative_status
             )
         )
-    corrected = None
-    if not comparison.holds:
+
+    def corrected() -> tuple[sp.Eq, float]:
         derived_values = context.evaluate_with([derived], Y, y_values)[:, 0]
         residual = compare(derived_values, _e1_rate_along_dynamics(context, "toolkit")).max_residual
-        corrected = Corrected(sp.Eq(left, derived.subs(y3, y3d)), residual)
-    return Outcome(
-        holds=comparison.holds,
-        max_residual=comparison.max_residual,
-        symbolic=status,
-        readings=tuple(readings),
-        corrected=corrected,
+        return sp.Eq(left, derived.subs(y3, y3d)), residual
+
+    return outcome_of(
+        comparison,
+        symbolic=status, readings=readings, corrected=corrected,
         note="equals ė1" if comparison.holds else "the printed right-hand side is not ė1 = ẏ2 + k1 ẏ1",
         details={"symbolic_differences": differences},
     )
@@ -131,26 +127,21 @@ def y3d_truth(context: CheckContext, *, printed: sp.Expr) -> Outcome:
             Reading.of(
                 f"relative: the printed y3d equals the {label}",
                 relative,
-                symbolic=relative_status,
-                note=f"that y3d = {display_string(alternative)}",
+                symbolic=relative_status, note=f"that y3d = {display_string(alternative)}",
             )
         )
-    corrected = None
-    if not comparison.holds:
+
+    def corrected() -> tuple[sp.Expr, float]:
         # The toolkit's y3d is right if it solves the linearised ė1 + k2 e1 = 0 of the derived (9), (10).
         reduced = forward_sweep().second.reduced
         residual = reduced[1] + k1 * reduced[0] + k2 * (y2 + k1 * y1)
         linear = sum(sp.cancel(sp.diff(residual, state).subs(_ORIGIN)) * state for state in (y1, y2, y3))
-        corrected = Corrected(
-            derived,
-            float(np.max(np.abs(context.evaluate_with([linear.subs(y3, derived)], Y, y_values)[:, 0]))),
-        )
-    return Outcome(
-        holds=comparison.holds,
-        max_residual=comparison.max_residual,
-        symbolic=status,
-        readings=tuple(readings),
-        corrected=corrected,
+        at_y3d = context.evaluate_with([linear.subs(y3, derived)], Y, y_values)[:, 0]
+        return derived, float(np.max(np.abs(at_y3d)))
+
+    return outcome_of(
+        comparison,
+        symbolic=status, readings=readings, corrected=corrected,
         note="equals the toolkit's y3d" if comparison.holds else "differs from the toolkit's y3d",
         details={"symbolic_differences": differences},
     )
@@ -159,8 +150,7 @@ def y3d_truth(context: CheckContext, *, printed: sp.Expr) -> Outcome:
 # -- the table -------------------------------------------------------------------------------------------
 
 E1_RATE = EquationSpec(
-    id="e1_rate",
-    title="the equation for y3d: −k2 e1 = ė1 with y3 = y3d",
+    id="e1_rate", title="the equation for y3d: −k2 e1 = ė1 with y3 = y3d",
     source="Section III-B, before the linearised y3d",
     transcriptions={
         "printed": section3b.E1_RATE_EQUATION_AS_PRINTED,
@@ -168,25 +158,17 @@ E1_RATE = EquationSpec(
     },
     truth=e1_rate_truth,
     shown=lambda *, printed, **_: sp.Eq(*printed),
-    measure=(
-        "max |printed right-hand side − ė1| (ė1 = ẏ2 + k1 ẏ1 along the dynamics, y3d = y3) at random x "
-        "and k1"
-    ),
-    premise=TOOLKIT_COORDINATES + "; ė1 = ẏ2 + k1 ẏ1 as the text says",
-    corrected_premise=TOOLKIT_COORDINATES,
+    measure="max |printed right-hand side − ė1| (ė1 = ẏ2 + k1 ẏ1 along the dynamics, y3d = y3) at random x "
+        "and k1",
+    premise=TOOLKIT_COORDINATES + "; ė1 = ẏ2 + k1 ẏ1 as the text says", corrected_premise=TOOLKIT_COORDINATES,
 )
 
 Y3D = EquationSpec(
-    id="y3d",
-    title="the linearised y3d(y1, y2)",
-    source="Section III-B, the printed y3d",
-    transcriptions={"printed": section3b.Y3D_AS_PRINTED},
-    truth=y3d_truth,
+    id="y3d", title="the linearised y3d(y1, y2)", source="Section III-B, the printed y3d",
+    transcriptions={"printed": section3b.Y3D_AS_PRINTED}, truth=y3d_truth,
     latex=lambda *, printed: r"y_{3d} = " + display_latex(printed),
     measure="max |printed y3d − the toolkit's y3d| at random (y1, y2) ∈ (−1, 1)² and gains",
-    premise=(
-        "the toolkit's y3d: the linearisation at 0 of ė1 = −k2 e1 from the derived (9), (10) "
-        "(backward.py)"
-    ),
+    premise="the toolkit's y3d: the linearisation at 0 of ė1 = −k2 e1 from the derived (9), (10) "
+        "(backward.py)",
     corrected_premise="the toolkit's backward sweep (residual: the linearised ė1 + k2 e1 at y3 = y3d)",
 )

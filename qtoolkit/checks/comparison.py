@@ -150,9 +150,7 @@ def compare(printed: NDArray[np.float64], truth: NDArray[np.float64]) -> Compari
     row_holds = tuple(bool(np.all(within[:, row])) for row in range(residual.shape[1]))
     opposite = np.abs(printed + truth) <= ATOL + RTOL * np.abs(truth)
     opposite_rows = tuple(
-        row + 1
-        for row in range(residual.shape[1])
-        if not row_holds[row] and bool(np.all(opposite[:, row]))
+        row + 1 for row in range(residual.shape[1]) if not row_holds[row] and bool(np.all(opposite[:, row]))
     )
     return Comparison(
         max_residual=float(np.max(residual)),

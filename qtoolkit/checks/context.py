@@ -90,19 +90,15 @@ def coordinate_readings() -> dict[str, Coordinates]:
     return {
         "printed_phi_z": Coordinates(
             key="printed_phi_z",
-            premise=(
-                "y = Φ_z(ẑ) and ẑ = Φ(x) as printed: y1 = z1 − ζ(z2) = x1 − ζ(x2), y2 = z3, y3 = z2, z4 = x3"
-            ),
-            y_in_x=printed_y,
-            z4_in_x=printed_phi[3],
+            premise="y = Φ_z(ẑ) and ẑ = Φ(x) as printed: y1 = z1 − ζ(z2) = x1 − ζ(x2), y2 = z3, y3 = z2, "
+                "z4 = x3",
+            y_in_x=printed_y, z4_in_x=printed_phi[3],
         ),
         "printed_q": Coordinates(
             key="printed_q",
-            premise=(
-                "y1 = q1 − ζ(q2), y2 as printed in the original variables, q1 = x1 + π/2; y3 = x2, z4 = x3"
-            ),
-            y_in_x=(section3a.Y1_AS_PRINTED, section3a.Y2_AS_PRINTED, notation.x2),
-            z4_in_x=printed_phi[3],
+            premise="y1 = q1 − ζ(q2), y2 as printed in the original variables, q1 = x1 + π/2; y3 = x2, "
+                "z4 = x3",
+            y_in_x=(section3a.Y1_AS_PRINTED, section3a.Y2_AS_PRINTED, notation.x2), z4_in_x=printed_phi[3],
         ),
         "toolkit": Coordinates(
             key="toolkit",
@@ -110,8 +106,7 @@ def coordinate_readings() -> dict[str, Coordinates]:
                 f"{name} = {display_string(expression)}"
                 for name, expression in zip(("y1", "y2", "y3", "z4"), toolkit.w_in_x)
             ),
-            y_in_x=tuple(toolkit.second.y_in_x),
-            z4_in_x=toolkit.first.phi[3],
+            y_in_x=tuple(toolkit.second.y_in_x), z4_in_x=toolkit.first.phi[3],
         ),
     }
 
@@ -162,19 +157,12 @@ class CheckContext:
         """Symbol → values for expressions in x (and u, the gains and the constants)."""
         states = self.states if states is None else states
         inputs = self.inputs if inputs is None else inputs
-        values: dict[sp.Symbol, object] = dict(self.constant_values)
-        values.update(zip(X, states.T))
-        values[u] = inputs
-        values.update(zip(GAINS, self.gains.T))
-        return values
+        return {**self.constant_values, **dict(zip(X, states.T)), u: inputs, **dict(zip(GAINS, self.gains.T))}
 
     def with_values(self, symbols: Sequence[sp.Symbol], columns: NDArray[np.float64]) -> dict:
         """Constants and gains plus the given symbols bound to the columns of ``columns``."""
-        values: dict[sp.Symbol, object] = dict(self.constant_values)
-        values.update(zip(GAINS, self.gains.T))
-        values.update(zip(symbols, np.asarray(columns).T))
-        values[u] = self.inputs
-        return values
+        gains, columns = dict(zip(GAINS, self.gains.T)), dict(zip(symbols, np.asarray(columns).T))
+        return {**self.constant_values, **gains, **columns, u: self.inputs}
 
     def evaluate_in_x(self, expressions: Sequence[sp.Expr], states=None, inputs=None) -> NDArray[np.float64]:
         """Expressions in x at the samples (or at ``states``): shape (samples, len(expressions))."""

@@ -1,15 +1,12 @@
 r"""The cross-check: the paper's printed Section II and the toolkit's derived model against Pinocchio and Drake.
 
-At N seeded random states (default 1,000; angles uniform in [−π, π] rad, rates normal with mean 0
-and standard deviation 3 rad/s, all in the paper's convention) :func:`run_crosscheck` compares
+At N seeded random states (default :data:`DEFAULT_SAMPLES`, drawn as :data:`SAMPLING` says)
+:func:`run_crosscheck` compares
 
 * every *printed* term of Section II (c1–c5, γ, f3, f4, g3, g4, transcribed in
-  :mod:`qtoolkit.paper.section2`) with Pinocchio. Premise: the printed formulas for γ, f3, f4,
-  g3, g4 are evaluated with the c1–c5 *identified from Pinocchio* (least squares on M and φ), so
-  that each formula is tested on its own; the printed c1–c5 formulas are evaluated at the
-  physical parameters identified from the URDF and compared, as constants, with the identified
-  c1–c5. The paper's model has no damping, so printed terms are compared with Pinocchio's
-  damping-free dynamics;
+  :mod:`qtoolkit.paper.section2`) with Pinocchio, on the premise :data:`PREMISE`: the printed γ,
+  f3, f4, g3, g4 take the c1–c5 *identified from Pinocchio*, so that each formula is tested on its
+  own, and the paper's model has no damping;
 * the *derived* model (:class:`qtoolkit.model.dynamics.AcrobotModel`: c1–c5, M, h, φ, f, g, damping
   included) with Pinocchio, with Drake's ``AcrobotPlant`` (MassMatrix, DynamicsBiasTerm, time
   derivatives; parameters set through its context) and with a Drake ``MultibodyPlant`` parsed
@@ -39,7 +36,7 @@ difference printed − derived.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from functools import lru_cache
 from pathlib import Path
 
@@ -51,27 +48,15 @@ from qtoolkit.core import notation
 from qtoolkit.core.conventions import JointAngleMap
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.jsonable import json_ready
-from qtoolkit.core.params import (
-    TABLE1_ASSUMPTION,
-    UNITS,
-    AcrobotParams,
-    LumpedConstants,
-)
+from qtoolkit.core.params import TABLE1_ASSUMPTION, UNITS, AcrobotParams, LumpedConstants
 from qtoolkit.core.sampling import check_sample_request, sample_paper_states
 from qtoolkit.model.codegen import compile_expressions
 from qtoolkit.paper import section2
 from qtoolkit.robots.identification import (
-    MODEL_CLASS_TOLERANCE,
-    LumpedFit,
-    ModelClassVerdict,
-    identification_states,
+    MODEL_CLASS_TOLERANCE, LumpedFit, ModelClassVerdict, identification_states,
 )
 from qtoolkit.robots.pinocchio_acrobot import PinocchioAcrobot
-from qtoolkit.robots.registry import (
-    bundled_system_of,
-    canonical_robot_name,
-    robot_urdf_path,
-)
+from qtoolkit.robots.registry import bundled_system_of, canonical_robot_name, robot_urdf_path
 
 __all__ = [
     "DEFAULT_SAMPLES", "DEFAULT_SEED", "DERIVED_TERMS", "PREMISE", "PRINTED_CONSTANTS", "PRINTED_TERMS",
@@ -166,16 +151,7 @@ class TermComparison:
     evidence: dict[str, object] | None = None
 
     def to_dict(self) -> dict[str, object]:
-        return {
-            "name": self.name,
-            "source": self.source,
-            "reference": self.reference,
-            "max_abs_error": self.max_abs_error,
-            "max_rel_error": self.max_rel_error,
-            "verdict": self.verdict,
-            "description": self.description,
-            "evidence": self.evidence,
-        }
+        return asdict(self)
 
 
 def compare(name: str, source: str, reference: str, value, expected, description: str) -> TermComparison:
@@ -203,13 +179,9 @@ class Evaluation:
 
 def evaluate_pinocchio(robot: PinocchioAcrobot, x: NDArray[np.float64], *, include_damping: bool) -> Evaluation:
     """Pinocchio's terms at paper states, URDF damping applied to f when asked."""
-    return Evaluation(
-        mass_matrix=robot.mass_matrix(x[:, :2]),
-        bias=robot.bias(x),
-        gravity=robot.gravity(x[:, :2]),
-        f=robot.f(x, include_damping=include_damping),
-        g=robot.g(x),
-    )
+    angles = x[:, :2]
+    f = robot.f(x, include_damping=include_damping)
+    return Evaluation(robot.mass_matrix(angles), robot.bias(x), robot.gravity(angles), f, robot.g(x))
 
 
 def evaluate_derived(params: AcrobotParams, x: NDArray[np.float64]) -> Evaluation:
@@ -217,13 +189,8 @@ def evaluate_derived(params: AcrobotParams, x: NDArray[np.float64]) -> Evaluatio
     from qtoolkit.model.dynamics import AcrobotModel
 
     model = AcrobotModel(params)
-    return Evaluation(
-        mass_matrix=model.mass_matrix(x[:, :2]),
-        bias=model.bias(x),
-        gravity=model.gravity(x[:, :2]),
-        f=model.f(x),
-        g=model.g(x),
-    )
+    angles = x[:, :2]
+    return Evaluation(model.mass_matrix(angles), model.bias(x), model.gravity(angles), model.f(x), model.g(x))
 
 
 def evaluate_drake_acrobot_plant(params: AcrobotParams, x: NDArray[np.float64]) -> Evaluation:
@@ -240,13 +207,8 @@ def evaluate_drake_acrobot_plant(params: AcrobotParams, x: NDArray[np.float64]) 
     at_rest[:, 2:] = 0.0
     zero_input = plant.xdot_paper(x, 0.0)
     unit_input = plant.xdot_paper(x, 1.0)
-    return Evaluation(
-        mass_matrix=plant.mass_matrix_paper(x),
-        bias=without_gravity_and_damping.dynamics_bias_paper(x),
-        gravity=plant.dynamics_bias_paper(at_rest),
-        f=zero_input,
-        g=unit_input - zero_input,
-    )
+    return Evaluation(plant.mass_matrix_paper(x), without_gravity_and_damping.dynamics_bias_paper(x),
+                      plant.dynamics_bias_paper(at_rest), zero_input, unit_input - zero_input)
 
 
 def evaluate_drake_multibody(robot: PinocchioAcrobot, x: NDArray[np.float64]) -> Evaluation:
@@ -262,9 +224,7 @@ def evaluate_drake_multibody(robot: PinocchioAcrobot, x: NDArray[np.float64]) ->
     sign = np.asarray(robot.angle_map.sign, dtype=float)
     angles, rates = robot.angle_map.paper_to_urdf(x)
     count = len(x)
-    mass = np.empty((count, 2, 2))
-    bias = np.empty((count, 2))
-    gravity = np.empty((count, 2))
+    mass, bias, gravity = np.empty((count, 2, 2)), np.empty((count, 2)), np.empty((count, 2))
     accelerations = {0.0: np.empty((count, 2)), 1.0: np.empty((count, 2))}
     for index in range(count):
         mass[index] = multibody.mass_matrix(angles[index])
@@ -275,11 +235,7 @@ def evaluate_drake_multibody(robot: PinocchioAcrobot, x: NDArray[np.float64]) ->
     zero_input = np.concatenate([x[:, 2:4], accelerations[0.0] * sign], axis=1)
     unit_input = np.concatenate([x[:, 2:4], accelerations[1.0] * sign], axis=1)
     return Evaluation(
-        mass_matrix=mass * sign[:, None] * sign[None, :],
-        bias=bias * sign,
-        gravity=gravity * sign,
-        f=zero_input,
-        g=unit_input - zero_input,
+        mass * sign[:, None] * sign[None, :], bias * sign, gravity * sign, zero_input, unit_input - zero_input
     )
 
 
@@ -297,10 +253,9 @@ def _compiled_printed_terms() -> dict[str, object]:
 def printed_term_values(
     name: str, x: ArrayLike, constants: LumpedConstants, gravity: float
 ) -> NDArray[np.float64]:
-    """A printed term of Section II at paper states: a printed term (``gamma``, ``f3``, ``f4``, ``g3``, ``g4``, or
-    ``f3_numerator_terms`` / ``f4_numerator_terms`` for the printed additive terms of the
-    numerators, last axis one per term) at paper states x (..., 4) with the given c1–c5 and g.
-    """
+    """A printed term (``gamma``, ``f3``, ``f4``, ``g3``, ``g4``, or ``f3_numerator_terms`` /
+    ``f4_numerator_terms``, the printed additive terms of the numerators on the last axis) at paper
+    states x (..., 4) with c1–c5 and g."""
     x = np.asarray(x, dtype=float)
     result = _compiled_printed_terms()[name](*np.moveaxis(x, -1, 0), *constants, gravity)
     return result[..., 0] if name in section2.TERMS_AS_PRINTED else result
@@ -362,14 +317,8 @@ def fit_numerator_terms(
     rows = []
     for expression, factor in zip(printed_expressions, factors):
         recognised = recognise_factor(float(factor), gravity)
-        rows.append(
-            {
-                "printed_term": str(expression),
-                "factor": float(factor),
-                "recognised_as": recognised,
-                "as_printed": recognised == "1 (as printed)",
-            }
-        )
+        rows.append({"printed_term": str(expression), "factor": float(factor), "recognised_as": recognised,
+                     "as_printed": recognised == "1 (as printed)"})
     return {"terms": rows, "fit_residual": residual}
 
 
@@ -380,9 +329,7 @@ def repaired_printed_term(name: str, numerator_fit: dict[str, object]) -> dict[s
     error is not a misprinted factor and no repair is proposed). Otherwise the repaired
     expression, whether it equals the toolkit's derived term symbolically, and the terms changed.
     """
-    from qtoolkit.core import notation
     from qtoolkit.model import derivation
-    from qtoolkit.paper import section2
 
     symbolic = {label: factor for label, _value, factor in _RECOGNISED_FACTORS}
     terms = section2.F3_NUMERATOR_TERMS_AS_PRINTED if name == "f3" else section2.F4_NUMERATOR_TERMS_AS_PRINTED
@@ -414,7 +361,6 @@ def corrected_form(name: str) -> dict[str, object]:
     :func:`qtoolkit.model.derivation.identify_lumped_constants`.
     """
     from qtoolkit.model import derivation
-    from qtoolkit.paper import section2
 
     if name in PRINTED_CONSTANTS:
         symbol = getattr(derivation, name)
@@ -488,11 +434,8 @@ _DEPENDENCE_THRESHOLD = 1e-6
 
 
 def _dependence(derivatives: dict[str, float], params: AcrobotParams, value: float) -> list[str]:
-    return [
-        parameter
-        for parameter, derivative in derivatives.items()
-        if abs(derivative * getattr(params, parameter) / value) > _DEPENDENCE_THRESHOLD
-    ]
+    return [parameter for parameter, derivative in derivatives.items()
+            if abs(derivative * getattr(params, parameter) / value) > _DEPENDENCE_THRESHOLD]
 
 
 def constant_evidence(
@@ -526,11 +469,7 @@ def constant_evidence(
 
 
 def term_evidence(
-    name: str,
-    x: NDArray[np.float64],
-    constants: LumpedConstants,
-    gravity: float,
-    robot: PinocchioAcrobot,
+    name: str, x: NDArray[np.float64], constants: LumpedConstants, gravity: float, robot: PinocchioAcrobot,
     reference: Evaluation,
 ) -> dict[str, object]:
     """Residual probes, the numerator fit (f3, f4) and the symbolic difference for a printed term.
@@ -541,15 +480,15 @@ def term_evidence(
     the rates-zero one, ``gravity_off`` printed and reference both with g = 0. The reference
     ``Evaluation`` must be damping-free (the paper's model has no damping).
     """
-    from qtoolkit.paper import section2
+    def pinocchio_reference(states: NDArray[np.float64]) -> NDArray[np.float64]:
+        angles = states[:, :2]
+        mass, gravity_torque = robot.mass_matrix(angles), robot.gravity(angles)
+        return reference_term_values(name, mass, robot.bias(states), gravity_torque)
 
     at_rest = x.copy()
     at_rest[:, 2:] = 0.0
-    rest_mass = robot.mass_matrix(at_rest[:, :2])
-    rest_bias = robot.bias(at_rest)
-    rest_gravity = robot.gravity(at_rest[:, :2])
     full_reference = reference_term_values(name, reference.mass_matrix, reference.bias, reference.gravity)
-    rest_reference = reference_term_values(name, rest_mass, rest_bias, rest_gravity)
+    rest_reference = pinocchio_reference(at_rest)
     gravity_off_reference = reference_term_values(
         name, reference.mass_matrix, reference.bias, np.zeros_like(reference.gravity)
     )
@@ -557,9 +496,7 @@ def term_evidence(
     rest_printed = printed_term_values(name, at_rest, constants, gravity)
     upright = x.copy()
     upright[:, :2] = 0.0
-    upright_reference = reference_term_values(
-        name, robot.mass_matrix(upright[:, :2]), robot.bias(upright), robot.gravity(upright[:, :2])
-    )
+    upright_reference = pinocchio_reference(upright)
     upright_printed = printed_term_values(name, upright, constants, gravity)
     gravity_off_printed = printed_term_values(name, x, constants, 0.0)
     evidence: dict[str, object] = {
@@ -618,11 +555,8 @@ class CrosscheckResult:
 
     def printed_agreements_by_coincidence(self) -> list[TermComparison]:
         """Printed constants that agree in value but depend on other parameters than the model's."""
-        return [
-            term
-            for term in self.terms
-            if term.source == "printed" and term.verdict == "agrees" and term.evidence is not None
-        ]
+        return [term for term in self.terms
+                if term.source == "printed" and term.verdict == "agrees" and term.evidence is not None]
 
     def to_dict(self) -> dict[str, object]:
         return {
@@ -703,48 +637,37 @@ def run_crosscheck(
     # Printed constants and terms against Pinocchio.
     printed_constants = lumped_constants_as_printed(identified)
     for name in PRINTED_CONSTANTS:
-        terms.append(
-            compare(
-                name, "printed", "pinocchio", getattr(printed_constants, name), getattr(fit.constants, name),
-                f"printed formula for {name} at the identified parameters vs {name} identified from Pinocchio",
-            )
-        )
+        terms.append(compare(
+            name, "printed", "pinocchio", getattr(printed_constants, name), getattr(fit.constants, name),
+            f"printed formula for {name} at the identified parameters vs {name} identified from Pinocchio",
+        ))
     for name in PRINTED_TERMS:
         expected = reference_term_values(name, pinocchio_free.mass_matrix, pinocchio_free.bias, pinocchio_free.gravity)
-        terms.append(
-            compare(
-                name, "printed", "pinocchio", printed_term_values(name, x, fit.constants, gravity), expected,
-                f"printed {name} with Pinocchio's c1-c5 vs Pinocchio (no damping)",
-            )
-        )
+        terms.append(compare(
+            name, "printed", "pinocchio", printed_term_values(name, x, fit.constants, gravity), expected,
+            f"printed {name} with Pinocchio's c1-c5 vs Pinocchio (no damping)",
+        ))
 
     # The derived model against each reference.
     derived = evaluate_derived(derived_params, x)
     derived_constants = derived_params.lumped_constants()
     for name in PRINTED_CONSTANTS:
-        terms.append(
-            compare(
-                name, "derived", "pinocchio", getattr(derived_constants, name), getattr(fit.constants, name),
-                f"toolkit's {name} vs {name} identified from Pinocchio",
-            )
-        )
+        terms.append(compare(
+            name, "derived", "pinocchio", getattr(derived_constants, name), getattr(fit.constants, name),
+            f"toolkit's {name} vs {name} identified from Pinocchio",
+        ))
     references: dict[str, Evaluation] = {"pinocchio": pinocchio_damped}
     skipped = []
     if pinocchio_robot.model_class.fits:
         references["drake_acrobot_plant"] = evaluate_drake_acrobot_plant(derived_params, x)
     else:
-        skipped.append(
-            {"reference": "drake_acrobot_plant", "reason": "the URDF is outside the paper's model class"}
-        )
+        reason = "the URDF is outside the paper's model class"
+        skipped.append({"reference": "drake_acrobot_plant", "reason": reason})
     references["drake_multibody"] = evaluate_drake_multibody(pinocchio_robot, x)
     for reference_name, reference in references.items():
         for name in DERIVED_TERMS:
-            terms.append(
-                compare(
-                    name, "derived", reference_name, derived.term(name), reference.term(name),
-                    f"toolkit's {name} vs {reference_name}",
-                )
-            )
+            terms.append(compare(name, "derived", reference_name, derived.term(name), reference.term(name),
+                                 f"toolkit's {name} vs {reference_name}"))
 
     # Evidence for every printed disagreement, and for a printed constant that agrees only at these
     # parameters: its dependence on them differs from the model's but happens to give the same value.
@@ -765,27 +688,14 @@ def run_crosscheck(
         terms[index] = TermComparison(**{**term.__dict__, "evidence": evidence})
 
     return CrosscheckResult(
-        urdf=path,
-        robot=robot_name,
-        samples=samples,
-        seed=seed,
-        params=identified,
-        derived_params=derived_params,
-        derived_params_source=derived_source,
-        angle_map=pinocchio_robot.angle_map,
-        model_class=pinocchio_robot.model_class,
-        lumped_fit=fit,
-        terms=terms,
-        skipped=skipped,
-        notes=notes,
+        urdf=path, robot=robot_name, samples=samples, seed=seed, params=identified,
+        derived_params=derived_params, derived_params_source=derived_source,
+        angle_map=pinocchio_robot.angle_map, model_class=pinocchio_robot.model_class, lumped_fit=fit,
+        terms=terms, skipped=skipped, notes=notes,
     )
 
 
 # -- the readable table --------------------------------------------------------------------------------
-
-
-def _format_float(value: float) -> str:
-    return f"{value:.3e}"
 
 
 def _describe_evidence(term: TermComparison) -> list[str]:
@@ -812,10 +722,8 @@ def _describe_evidence(term: TermComparison) -> list[str]:
             ("gravity_off", "with gravity off"),
         ):
             values = evidence[probe]
-            lines.append(
-                f"residual {label}: max {values['max_abs_residual']:.3e} "
-                f"(relative {values['relative_to_max_reference']:.3e})"
-            )
+            lines.append(f"residual {label}: max {values['max_abs_residual']:.3e} "
+                         f"(relative {values['relative_to_max_reference']:.3e})")
         fit = evidence.get("numerator_fit")
         if fit is not None:
             lines.append(f"fit of the reference numerator onto the printed terms (misfit {fit['fit_residual']:.1e}):")
@@ -860,8 +768,8 @@ def format_crosscheck_table(result: CrosscheckResult) -> str:
     lines += [header, "-" * len(header)]
     for term in result.terms:
         lines.append(
-            f"{term.name:<6} {term.source:<8} {term.reference:<20} {_format_float(term.max_abs_error):>12} "
-            f"{_format_float(term.max_rel_error):>12}  {term.verdict}"
+            f"{term.name:<6} {term.source:<8} {term.reference:<20} {term.max_abs_error:>12.3e} "
+            f"{term.max_rel_error:>12.3e}  {term.verdict}"
         )
     disagreements = result.printed_disagreements()
     lines.append("")

@@ -20,7 +20,7 @@ def _with_zeta_shown(expression: object) -> object:
     """Zeta(z, c1, c2, c3) → zeta(z), in an expression, a matrix or a tuple of them."""
     if isinstance(expression, tuple):
         return tuple(_with_zeta_shown(item) for item in expression)
-    if isinstance(expression, sp.Basic) or isinstance(expression, sp.MatrixBase):
+    if isinstance(expression, (sp.Basic, sp.MatrixBase)):
         return expression.replace(
             lambda node: isinstance(node, Zeta), lambda node: _ZETA_DISPLAY(node.args[0])
         )

@@ -161,14 +161,12 @@ def drake_jacobian(params: AcrobotParams, gains: ArrayLike, *, angles: AngleTrea
     from qtoolkit.robots.registry import plant_from_params
     from qtoolkit.sim.diagram import build_closed_loop_diagram
 
-    built = build_closed_loop_diagram(
-        plant=plant_from_params(params, name="linearised"),
-        controller=QuotientControllerSpec(params, gains, angles=angles),
-    )
+    plant = plant_from_params(params, name="linearised")
+    controller = QuotientControllerSpec(params, gains, angles=angles)
+    built = build_closed_loop_diagram(plant=plant, controller=controller)
     context = built.create_context()
     built.set_paper_state(context, np.zeros(4))
-    linear = Linearize(built.diagram, context)
-    return np.asarray(linear.A(), dtype=float)
+    return np.asarray(Linearize(built.diagram, context).A(), dtype=float)
 
 
 def closed_loop_field(params: AcrobotParams, gains: ArrayLike, *, angles: AngleTreatment = "unwrapped"):
@@ -191,9 +189,7 @@ def finite_difference_jacobian(
 
     def central(h: float) -> NDArray[np.float64]:
         displacements = np.eye(4) * h
-        forward = field_function(displacements)
-        backward = field_function(-displacements)
-        return ((forward - backward) / (2.0 * h)).T
+        return ((field_function(displacements) - field_function(-displacements)) / (2.0 * h)).T
 
     fine, coarse = central(step), central(2.0 * step)
     return fine, float(np.linalg.norm(fine - coarse, 2) / 3.0)

@@ -39,11 +39,15 @@ class Reading:
     note: str = ""
 
     @classmethod
-    def of(
-        cls, premise: str, comparison: Comparison, *, symbolic: SymbolicStatus = "not applicable", note: str = ""
-    ) -> Reading:
+    def of(cls, premise: str, comparison: Comparison, *, symbolic: SymbolicStatus = "not applicable",
+           note: str = "") -> Reading:
         """The reading whose verdict and residual are those of a numeric comparison."""
         return cls(premise, verdict_of(comparison.holds), comparison.max_residual, symbolic, note)
+
+    @classmethod
+    def within(cls, premise: str, residual: float, tolerance: float, *, note: str = "") -> Reading:
+        """The reading that holds when a residual is at most ``tolerance``."""
+        return cls(premise, verdict_of(residual <= tolerance), residual, note=note)
 
     @classmethod
     def exact(cls, premise: str, holds: bool) -> Reading:
@@ -51,13 +55,7 @@ class Reading:
         return cls(premise, verdict_of(holds), 0.0 if holds else float("inf"), "zero" if holds else "nonzero")
 
     def as_dict(self) -> dict:
-        return {
-            "premise": self.premise,
-            "verdict": self.verdict,
-            "max_residual": finite_or_none(self.max_residual),
-            "symbolic": self.symbolic,
-            "note": self.note,
-        }
+        return {**vars(self), "max_residual": finite_or_none(self.max_residual)}
 
 
 @dataclass(frozen=True)
@@ -148,13 +146,7 @@ class SelfCheck:
     passed: bool
 
     def as_dict(self) -> dict:
-        return {
-            "name": self.name,
-            "description": self.description,
-            "max_residual": finite_or_none(self.max_residual),
-            "tolerance": self.tolerance,
-            "passed": self.passed,
-        }
+        return {**vars(self), "max_residual": finite_or_none(self.max_residual)}
 
 
 @dataclass(frozen=True)
@@ -188,8 +180,7 @@ class EquationReport:
             "tolerance": {"rtol": RTOL, "atol": ATOL},
             "equations": [check.as_dict() for check in self.checks],
             "self_consistency": {
-                "passed": self.self_consistent,
-                "checks": [check.as_dict() for check in self.self_consistency],
+                "passed": self.self_consistent, "checks": [check.as_dict() for check in self.self_consistency]
             },
         }
 

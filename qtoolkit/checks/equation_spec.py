@@ -9,15 +9,15 @@ into an :class:`~qtoolkit.checks.equation_results.EquationCheck`; adding a check
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
-from qtoolkit.checks.comparison import SymbolicStatus
+from qtoolkit.checks.comparison import Comparison, SymbolicStatus
 from qtoolkit.checks.context import CheckContext
 from qtoolkit.checks.display import display_latex
 from qtoolkit.checks.equation_results import EquationCheck, Reading, verdict_of
 
-__all__ = ["TOOLKIT_COORDINATES", "Corrected", "EquationSpec", "Outcome", "evaluate_spec"]
+__all__ = ["TOOLKIT_COORDINATES", "Corrected", "EquationSpec", "Outcome", "evaluate_spec", "outcome_of"]
 
 #: Stands, in a premise, for the premise of the toolkit's reading of the coordinates, which
 #: spells out y(x) as derived (:func:`qtoolkit.checks.context.coordinate_readings`).
@@ -47,6 +47,31 @@ class Outcome:
     readings: tuple[Reading, ...] = ()
     corrected: Corrected | None = None
     details: dict = field(default_factory=dict)
+
+
+def outcome_of(
+    comparison: Comparison,
+    *,
+    symbolic: SymbolicStatus,
+    note: str,
+    readings: Sequence[Reading] = (),
+    corrected: Callable[[], tuple[object, float | None]] | None = None,
+    details: dict | None = None,
+) -> Outcome:
+    """The outcome of a check decided by one comparison.
+
+    ``corrected()`` returns the corrected form and its residual; it is called only when the
+    comparison fails.
+    """
+    return Outcome(
+        holds=comparison.holds,
+        max_residual=comparison.max_residual,
+        symbolic=symbolic,
+        note=note,
+        readings=tuple(readings),
+        corrected=None if comparison.holds or corrected is None else Corrected(*corrected()),
+        details={} if details is None else details,
+    )
 
 
 def _the_printed(*, printed: object, **_: object) -> object:

@@ -1,28 +1,17 @@
 r"""Section III of the paper checked equation by equation against the dynamics and the recomputed sweep.
 
 Every printed equation (transcribed, untouched, in :mod:`qtoolkit.paper.section3a` and
-:mod:`qtoolkit.paper.section3b`) is compared with the truth in two ways
-(:mod:`qtoolkit.checks.comparison`):
+:mod:`qtoolkit.paper.section3b`) is compared numerically with the rate the chain rule gives along
+the toolkit's *physical* dynamics at seeded samples (:class:`qtoolkit.checks.context.CheckContext`),
+which alone decides the verdict, and symbolically with the toolkit's derivation
+(:mod:`qtoolkit.method.sweep`, :mod:`qtoolkit.method.backward`) where sympy can decide
+(:mod:`qtoolkit.checks.comparison`). Nothing about which equation is wrong is written here: the
+transcriptions come in, verdicts come out.
 
-* **numerically, always**: at seeded random states x, inputs u and gains k
-  (:class:`qtoolkit.checks.context.CheckContext`), the printed right-hand side is evaluated at the
-  coordinates that its premise defines and compared with the rate that the chain rule gives along
-  the toolkit's *physical* dynamics; and
-* **symbolically, where sympy can decide**: printed − derived (from :mod:`qtoolkit.method.sweep` and
-  :mod:`qtoolkit.method.backward`) is cancelled, factored and, below a size budget, simplified. A
-  difference that reduces to 0 is ``"zero"``; one that does not and whose numeric residual is
-  far from zero is ``"nonzero"``; otherwise ``"undecided"``.
-
-The verdict of a check is decided by the numeric residual only: ``holds`` iff
-|printed − truth| ≤ ATOL + RTOL·|truth| at every sample. Nothing about which equation is wrong is
-written here: the transcriptions come in, verdicts come out.
-
-Premises. The printed equations are not mutually consistent, so each check says which premise
-its main verdict assumes and evaluates the other readings as well (the readings of the
-coordinates are listed in :mod:`qtoolkit.checks.context`; ``relative`` re-derives an equation
-from the *preceding printed* equations, which shows where an error is inherited). Where a check
-fails (under its main premise, or under the toolkit's coordinates), ``corrected`` is the form the
-toolkit derived, with its own residual against the dynamics.
+The printed equations are not mutually consistent, so each check names the premise of its main
+verdict and evaluates the other readings (:mod:`qtoolkit.checks.context`); ``relative`` re-derives
+an equation from the *preceding printed* ones, which shows where an error is inherited. Where a
+check fails, ``corrected`` is the form the toolkit derived, with its own residual.
 
 The checks are the table :data:`CHECKS` of :class:`~qtoolkit.checks.equation_spec.EquationSpec`,
 in the order of the paper. Each entry lives with its concept: the first reduction
@@ -120,11 +109,7 @@ def run_equation_checks(
     context = CheckContext(params, samples=samples, seed=seed)
     checks = tuple(evaluate_spec(spec, context) for spec in CHECKS)
     return EquationReport(
-        checks=checks,
-        self_consistency=self_consistency(context, checks),
-        params=params,
-        samples=samples,
-        seed=seed,
+        checks, self_consistency(context, checks), params=params, samples=samples, seed=seed
     )
 
 

@@ -103,33 +103,25 @@ def find_equilibria(params: AcrobotParams) -> tuple[dict, ...]:
         state = (angle1, angle2, 0.0, 0.0)
         eigenvalues = np.linalg.eigvals(jacobian_function(*state, *values))
         hessian_eigenvalues = np.linalg.eigvalsh(hessian_function(*state, *values))
-        equilibria.append(
-            {
-                "state": state,
-                "classification": classify_stability(
-                    eigenvalues,
-                    tolerance=EXACT_JACOBIAN_TOLERANCE,
-                    potential_hessian_eigenvalues=hessian_eigenvalues,
-                ),
-                "eigenvalues": [complex(value) for value in eigenvalues],
-                "potential_hessian_eigenvalues": hessian_eigenvalues.tolist(),
-                "residual": float(np.max(np.abs(model.xdot(np.array(state), 0.0)))),
-                "found_numerically": any(_same_point((angle1, angle2), point) for point in numeric_points),
-            }
+        classification = classify_stability(
+            eigenvalues, tolerance=EXACT_JACOBIAN_TOLERANCE, potential_hessian_eigenvalues=hessian_eigenvalues
         )
+        equilibria.append({
+            "state": state, "classification": classification,
+            "eigenvalues": [complex(value) for value in eigenvalues],
+            "potential_hessian_eigenvalues": hessian_eigenvalues.tolist(),
+            "residual": float(np.max(np.abs(model.xdot(np.array(state), 0.0)))),
+            "found_numerically": any(_same_point((angle1, angle2), point) for point in numeric_points),
+        })
     missed = [point for point in numeric_points if not any(_same_point(point, known) for known in symbolic_points)]
     for angle1, angle2 in missed:
-        equilibria.append(
-            {
-                "state": (angle1, angle2, 0.0, 0.0),
-                "classification": "undetermined",
-                "eigenvalues": [],
-                "potential_hessian_eigenvalues": [],
-                "residual": float(np.max(np.abs(model.xdot(np.array([angle1, angle2, 0.0, 0.0]), 0.0)))),
-                "found_numerically": True,
-                "missed_by_sympy": True,
-            }
-        )
+        state = (angle1, angle2, 0.0, 0.0)
+        equilibria.append({
+            "state": state, "classification": "undetermined",
+            "eigenvalues": [], "potential_hessian_eigenvalues": [],
+            "residual": float(np.max(np.abs(model.xdot(np.array(state), 0.0)))),
+            "found_numerically": True, "missed_by_sympy": True,
+        })
     return tuple(equilibria)
 
 
@@ -184,23 +176,15 @@ def equilibria_truth(context: CheckContext, *, printed: dict) -> Outcome:
     ]
     corrected = None
     if not holds:
-        corrected = Corrected(
-            sp.Tuple(
-                *(
-                    sp.Tuple(*entry["state"], sp.Symbol(entry["classification"].replace(" ", "_")))
-                    for entry in found
-                )
-            ),
-            max((entry["residual"] for entry in found), default=None),
-        )
+        found_list = sp.Tuple(*(
+            sp.Tuple(*entry["state"], sp.Symbol(entry["classification"].replace(" ", "_"))) for entry in found
+        ))
+        corrected = Corrected(found_list, max((entry["residual"] for entry in found), default=None))
     summary = "; ".join(
         f"{tuple(round(value, 6) for value in entry['state'])}: {entry['classification']}" for entry in found
     )
     return Outcome(
-        holds=holds,
-        max_residual=residual,
-        symbolic=symbolic,
-        corrected=corrected,
+        holds=holds, max_residual=residual, symbolic=symbolic, corrected=corrected,
         note=summary if holds else "; ".join(mismatches),
         details={"equilibria": table, "mismatches": mismatches},
     )
@@ -218,13 +202,10 @@ def _printed_equilibria_latex(*, printed: dict) -> str:
 
 
 EQUILIBRIA = EquationSpec(
-    id="equilibria",
-    title="the four open-loop equilibria and their stability",
+    id="equilibria", title="the four open-loop equilibria and their stability",
     source="Section II, after the constants c1–c5",
-    transcriptions={"printed": section2.EQUILIBRIA_AS_PRINTED},
-    truth=equilibria_truth,
-    shown=_printed_equilibria,
-    latex=_printed_equilibria_latex,
+    transcriptions={"printed": section2.EQUILIBRIA_AS_PRINTED}, truth=equilibria_truth,
+    shown=_printed_equilibria, latex=_printed_equilibria_latex,
     measure=(
         "max |ẋ| (u = 0) at the printed equilibria; holds when ≈ 0 and the set and the classification "
         "agree"

@@ -11,18 +11,12 @@ import numpy as np
 import sympy as sp
 
 from qtoolkit.checks.comparison import (
-    ATOL,
-    RANK_TOLERANCE,
-    compare,
-    evaluate,
-    evaluate_rows,
-    row_note,
-    symbolic_status,
+    ATOL, RANK_TOLERANCE, compare, evaluate, evaluate_rows, row_note, symbolic_status
 )
 from qtoolkit.checks.context import X, Z_HAT, CheckContext, printed_phi_inverse
 from qtoolkit.checks.display import display_latex, display_string
 from qtoolkit.checks.equation_results import Reading
-from qtoolkit.checks.equation_spec import Corrected, EquationSpec, Outcome
+from qtoolkit.checks.equation_spec import Corrected, EquationSpec, Outcome, outcome_of
 from qtoolkit.core.notation import Z, u, x3, x4, z4
 from qtoolkit.method.sweep import forward_sweep, tidy, undamped_lumped_fields
 from qtoolkit.paper import section2, section3a
@@ -60,38 +54,30 @@ def eq4_truth(context: CheckContext, *, printed: sp.Matrix) -> Outcome:
     _, lumped_g = undamped_lumped_fields()
     status, differences = symbolic_status(list(jacobian[:3, :] * lumped_g), numeric_holds=annihilation.holds)
 
-    printed_section2 = context.directional_along(
-        list(printed[:3]), context.evaluate_in_x(list(section2.G_AS_PRINTED))
-    )
+    printed_g = context.evaluate_in_x(list(section2.G_AS_PRINTED))
+    printed_section2 = context.directional_along(list(printed[:3]), printed_g)
     relative = compare(printed_section2, np.zeros_like(printed_section2))
     toolkit_phi = forward_sweep().first.phi
     same_symbolically = _phi_equals_toolkit(printed)
     same = compare(context.evaluate_in_x(list(printed)), context.evaluate_in_x(list(toolkit_phi)))
     readings = (
         Reading.of(
-            (
-                "relative to the printed Section II: the first three components annihilate the printed g = "
-                "(0, 0, g3, g4)"
-            ),
+            "relative to the printed Section II: the first three components annihilate the printed g = "
+            "(0, 0, g3, g4)",
             relative,
             note=row_note(relative, names=("φ1", "φ2", "φ3"), reference="zero"),
         ),
         Reading.of(
-            (
-                "the printed Φ equals the toolkit's Φ (recomputed from the Lagrange subsidiary system, ψ = "
-                "x3)"
-            ),
+            "the printed Φ equals the toolkit's Φ (recomputed from the Lagrange subsidiary system, ψ = x3)",
             same,
             symbolic="zero" if same_symbolically else ("nonzero" if not same.holds else "undecided"),
         ),
     )
     determinant = sp.factor(jacobian.det())
     note_parts = [
-        (
-            "φ1..φ3 annihilate g"
-            if annihilation.holds
-            else row_note(annihilation, names=("φ1", "φ2", "φ3"), reference="zero")
-        ),
+        "φ1..φ3 annihilate g"
+        if annihilation.holds
+        else row_note(annihilation, names=("φ1", "φ2", "φ3"), reference="zero"),
         f"rank {sorted(set(ranks.tolist()))} at the samples (det ∂Φ/∂x = {display_string(determinant)})",
         f"min |∂ψ/∂x g| = {np.min(np.abs(psi_rate)):.3g}",
     ]
@@ -100,12 +86,8 @@ def eq4_truth(context: CheckContext, *, printed: sp.Matrix) -> Outcome:
         residual = float(np.max(np.abs(context.directional_along(list(toolkit_phi[:3]), true_g))))
         corrected = Corrected(toolkit_phi, residual)
     return Outcome(
-        holds=holds,
-        max_residual=annihilation.max_residual,
-        symbolic=status,
-        readings=readings,
-        corrected=corrected,
-        note="; ".join(note_parts),
+        holds=holds, max_residual=annihilation.max_residual, symbolic=status, readings=readings,
+        corrected=corrected, note="; ".join(note_parts),
         details={
             "annihilation_residual": annihilation.max_residual,
             "rank_at_samples": sorted(set(ranks.tolist())),
@@ -134,30 +116,22 @@ def eq6_truth(context: CheckContext, *, printed: sp.Matrix) -> Outcome:
     else:
         status, differences = "not applicable", []
 
-    xdot_section2 = context.evaluate_in_x(list(section2.F_AS_PRINTED)) + context.evaluate_in_x(
-        list(section2.G_AS_PRINTED)
-    ) * context.inputs[:, None]
+    xdot_section2 = (
+        context.evaluate_in_x(list(section2.F_AS_PRINTED))
+        + context.evaluate_in_x(list(section2.G_AS_PRINTED)) * context.inputs[:, None]
+    )
     relative_truth = context.directional_along(list(phi[:3]), xdot_section2)
     relative = compare(printed_values, relative_truth)
-    readings = (
-        Reading.of(
-            (
-                "relative to the printed Section II: (6) re-derived as (∂Φ/∂x)(f + g u) from the printed f, "
-                "g and the printed Φ"
-            ),
-            relative,
-            note=row_note(relative, names=("ż1", "ż2", "ż3"), reference="the re-derived rates"),
-        ),
+    reading = Reading.of(
+        "relative to the printed Section II: (6) re-derived as (∂Φ/∂x)(f + g u) from the printed f, g and "
+        "the printed Φ",
+        relative,
+        note=row_note(relative, names=("ż1", "ż2", "ż3"), reference="the re-derived rates"),
     )
-    corrected = None
-    if not comparison.holds:
-        corrected = Corrected(derived, compare(context.evaluate_with(list(derived), Z, z), truth).max_residual)
-    return Outcome(
-        holds=comparison.holds,
-        max_residual=comparison.max_residual,
-        symbolic=status,
-        readings=readings,
-        corrected=corrected,
+    return outcome_of(
+        comparison,
+        symbolic=status, readings=(reading,),
+        corrected=lambda: (derived, compare(context.evaluate_with(list(derived), Z, z), truth).max_residual),
         note=row_note(comparison, names=("ż1", "ż2", "ż3")),
         details={
             "row_residuals": list(comparison.row_residuals),
@@ -191,17 +165,10 @@ def eq6_affine_truth(context: CheckContext, *, printed: sp.Matrix) -> Outcome:
     printed_affine = all(entry == 0 for entry in printed_second)
     drift, _ = undamped_lumped_fields()
     quadratic = [sp.Poly(sp.expand(entry), x3, x4).total_degree() for entry in drift[2:]]
-    readings = (
-        Reading.exact(
-            "the printed (6) itself: ∂²/∂z4² of each row",
-            printed_affine,
-        ),
-    )
-    return Outcome(
-        holds=comparison.holds,
-        max_residual=comparison.max_residual,
+    return outcome_of(
+        comparison,
         symbolic=status,
-        readings=readings,
+        readings=(Reading.exact("the printed (6) itself: ∂²/∂z4² of each row", printed_affine),),
         note=(
             "the true quotient rates are affine in z4 although f3, f4 have degree "
             f"{max(quadratic)} in (x3, x4)"
@@ -252,14 +219,8 @@ def eq7_truth(context: CheckContext) -> Outcome:
     ) * context.inputs
     toolkit = compare(toolkit_rate, truth)
     readings = (
-        Reading.of(
-            "f_z4, g_z4 from the printed Section II f3, g3 (ψ = x3), against the true ẋ3",
-            relative,
-        ),
-        Reading.of(
-            "f_z4, g_z4 of the toolkit's first reduction (sweep.py), against the true ż4",
-            toolkit,
-        ),
+        Reading.of("f_z4, g_z4 from the printed Section II f3, g3 (ψ = x3), against the true ẋ3", relative),
+        Reading.of("f_z4, g_z4 of the toolkit's first reduction (sweep.py), against the true ż4", toolkit),
     )
     corrected = None
     if not holds:
@@ -268,11 +229,8 @@ def eq7_truth(context: CheckContext) -> Outcome:
             toolkit.max_residual,
         )
     return Outcome(
-        holds=holds,
-        max_residual=max(rate.max_residual, input_only.max_residual),
-        symbolic=status,
-        readings=readings,
-        corrected=corrected,
+        holds=holds, max_residual=max(rate.max_residual, input_only.max_residual), symbolic=status,
+        readings=readings, corrected=corrected,
         note=(
             f"g_z = (0, 0, 0, g_z4) with min |g_z4| = {np.min(np.abs(g_z4_values)):.3g}; "
             + ("ż4 = f_z4 + g_z4 u along the dynamics" if rate.holds else "ż4 differs from f_z4 + g_z4 u")
@@ -287,8 +245,6 @@ def eq7_truth(context: CheckContext) -> Outcome:
 
 
 # -- eq. (8) ---------------------------------------------------------------------------------------------
-
-_EQ8_ENTRIES = ("f̂1", "f̂2", "f̂3", "ĝ1", "ĝ2", "ĝ3")
 
 
 def eq8_truth(
@@ -311,28 +267,21 @@ def eq8_truth(
     relative_status, _ = symbolic_status(
         list(printed_both - sp.Matrix.hstack(split_drift, split_input)), numeric_holds=relative.holds
     )
-    names = _EQ8_ENTRIES
-    readings = (
-        Reading.of(
-            "relative to the printed (6): f̂ = (6) at z4 = 0, ĝ = ∂(6)/∂z4",
-            relative,
-            symbolic=relative_status,
-            note=row_note(relative, names=names, reference="the split of the printed (6)"),
-        ),
+    names = ("f̂1", "f̂2", "f̂3", "ĝ1", "ĝ2", "ĝ3")
+    reading = Reading.of(
+        "relative to the printed (6): f̂ = (6) at z4 = 0, ĝ = ∂(6)/∂z4",
+        relative,
+        symbolic=relative_status,
+        note=row_note(relative, names=names, reference="the split of the printed (6)"),
     )
-    corrected = None
-    if not comparison.holds:
+
+    def corrected() -> tuple[sp.Matrix, float]:
         derived_values = context.evaluate_with([*first.quotient_drift, *first.quotient_input], Z_HAT, z_hat)
-        corrected = Corrected(
-            derived_both, compare(derived_values, np.hstack([true_drift, true_input])).max_residual
-        )
-    return Outcome(
-        holds=comparison.holds,
-        max_residual=comparison.max_residual,
-        symbolic=status,
-        readings=readings,
-        corrected=corrected,
-        note=row_note(comparison, names=names),
+        return derived_both, compare(derived_values, np.hstack([true_drift, true_input])).max_residual
+
+    return outcome_of(
+        comparison,
+        symbolic=status, readings=(reading,), corrected=corrected, note=row_note(comparison, names=names),
         details={
             "entry_residuals": dict(zip(names, comparison.row_residuals)),
             "failing_entries": [names[row - 1] for row in comparison.failing_rows()],
@@ -342,88 +291,60 @@ def eq8_truth(
     )
 
 
-def _eq8_shown(*, drift: sp.Matrix, input_field: sp.Matrix, **_: object) -> sp.Matrix:
-    return sp.Matrix.hstack(drift, input_field)
-
-
-def _eq8_latex(*, drift: sp.Matrix, input_field: sp.Matrix, **_: object) -> str:
-    return rf"\hat f_z = {display_latex(drift)},\quad \hat g_z = {display_latex(input_field)}"
-
-
 # -- the table -------------------------------------------------------------------------------------------
 
 EQ4 = EquationSpec(
-    id="eq4",
-    title="the first diffeomorphism Φ(x)",
-    source="eq. (4), Section III-A",
-    transcriptions={"printed": section3a.EQ4_PHI_AS_PRINTED},
-    truth=eq4_truth,
-    measure=(
-        "max |∂φ_i/∂x · g(x)|, i = 1, 2, 3 (holds when ≤ tolerance, rank ∂Φ/∂x = 4 and ∂ψ/∂x · g ≠ 0 at "
-        "every sample)"
-    ),
+    id="eq4", title="the first diffeomorphism Φ(x)", source="eq. (4), Section III-A",
+    transcriptions={"printed": section3a.EQ4_PHI_AS_PRINTED}, truth=eq4_truth,
+    measure="max |∂φ_i/∂x · g(x)|, i = 1, 2, 3 (holds when ≤ tolerance, rank ∂Φ/∂x = 4 and ∂ψ/∂x · g ≠ 0 at "
+        "every sample)",
     # The SVD tolerance quoted is RANK_TOLERANCE.
     premise="g(x) of the toolkit's physical model; rank by SVD with tolerance 1e-9·σ_max",
     corrected_premise="the toolkit's first reduction",
 )
 
 EQ6 = EquationSpec(
-    id="eq6",
-    title="the quotient dynamics (ż1, ż2, ż3)",
-    source="eq. (6), Section III-A",
-    transcriptions={"printed": section3a.EQ6_AS_PRINTED},
-    truth=eq6_truth,
+    id="eq6", title="the quotient dynamics (ż1, ż2, ż3)", source="eq. (6), Section III-A",
+    transcriptions={"printed": section3a.EQ6_AS_PRINTED}, truth=eq6_truth,
     measure="max |printed − (∂Φ_{1..3}/∂x) ẋ| at random (x, u) (holds when within tolerance)",
     premise="z = Φ(x) of the printed eq. (4); ẋ from the toolkit's physical model",
     corrected_premise="z = Φ(x) of eq. (4) (the toolkit's Φ is the printed one)",
 )
 
 EQ6_AFFINE_IN_Z4 = EquationSpec(
-    id="eq6_affine_in_z4",
-    title="(6) is affine in z4 (Property (ii) of the first reduction)",
-    source="text after eq. (7), Section III-A",
-    claim=section3a.EQ6_AFFINE_CLAIM,
-    transcriptions={"printed": section3a.EQ6_AS_PRINTED},
-    truth=eq6_affine_truth,
+    id="eq6_affine_in_z4", title="(6) is affine in z4 (Property (ii) of the first reduction)",
+    source="text after eq. (7), Section III-A", claim=section3a.EQ6_AFFINE_CLAIM,
+    transcriptions={"printed": section3a.EQ6_AS_PRINTED}, truth=eq6_affine_truth,
     measure="max |difference of the slopes of the true (ż1, ż2, ż3) in z4 over two intervals| (affine: 0)",
     # The steps quoted are Z4_STEPS.
-    premise=(
-        "true rates along the physical dynamics at fixed ẑ = Φ(x)[:3] of the printed Φ, z4 varied by +1 "
-        "and −1.7"
-    ),
+    premise="true rates along the physical dynamics at fixed ẑ = Φ(x)[:3] of the printed Φ, z4 varied by +1 "
+        "and −1.7",
 )
 
 EQ7 = EquationSpec(
-    id="eq7",
-    title="the representative's rate ż4 = f_z4 + g_z4 u",
-    source="eq. (7), Section III-A (with f_z, g_z of eq. (5))",
-    truth=eq7_truth,
+    id="eq7", title="the representative's rate ż4 = f_z4 + g_z4 u",
+    source="eq. (7), Section III-A (with f_z, g_z of eq. (5))", truth=eq7_truth,
     shown=lambda: section3a.EQ7_AS_PRINTED,
     latex=lambda: display_latex(section3a.EQ7_AS_PRINTED) + r"\quad\text{(" + section3a.EQ7_DEFINITION + ")}",
-    measure=(
-        "max of |f_z4 + g_z4 u − ż4| along the physical dynamics and |first three rows of g_z| "
-        "(holds when both within tolerance and g_z4 ≠ 0)"
-    ),
+    measure="max of |f_z4 + g_z4 u − ż4| along the physical dynamics and |first three rows of g_z| "
+        "(holds when both within tolerance and g_z4 ≠ 0)",
     premise="f_z, g_z of (5) computed from the printed Φ and the toolkit's lumped model, at z = Φ(x)",
     corrected_premise="the toolkit's first reduction",
 )
 
 EQ8 = EquationSpec(
-    id="eq8",
-    title="the quotient drift f̂_z and input field ĝ_z",
-    source="eq. (8), Section III-A",
+    id="eq8", title="the quotient drift f̂_z and input field ĝ_z", source="eq. (8), Section III-A",
     transcriptions={
         "drift": section3a.EQ8_FHAT_AS_PRINTED,
         "input_field": section3a.EQ8_GHAT_AS_PRINTED,
         "preceding": section3a.EQ6_AS_PRINTED,
     },
-    truth=eq8_truth,
-    shown=_eq8_shown,
-    latex=_eq8_latex,
-    measure="max |printed − true| over the six entries (columns f̂_z, ĝ_z)",
-    premise=(
-        "ẑ = Φ(x)[:3] of the printed Φ; true split f̂ = R(ẑ, 0), ĝ = R(ẑ, 1) − R(ẑ, 0) of the true "
-        "projected rates R"
+    truth=eq8_truth, shown=lambda *, drift, input_field, **_: sp.Matrix.hstack(drift, input_field),
+    latex=lambda *, drift, input_field, **_: (
+        rf"\hat f_z = {display_latex(drift)},\quad \hat g_z = {display_latex(input_field)}"
     ),
+    measure="max |printed − true| over the six entries (columns f̂_z, ĝ_z)",
+    premise="ẑ = Φ(x)[:3] of the printed Φ; true split f̂ = R(ẑ, 0), ĝ = R(ẑ, 1) − R(ẑ, 0) of the true "
+        "projected rates R",
     corrected_premise="ẑ of eq. (4); columns (f̂_z, ĝ_z)",
 )

@@ -157,14 +157,7 @@ def symbolic_linearization() -> SymbolicLinearization:
     jacobian = drift_jacobian + input_at_origin * sp.Matrix([gradient])
     polynomial = _characteristic_polynomial(jacobian.subs({b1: 0, b2: 0}))
     factors, eigenvalues, gains_used = _linear_factors(polynomial)
-    return SymbolicLinearization(
-        law_gradient=gradient,
-        jacobian=jacobian,
-        characteristic_polynomial=polynomial,
-        factors=factors,
-        eigenvalues=eigenvalues,
-        gain_of_factor=gains_used,
-    )
+    return SymbolicLinearization(gradient, jacobian, polynomial, factors, eigenvalues, gains_used)
 
 
 def _characteristic_polynomial(jacobian: sp.Matrix) -> sp.Expr:

@@ -19,14 +19,13 @@ from qtoolkit.checks.comparison import ATOL, RANK_TOLERANCE, compare, evaluate, 
 from qtoolkit.checks.context import Z_HAT, CheckContext
 from qtoolkit.checks.display import display_latex, display_string
 from qtoolkit.checks.equation_results import Reading, verdict_of
-from qtoolkit.checks.equation_spec import Corrected, EquationSpec, Outcome
+from qtoolkit.checks.equation_spec import Corrected, EquationSpec, Outcome, outcome_of
 from qtoolkit.core.notation import Y, c1, c2, c3, x2, z2
 from qtoolkit.method.sweep import forward_sweep, tidy
 from qtoolkit.method.zeta import ZetaFindings, zeta_expression, zeta_findings
 from qtoolkit.paper import section3a
 
 __all__ = ["PHI_Z", "SUBSIDIARY_SECOND", "ZETA", "ZETA_SINGULARITY", "context_zeta_findings"]
-
 
 
 def _lagrange_direction(
@@ -73,29 +72,23 @@ def subsidiary_second_truth(
         tidy(ode_direction_z1 - direction[0] / direction[1]) == 0 and odes[1].rhs == 0 and direction[2] == 0
     )
     readings = (
-        Reading.of(
-            "relative to the printed (8): parallel to the printed ĝ_z",
-            relative,
-        ),
+        Reading.of("relative to the printed (8): parallel to the printed ĝ_z", relative),
         Reading.exact(
-            "the printed ODEs dz1 = … dz2, dz3 = 0 follow from the printed Lagrange system",
-            ode_consistent,
+            "the printed ODEs dz1 = … dz2, dz3 = 0 follow from the printed Lagrange system", ode_consistent
         ),
     )
-    corrected = None
-    if not comparison.holds:
+
+    def corrected() -> tuple[sp.Tuple, float]:
         slope = tidy(first.quotient_input[0] / first.quotient_input[1])
         derived_values = context.evaluate_with(list(derived_direction), Z_HAT, z_hat)
-        corrected = Corrected(
+        return (
             sp.Tuple(sp.Eq(section3a.dz1, slope * section3a.dz2), sp.Eq(section3a.dz3, 0)),
             float(np.max(_parallel_residual(derived_values, true_input))),
         )
-    return Outcome(
-        holds=comparison.holds,
-        max_residual=comparison.max_residual,
-        symbolic=status,
-        readings=readings,
-        corrected=corrected,
+
+    return outcome_of(
+        comparison,
+        symbolic=status, readings=readings, corrected=corrected,
         note=(
             "the printed direction is that of the true ĝ_z"
             if comparison.holds
@@ -132,15 +125,10 @@ def phi_z_truth(
     inverse_comparison = compare(round_values, np.zeros_like(round_values))
     inverse_status, _ = symbolic_status(list(round_trip), numeric_holds=inverse_comparison.holds)
     readings = (
-        Reading.of(
-            "relative to the printed (8): the first two components annihilate the printed ĝ_z",
-            relative,
-        ),
-        Reading.of(
-            "the printed Φ_z⁻¹ inverts the printed Φ_z: Φ_z(Φ_z⁻¹(y)) = y",
-            inverse_comparison,
-            symbolic=inverse_status,
-        ),
+        Reading.of("relative to the printed (8): the first two components annihilate the printed ĝ_z",
+                   relative),
+        Reading.of("the printed Φ_z⁻¹ inverts the printed Φ_z: Φ_z(Φ_z⁻¹(y)) = y", inverse_comparison,
+                   symbolic=inverse_status),
     )
     corrected = None
     if not holds:
@@ -151,10 +139,7 @@ def phi_z_truth(
         derived_applied = np.einsum("nij,nj->ni", derived_jacobian, true_input)[:, :2]
         corrected = Corrected(derived, float(np.max(np.abs(derived_applied))))
     return Outcome(
-        holds=holds,
-        max_residual=annihilation.max_residual,
-        symbolic=status,
-        readings=readings,
+        holds=holds, max_residual=annihilation.max_residual, symbolic=status, readings=readings,
         corrected=corrected,
         note=(
             "Φ_z,1 and Φ_z,2 are invariants of the true ĝ_z"
@@ -167,10 +152,6 @@ def phi_z_truth(
             "symbolic_differences": differences,
         },
     )
-
-
-def _phi_z_latex(*, printed: sp.Matrix, printed_inverse: sp.Matrix, **_: object) -> str:
-    return rf"\Phi_z = {display_latex(printed)},\quad \Phi_z^{{-1}} = {display_latex(printed_inverse)}"
 
 
 # -- ζ ---------------------------------------------------------------------------------------------------
@@ -198,41 +179,35 @@ def zeta_truth(context: CheckContext, *, printed: sp.Expr) -> Outcome:
     findings = context_zeta_findings(context)
     tolerance = ATOL
     period_error = abs(findings.period_increment - findings.period_increment_quadrature)
-    corrected = None
-    if not comparison.holds:
+
+    def corrected() -> tuple[sp.Expr, float]:
         slope = _derived_zeta_slope()
-        residual = compare(evaluate(slope.subs(z2, x2), context.x_values(), context.samples), truth).max_residual
-        corrected = Corrected(slope, residual)
+        slope_values = evaluate(slope.subs(z2, x2), context.x_values(), context.samples)
+        return slope, compare(slope_values, truth).max_residual
+
     readings = (
-        Reading(
-            premise="the continuous-branch closed form against scipy quadrature on "
+        Reading.within(
+            "the continuous-branch closed form against scipy quadrature on "
             f"[−{2 * findings.periods + 1}π, {2 * findings.periods + 1}π]",
-            verdict=verdict_of(findings.continuous_vs_quadrature <= tolerance),
-            max_residual=findings.continuous_vs_quadrature,
+            findings.continuous_vs_quadrature, tolerance,
         ),
-        Reading(
-            premise="the principal-branch closed form (2 arctan(r tan(z/2))) against quadrature on (−π, π)",
-            verdict=verdict_of(findings.principal_vs_quadrature_in_principal_interval <= tolerance),
-            max_residual=findings.principal_vs_quadrature_in_principal_interval,
+        Reading.within(
+            "the principal-branch closed form (2 arctan(r tan(z/2))) against quadrature on (−π, π)",
+            findings.principal_vs_quadrature_in_principal_interval, tolerance,
         ),
-        Reading(
-            premise="the principal-branch closed form against quadrature on the whole interval",
-            verdict=verdict_of(findings.principal_vs_quadrature_whole_interval <= tolerance),
-            max_residual=findings.principal_vs_quadrature_whole_interval,
+        Reading.within(
+            "the principal-branch closed form against quadrature on the whole interval",
+            findings.principal_vs_quadrature_whole_interval, tolerance,
             note="offset by n (Δ − π) on ((2n−1)π, (2n+1)π)",
         ),
-        Reading(
-            premise="ζ(z + 2π) − ζ(z) of the continuous closed form equals the quadrature over one period",
-            verdict=verdict_of(period_error <= tolerance),
-            max_residual=period_error,
+        Reading.within(
+            "ζ(z + 2π) − ζ(z) of the continuous closed form equals the quadrature over one period",
+            period_error, tolerance,
         ),
     )
-    return Outcome(
-        holds=comparison.holds,
-        max_residual=comparison.max_residual,
-        symbolic=status,
-        readings=readings,
-        corrected=corrected,
+    return outcome_of(
+        comparison,
+        symbolic=status, readings=readings, corrected=corrected,
         note=(
             ("ζ' = M12/M11" if comparison.holds else "ζ' ≠ M12/M11")
             + f"; ζ(z + 2π) − ζ(z) = {findings.period_increment:.12g}; "
@@ -257,18 +232,11 @@ def zeta_singularity_truth(context: CheckContext) -> Outcome:
             note="measure: the size of its jump there",
         ),
     )
-    corrected = None
-    if not claim_holds:
-        corrected = Corrected(
-            zeta_expression(z2, c1, c2, c3, branch="continuous"), findings.continuous_vs_quadrature
-        )
+    continuous = zeta_expression(z2, c1, c2, c3, branch="continuous")
+    corrected = Corrected(continuous, findings.continuous_vs_quadrature)
     return Outcome(
-        holds=claim_holds,
-        max_residual=findings.continuous_mismatch_at_pi,
-        symbolic="not applicable",
-        readings=readings,
-        corrected=corrected,
-        note=findings.statement(),
+        holds=claim_holds, max_residual=findings.continuous_mismatch_at_pi, symbolic="not applicable",
+        readings=readings, corrected=None if claim_holds else corrected, note=findings.statement(),
         details={
             "integrand_min": findings.integrand_min,
             "integrand_max": findings.integrand_max,
@@ -283,67 +251,52 @@ def zeta_singularity_truth(context: CheckContext) -> Outcome:
 # -- the table -------------------------------------------------------------------------------------------
 
 SUBSIDIARY_SECOND = EquationSpec(
-    id="subsidiary_second",
-    title="the Lagrange subsidiary system for ĝ_z",
+    id="subsidiary_second", title="the Lagrange subsidiary system for ĝ_z",
     source="the system after eq. (8), Section III-A",
     transcriptions={
         "printed": section3a.SUBSIDIARY_SECOND_AS_PRINTED,
         "preceding": section3a.EQ8_GHAT_AS_PRINTED,
     },
-    truth=subsidiary_second_truth,
-    measure="max sin∠(printed direction, true ĝ_z) (parallel: 0)",
-    premise=(
-        "direction (1, d2/a2, 0) read off the printed members; true ĝ_z from the dynamics at ẑ = "
-        "Φ(x)[:3]"
-    ),
+    truth=subsidiary_second_truth, measure="max sin∠(printed direction, true ĝ_z) (parallel: 0)",
+    premise="direction (1, d2/a2, 0) read off the printed members; true ĝ_z from the dynamics at "
+        "ẑ = Φ(x)[:3]",
     corrected_premise="the toolkit's ĝ_z",
 )
 
 PHI_Z = EquationSpec(
-    id="phi_z",
-    title="the second diffeomorphism Φ_z(ẑ)",
-    source="Φ_z and Φ_z⁻¹ after eq. (8), Section III-A",
+    id="phi_z", title="the second diffeomorphism Φ_z(ẑ)", source="Φ_z and Φ_z⁻¹ after eq. (8), Section III-A",
     transcriptions={
         "printed": section3a.PHI_Z_AS_PRINTED,
         "printed_inverse": section3a.PHI_Z_INVERSE_AS_PRINTED,
         "preceding": section3a.EQ8_GHAT_AS_PRINTED,
     },
     truth=phi_z_truth,
-    latex=_phi_z_latex,
-    measure=(
-        "max |∂Φ_z,i/∂ẑ · ĝ_z|, i = 1, 2, with the true ĝ_z (holds when within tolerance, rank 3 and "
-        "∂ψ/∂ẑ · ĝ_z ≠ 0)"
+    latex=lambda *, printed, printed_inverse, **_: (
+        rf"\Phi_z = {display_latex(printed)},\quad \Phi_z^{{-1}} = {display_latex(printed_inverse)}"
     ),
+    measure="max |∂Φ_z,i/∂ẑ · ĝ_z|, i = 1, 2, with the true ĝ_z (holds when within tolerance, rank 3 and "
+        "∂ψ/∂ẑ · ĝ_z ≠ 0)",
     premise="true ĝ_z from the dynamics at ẑ = Φ(x)[:3] of the printed Φ",
     corrected_premise="the toolkit's second reduction",
 )
 
 ZETA = EquationSpec(
-    id="zeta",
-    title="ζ(z2), its integrand, closed forms and period increment",
-    source="ζ after Φ_z, Section III-A",
-    transcriptions={"printed": section3a.ZETA_INTEGRAND_AS_PRINTED},
+    id="zeta", title="ζ(z2), its integrand, closed forms and period increment",
+    source="ζ after Φ_z, Section III-A", transcriptions={"printed": section3a.ZETA_INTEGRAND_AS_PRINTED},
     truth=zeta_truth,
     latex=lambda *, printed: r"\zeta'(z_2) = " + display_latex(printed),
     measure="max |printed integrand − M12(q)/M11(q)| of the physical mass matrix at the sampled x2",
-    premise=(
-        "ζ' compared with M12/M11 of the physical mass matrix, the ratio |dz1/dz2| along the true ĝ_z "
-        "(its sign is examined by subsidiary_second and phi_z)"
-    ),
+    premise="ζ' compared with M12/M11 of the physical mass matrix, the ratio |dz1/dz2| along the true ĝ_z "
+        "(its sign is examined by subsidiary_second and phi_z)",
     corrected_premise="ζ' = −ĝ_z,1/ĝ_z,2 of the toolkit's ĝ_z",
 )
 
 ZETA_SINGULARITY = EquationSpec(
-    id="zeta_singularity",
-    title="ζ is undefined at the equilibria with x2 = π",
-    source="end of Section III-B",
-    claim=section3a.ZETA_SINGULARITY_CLAIM,
-    truth=zeta_singularity_truth,
+    id="zeta_singularity", title="ζ is undefined at the equilibria with x2 = π",
+    source="end of Section III-B", claim=section3a.ZETA_SINGULARITY_CLAIM, truth=zeta_singularity_truth,
     # The offset quoted is qtoolkit.method.zeta.CONTINUITY_OFFSET.
-    measure=(
-        "|ζ(π⁺) − ζ(π⁻)| of ζ as the integral (continuous branch, one-sided values at π ± 1e-6 "
-        "corrected to first order); the claim would need it, or the integrand, to be unbounded"
-    ),
+    measure="|ζ(π⁺) − ζ(π⁻)| of ζ as the integral (continuous branch, one-sided values at π ± 1e-6 "
+        "corrected to first order); the claim would need it, or the integrand, to be unbounded",
     premise="ζ is the integral ∫_0^z ζ' (the printed definition), evaluated by its continuous closed form",
     corrected_premise="ζ on all of ℝ (continuous branch)",
 )

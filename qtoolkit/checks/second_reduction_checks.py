@@ -8,14 +8,16 @@ re-derived from the printed (8) through the printed Φ_z (``relative``), with no
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import sympy as sp
 
 from qtoolkit.checks.comparison import ATOL, RTOL, Comparison, compare, evaluate, row_note, symbolic_status
-from qtoolkit.checks.context import X, Z_HAT, CheckContext, toolkit_w_inverse
+from qtoolkit.checks.context import X, Z_HAT, CheckContext, Coordinates, toolkit_w_inverse
 from qtoolkit.checks.display import display_latex, display_string
 from qtoolkit.checks.equation_results import Reading, verdict_of
-from qtoolkit.checks.equation_spec import TOOLKIT_COORDINATES, Corrected, EquationSpec, Outcome
+from qtoolkit.checks.equation_spec import TOOLKIT_COORDINATES, EquationSpec, Outcome, outcome_of
 from qtoolkit.core.notation import Y, x1, x2, y3, z4
 from qtoolkit.method.sweep import forward_sweep
 from qtoolkit.paper import section3a
@@ -35,15 +37,21 @@ def _relative_second_reduction(
     return rates.subs(dict(zip(Z_HAT, phi_z_inverse)), simultaneous=True)
 
 
+def _w_at_samples(context: CheckContext, coordinates: Coordinates) -> np.ndarray:
+    """w = (y1, y2, y3, z4) of a reading of the coordinates at the sampled x."""
+    return np.hstack(
+        [context.evaluate_in_x(list(coordinates.y_in_x)), context.evaluate_in_x([coordinates.z4_in_x])]
+    )
+
+
 def reading_comparisons(context: CheckContext, row: int, printed: sp.Expr) -> dict[str, Comparison]:
     """Per coordinate reading: the printed rate of y_{row+1} against the chain rule along the dynamics."""
     comparisons = {}
     for key, coordinates in context.coordinates.items():
-        point = np.hstack(
-            [context.evaluate_in_x(list(coordinates.y_in_x)), context.evaluate_in_x([coordinates.z4_in_x])]
-        )
         truth = context.rates_along_dynamics([coordinates.y_in_x[row]])
-        comparisons[key] = compare(context.evaluate_with([printed], (*Y, z4), point), truth)
+        comparisons[key] = compare(
+            context.evaluate_with([printed], (*Y, z4), _w_at_samples(context, coordinates)), truth
+        )
     return comparisons
 
 
@@ -78,13 +86,7 @@ def reduced_rate_truth(
         section3a.PHI_Z_AS_PRINTED,
         section3a.PHI_Z_INVERSE_AS_PRINTED,
     )
-    printed_coordinates = context.coordinates["printed_phi_z"]
-    point = np.hstack(
-        [
-            context.evaluate_in_x(list(printed_coordinates.y_in_x)),
-            context.evaluate_in_x([printed_coordinates.z4_in_x]),
-        ]
-    )
+    point = _w_at_samples(context, context.coordinates["printed_phi_z"])
     relative = compare(
         context.evaluate_with([printed], (*Y, z4), point),
         context.evaluate_with([relative_rates[row]], (*Y, z4), point),
@@ -99,9 +101,6 @@ def reduced_rate_truth(
             symbolic=relative_status,
         )
     )
-    corrected = None
-    if not main.holds:
-        corrected = Corrected(derived, reading_comparisons(context, row, derived)["toolkit"].max_residual)
     holding = [key for key, comparison in comparisons.items() if comparison.holds]
     note = (
         "holds in the toolkit's coordinates" if main.holds else row_note(main, names=(f"ẏ{row + 1}",))
@@ -119,38 +118,11 @@ def reduced_rate_truth(
         note += f"; readings where the printed {identifier} and {other_id} both hold: " + (
             ", ".join(both) if both else "none"
         )
-    return Outcome(
-        holds=main.holds,
-        max_residual=main.max_residual,
-        symbolic=status,
-        readings=tuple(readings),
-        corrected=corrected,
-        note=note,
-        details=details,
-    )
-
-
-def eq9_truth(context: CheckContext, *, printed: sp.Expr) -> Outcome:
-    """ẏ1 of (9); its companion is (10)."""
-    return reduced_rate_truth(
-        context, identifier="eq9", row=0, printed=printed, derived=forward_sweep().second.reduced[0],
-        companion=("eq10", 1, section3a.EQ10_AS_PRINTED),
-    )
-
-
-def eq10_truth(context: CheckContext, *, printed: sp.Expr) -> Outcome:
-    """ẏ2 of (10); its companion is (9)."""
-    return reduced_rate_truth(
-        context, identifier="eq10", row=1, printed=printed, derived=forward_sweep().second.reduced[1],
-        companion=("eq9", 0, section3a.EQ9_AS_PRINTED),
-    )
-
-
-def eq11_truth(context: CheckContext, *, printed: sp.Expr) -> Outcome:
-    """ẏ3 of (11)."""
-    second = forward_sweep().second
-    return reduced_rate_truth(
-        context, identifier="eq11", row=2, printed=printed, derived=second.y3_drift + second.y3_input * z4,
+    return outcome_of(
+        main,
+        symbolic=status, readings=readings,
+        corrected=lambda: (derived, reading_comparisons(context, row, derived)["toolkit"].max_residual),
+        note=note, details=details,
     )
 
 
@@ -177,19 +149,14 @@ def not_affine_in_y3_truth(context: CheckContext, *, printed: tuple[sp.Expr, sp.
         axis=-1,
     )
     printed_measure = float(np.max(np.abs(printed_values)))
-    readings = (
-        Reading(
-            premise="the printed (9)–(10): max |∂²/∂y3²| at the sampled y",
-            verdict=verdict_of(printed_measure > ATOL),
-            max_residual=printed_measure,
-        ),
+    reading = Reading(
+        "the printed (9)–(10): max |∂²/∂y3²| at the sampled y", verdict_of(printed_measure > ATOL),
+        printed_measure,
     )
     return Outcome(
-        holds=not_affine,
-        max_residual=measure,
+        holds=not_affine, max_residual=measure,
         symbolic="nonzero" if any(entry != 0 for entry in second_derivatives) and not_affine else "undecided",
-        readings=readings,
-        note=f"the true reduced rates are {'not ' if not_affine else ''}affine in y3",
+        readings=(reading,), note=f"the true reduced rates are {'not ' if not_affine else ''}affine in y3",
         details={"second_derivatives_in_y3": [display_string(entry) for entry in second_derivatives]},
     )
 
@@ -220,28 +187,21 @@ def y1_truth(context: CheckContext, *, printed: sp.Expr) -> Outcome:
             symbolic=internal_status,
             note=f"difference {internal_differences[0]}" if not internal.holds else "",
         ),
-        Reading.of(
-            "q1 read as x1 (y1 = x1 − ζ(x2)), against the toolkit's y1",
-            as_x,
-        ),
-        Reading(
-            premise="y1 vanishes at the upright x = 0 (the target of y2d = −k1 y1)",
-            verdict=verdict_of(abs(upright) <= ATOL),
-            max_residual=abs(float(upright)),
+        Reading.of("q1 read as x1 (y1 = x1 − ζ(x2)), against the toolkit's y1", as_x),
+        Reading.within(
+            "y1 vanishes at the upright x = 0 (the target of y2d = −k1 y1)", abs(float(upright)), ATOL,
             note=f"the toolkit's y1(0) = {derived_upright:.3g}",
         ),
     )
-    corrected = None
-    if not comparison.holds:
+
+    def corrected() -> tuple[sp.Expr, float]:
         # The toolkit's y1 is right if it reduces the dynamics: ẏ1 = F1(y2, y3) of the derived (9).
         reduction = reading_comparisons(context, 0, forward_sweep().second.reduced[0])
-        corrected = Corrected(derived, reduction["toolkit"].max_residual)
-    return Outcome(
-        holds=comparison.holds,
-        max_residual=comparison.max_residual,
-        symbolic=status,
-        readings=readings,
-        corrected=corrected,
+        return derived, reduction["toolkit"].max_residual
+
+    return outcome_of(
+        comparison,
+        symbolic=status, readings=readings, corrected=corrected,
         note=(
             "equals the toolkit's y1"
             if comparison.holds
@@ -260,22 +220,11 @@ def y2_truth(context: CheckContext, *, printed: sp.Expr) -> Outcome:
     comparison = compare(printed_values, momentum)
     status, differences = symbolic_status([printed - derived], numeric_holds=comparison.holds)
     toolkit = compare(printed_values, context.evaluate_in_x([derived]))
-    readings = (
-        Reading.of(
-            "against the toolkit's y2(x) (sweep.py)",
-            toolkit,
-            symbolic=status,
-        ),
-    )
-    corrected = None
-    if not comparison.holds:
-        corrected = Corrected(derived, compare(context.evaluate_in_x([derived]), momentum).max_residual)
-    return Outcome(
-        holds=comparison.holds,
-        max_residual=comparison.max_residual,
+    return outcome_of(
+        comparison,
         symbolic=status,
-        readings=readings,
-        corrected=corrected,
+        readings=(Reading.of("against the toolkit's y2(x) (sweep.py)", toolkit, symbolic=status),),
+        corrected=lambda: (derived, compare(context.evaluate_in_x([derived]), momentum).max_residual),
         note=(
             "y2 is the momentum conjugate to q1" if comparison.holds else row_note(comparison, names=("y2",))
         ),
@@ -287,16 +236,19 @@ def y2_truth(context: CheckContext, *, printed: sp.Expr) -> Outcome:
 
 
 def _reduced_rate_spec(
-    identifier: str, row: int, printed: sp.Expr, title: str, source: str, truth
+    identifier: str, row: int, printed: sp.Expr, title: str, source: str,
+    derived: Callable[[], sp.Expr], companion: tuple[str, int, sp.Expr] | None = None,
 ) -> EquationSpec:
-    """(9), (10), (11): the same measure and premises, one row of ẏ each."""
+    """(9), (10), (11): the same measure and premises, one row of ẏ each; ``derived()``: the toolkit's."""
+
+    def truth(context: CheckContext, *, printed: sp.Expr) -> Outcome:
+        return reduced_rate_truth(
+            context, identifier=identifier, row=row, printed=printed, derived=derived(), companion=companion
+        )
+
     rate = f"ẏ{row + 1}"
     return EquationSpec(
-        id=identifier,
-        title=title,
-        source=source,
-        transcriptions={"printed": printed},
-        truth=truth,
+        id=identifier, title=title, source=source, transcriptions={"printed": printed}, truth=truth,
         measure=f"max |printed − {rate}| with {rate} by the chain rule along the physical dynamics",
         premise=TOOLKIT_COORDINATES + " (y1 an invariant of the true ĝ_z)",
         corrected_premise=TOOLKIT_COORDINATES,
@@ -304,55 +256,44 @@ def _reduced_rate_spec(
 
 
 EQ9 = _reduced_rate_spec(
-    "eq9", 0, section3a.EQ9_AS_PRINTED, "ẏ1 of the reduced system", "eq. (9), Section III-A", eq9_truth
+    "eq9", 0, section3a.EQ9_AS_PRINTED, "ẏ1 of the reduced system", "eq. (9), Section III-A",
+    lambda: forward_sweep().second.reduced[0], companion=("eq10", 1, section3a.EQ10_AS_PRINTED),
 )
 EQ10 = _reduced_rate_spec(
-    "eq10", 1, section3a.EQ10_AS_PRINTED, "ẏ2 of the reduced system", "eq. (10), Section III-A", eq10_truth
+    "eq10", 1, section3a.EQ10_AS_PRINTED, "ẏ2 of the reduced system", "eq. (10), Section III-A",
+    lambda: forward_sweep().second.reduced[1], companion=("eq9", 0, section3a.EQ9_AS_PRINTED),
 )
 EQ11 = _reduced_rate_spec(
     "eq11", 2, section3a.EQ11_AS_PRINTED, "ẏ3, the rate of the representative y3", "eq. (11), Section III-A",
-    eq11_truth,
+    lambda: forward_sweep().second.y3_drift + forward_sweep().second.y3_input * z4,
 )
 
 EQ9_10_NOT_AFFINE_IN_Y3 = EquationSpec(
     id="eq9_10_not_affine_in_y3",
     title="(9)–(10) are not affine in y3 (Property (ii) fails at the second step)",
-    source="text after eq. (10), Section III-A",
-    claim=section3a.EQ9_10_NOT_AFFINE_CLAIM,
+    source="text after eq. (10), Section III-A", claim=section3a.EQ9_10_NOT_AFFINE_CLAIM,
     transcriptions={"printed": (section3a.EQ9_AS_PRINTED, section3a.EQ10_AS_PRINTED)},
     truth=not_affine_in_y3_truth,
-    measure=(
-        "max |difference of the slopes in y3 of the true (ẏ1, ẏ2)| — the claim holds when it is above "
-        "tolerance"
-    ),
+    measure="max |difference of the slopes in y3 of the true (ẏ1, ẏ2)| — the claim holds when it is above "
+        "tolerance",
     # The steps quoted are Y3_STEPS.
-    premise=(
-        "true rates along the dynamics in the toolkit's coordinates, y3 varied by +0.4 and −0.7 at fixed"
-        " (y1, y2, z4)"
-    ),
+    premise="true rates along the dynamics in the toolkit's coordinates, y3 varied by +0.4 and −0.7 at fixed"
+        " (y1, y2, z4)",
 )
 
 Y1 = EquationSpec(
-    id="y1",
-    title="y1 in the original variables",
-    source="after eq. (11), Section III-A",
-    transcriptions={"printed": section3a.Y1_AS_PRINTED},
-    truth=y1_truth,
+    id="y1", title="y1 in the original variables", source="after eq. (11), Section III-A",
+    transcriptions={"printed": section3a.Y1_AS_PRINTED}, truth=y1_truth,
     latex=lambda **_: r"y_1 = " + display_latex(section3a.Y1_AS_PRINTED_IN_Q) + r",\ q_1 = x_1 + \pi/2",
     measure="max |printed y1 − the toolkit's y1| at the sampled x",
-    premise=(
-        "q1 = x1 + π/2, q2 = x2 (the paper's definition of x); truth: the toolkit's y1 = Φ_z∘Φ "
-        "recomputed"
-    ),
+    premise="q1 = x1 + π/2, q2 = x2 (the paper's definition of x); truth: the toolkit's y1 = Φ_z∘Φ "
+        "recomputed",
     corrected_premise="the toolkit's coordinates (residual: ẏ1 of this y1 against the derived (9))",
 )
 
 Y2 = EquationSpec(
-    id="y2",
-    title="y2 in the original variables",
-    source="after eq. (11), Section III-A",
-    transcriptions={"printed": section3a.Y2_AS_PRINTED},
-    truth=y2_truth,
+    id="y2", title="y2 in the original variables", source="after eq. (11), Section III-A",
+    transcriptions={"printed": section3a.Y2_AS_PRINTED}, truth=y2_truth,
     latex=lambda **_: r"y_2 = " + display_latex(section3a.Y2_AS_PRINTED_IN_Q),
     measure="max |printed y2 − (M(q) q̇)_1| with M from the physical model",
     premise="q̇ = (x3, x4); y2 = z3 = the momentum conjugate to q1",

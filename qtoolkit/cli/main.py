@@ -43,8 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     from qtoolkit import __version__
 
     parser = _OneLineParser(
-        prog="qtoolkit",
-        description="Check the quotient-method acrobot paper against Pinocchio and Drake.",
+        prog="qtoolkit", description="Check the quotient-method acrobot paper against Pinocchio and Drake."
     )
     parser.add_argument("--version", action="version", version=f"qtoolkit {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_OneLineParser)

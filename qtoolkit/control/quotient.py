@@ -1,9 +1,8 @@
 """The quotient-method law as a Drake ``LeafSystem``, and its :class:`ControllerSpec`.
 
 :class:`QuotientController` (``QuotientController_[T]`` for T in float, ``AutoDiffXd``) reads
-Drake's acrobot state θ = (θ1, θ2, θ̇1, θ̇2) (θ1 from the *downward* vertical), converts it to
-the paper's x with :func:`qtoolkit.core.conventions.drake_theta_to_paper_any_scalar`, wraps the
-angles if the ``wrapped`` treatment is chosen, and outputs the elbow torque u [N·m] of
+Drake's θ, converts it to the paper's x (:func:`qtoolkit.core.conventions.drake_theta_to_paper_any_scalar`),
+wraps the angles if the ``wrapped`` treatment is chosen, and outputs the elbow torque u [N·m] of
 :func:`qtoolkit.method.backward.raw_law`. It is scalar-type convertible, so ``Linearize`` of a
 closed-loop diagram differentiates straight through the symbolic law (no finite differences).
 

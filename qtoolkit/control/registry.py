@@ -6,9 +6,7 @@ factory plus the same law in numpy) with :func:`make_controller`. The controller
 
 ``quotient``
     The quotient-method law (:class:`qtoolkit.control.quotient.QuotientControllerSpec`), designed
-    on the plant's own c1…c5 and g (damping is not modelled), in one angle treatment of
-    :data:`qtoolkit.method.backward.ANGLE_TREATMENTS`, with gains k1…k4 (default the paper's,
-    :data:`qtoolkit.paper.section4.GAINS_AS_PRINTED`).
+    on the plant's own c1…c5 and g (damping is not modelled), in an angle treatment, with gains.
 ``spong``
     The toolkit's re-implementation of Drake's energy swing-up with LQR balancing
     (:class:`qtoolkit.control.spong.SpongControllerSpec`), designed on the plant's own
@@ -96,10 +94,9 @@ class ControllerChoice:
                 raise InputError(f"the quotient controller needs angles={treatments}, got {self.angles!r}")
             object.__setattr__(self, "gains", check_gains(GAINS_AS_PRINTED if self.gains is None else self.gains))
         else:
-            if self.angles is not None:
-                raise InputError(f"angles apply to the quotient controller only, not {self.name!r}")
-            if self.gains is not None:
-                raise InputError(f"gains apply to the quotient controller only, not {self.name!r}")
+            for option in ("angles", "gains"):
+                if getattr(self, option) is not None:
+                    raise InputError(f"{option} apply to the quotient controller only, not {self.name!r}")
         if self.torque_limit is not None and not (math.isfinite(self.torque_limit) and self.torque_limit > 0):
             raise InputError(f"torque limit must be positive and finite, got {self.torque_limit!r} N·m")
 

@@ -37,18 +37,16 @@ assembled symbolically by :func:`swing_up_expressions` and compiled; the LQR com
 set. States are converted only by :func:`qtoolkit.core.conventions.drake_theta_to_paper` and
 :func:`qtoolkit.core.conventions.paper_to_drake_theta`.
 
-Two facts of the algorithm that the comparison study measures (:mod:`qtoolkit.studies.comparison.start`):
-at the exact hanging equilibrium u = 0, so that state is an equilibrium of the closed loop; and
-when the design model is the plant, the set θ2 = θ̇2 = 0 is invariant under the swing-up branch
-(the PD term and the energy pumping both vanish there), so from a state with a straight elbow at
-rest only rounding errors start the swing-up.
+Where the closed loop cannot start (the hanging equilibrium, u = 0 there; the set θ2 = θ̇2 = 0,
+invariant under the swing-up branch when the design model is the plant) is computed by
+:mod:`qtoolkit.studies.comparison.start`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -138,12 +136,8 @@ class SpongControllerParameters:
         from pydrake.examples import SpongControllerParams
 
         defaults = SpongControllerParams()
-        return cls(
-            k_e=defaults.k_e(),
-            k_p=defaults.k_p(),
-            k_d=defaults.k_d(),
-            balancing_threshold=defaults.balancing_threshold(),
-        )
+        return cls(k_e=defaults.k_e(), k_p=defaults.k_p(), k_d=defaults.k_d(),
+                   balancing_threshold=defaults.balancing_threshold())
 
 
 @dataclass(frozen=True)
@@ -188,8 +182,7 @@ def balancing_lqr(params: AcrobotParams, controller_parameters: SpongControllerP
     Q = np.diag(controller_parameters.lqr_state_weights)
     R = np.array([[controller_parameters.lqr_input_weight]])
     K, S = LinearQuadraticRegulator(linear.A(), linear.B(), Q, R)
-    return BalancingLqr(A=_read_only(linear.A()), B=_read_only(linear.B()), Q=_read_only(Q),
-                        R=_read_only(R), K=_read_only(K), S=_read_only(S))
+    return BalancingLqr(*(_read_only(array) for array in (linear.A(), linear.B(), Q, R, K, S)))
 
 
 def drake_wrap_to(value: ArrayLike, low: float, high: float) -> NDArray[np.float64]:
@@ -212,9 +205,6 @@ def drake_wrap_theta(theta: ArrayLike) -> NDArray[np.float64]:
     return wrapped
 
 
-_SPONG_GAIN_SYMBOLS = ("k_e", "k_p", "k_d")
-
-
 @lru_cache(maxsize=None)
 def swing_up_expressions():
     """The swing-up terms (u_p, u_e) as sympy expressions, from the toolkit's derived model.
@@ -228,11 +218,10 @@ def swing_up_expressions():
     import sympy as sp
 
     from qtoolkit.core import notation
-
     from qtoolkit.model import derivation
 
     model = derivation.derive_physical()
-    k_e, k_p, k_d = sp.symbols(_SPONG_GAIN_SYMBOLS, nonnegative=True)
+    k_e, k_p, k_d = sp.symbols(("k_e", "k_p", "k_d"), nonnegative=True)
     x1, x2, x3, x4 = notation.STATE
     mass = model.mass_matrix
     bias = model.bias + model.gravity + model.damping  # Drake's DynamicsBiasTerm
@@ -279,19 +268,14 @@ class SpongLaw:
         if not isinstance(params, AcrobotParams):
             raise InputError(f"SpongLaw needs AcrobotParams, got {type(params).__name__}")
         if not isinstance(controller_parameters, SpongControllerParameters):
-            raise InputError(
-                f"SpongLaw needs SpongControllerParameters, got {type(controller_parameters).__name__}"
-            )
+            kind = type(controller_parameters).__name__
+            raise InputError(f"SpongLaw needs SpongControllerParameters, got {kind}")
         self.params = params
         self.controller_parameters = controller_parameters
         self.lqr = balancing_lqr(params, controller_parameters)
         self._swing_up_vectorised, self._swing_up_scalar = _compiled_swing_up()
-        self._constants = (
-            *(getattr(params, str(symbol)) for symbol in derivation.PHYSICAL_PARAMETERS),
-            controller_parameters.k_e,
-            controller_parameters.k_p,
-            controller_parameters.k_d,
-        )
+        self._constants = (*(getattr(params, str(symbol)) for symbol in derivation.PHYSICAL_PARAMETERS),
+                           controller_parameters.k_e, controller_parameters.k_p, controller_parameters.k_d)
         self._upright = tuple(float(value) for value in DRAKE_UPRIGHT_THETA)
         self._gain_row = tuple(float(value) for value in self.lqr.K[0])
         self._cost_rows = tuple(tuple(float(value) for value in row) for row in self.lqr.S)
@@ -408,7 +392,26 @@ def _spong_system_class():
     return SpongControllerSystem
 
 
-class SpongControllerSpec:
+class _SpongSpec:
+    """What both Spong ControllerSpecs share: u at paper states through ``torque_theta``, and the extras."""
+
+    #: How the controller is designed, in the run's record.
+    design = ""
+
+    def torque_paper(self, x: ArrayLike) -> NDArray[np.float64]:
+        """u at paper states x (..., 4) (the ±torque_bound saturation is part of the law)."""
+        return self.torque_theta(paper_to_drake_theta(np.asarray(x, dtype=float)))
+
+    @property
+    def extras(self) -> dict:
+        """What a run records about this controller."""
+        parameters = self.controller_parameters
+        spong_parameters = {**asdict(parameters), "lqr_state_weights": list(parameters.lqr_state_weights)}
+        return {"design": self.design, "design_params": self.params.as_dict(),
+                "spong_parameters": spong_parameters}
+
+
+class SpongControllerSpec(_SpongSpec):
     """The re-implemented Spong controller, designed on ``params`` (ControllerSpec protocol).
 
     Parameters
@@ -422,17 +425,14 @@ class SpongControllerSpec:
         Label in tables, default ``"spong"``.
     """
 
-    def __init__(
-        self,
-        params: AcrobotParams,
-        *,
-        controller_parameters: SpongControllerParameters | None = None,
-        name: str = "spong",
-    ) -> None:
-        if controller_parameters is None:
-            controller_parameters = SpongControllerParameters.drake_default()
+    design = "re-implementation"
+
+    def __init__(self, params: AcrobotParams, *,
+                 controller_parameters: SpongControllerParameters | None = None, name: str = "spong") -> None:
         self.name = name
         self.params = params
+        if controller_parameters is None:
+            controller_parameters = SpongControllerParameters.drake_default()
         self.controller_parameters = controller_parameters
         self.law = _cached_law(params, controller_parameters)
 
@@ -447,22 +447,12 @@ class SpongControllerSpec:
         """u at Drake states θ (..., 4)."""
         return self.law.torque_theta(theta)
 
-    def torque_paper(self, x: ArrayLike) -> NDArray[np.float64]:
-        """u at paper states x (..., 4) (the ±torque_bound saturation is part of the law)."""
-        return self.law.torque_paper(x)
-
     def scalar_torque_paper(self, x1: float, x2: float, x3: float, x4: float) -> float:
         """u at one paper state: the fast path that :mod:`qtoolkit.sim.reference` uses."""
         return self.law.torque_theta_single(paper_to_drake_theta((x1, x2, x3, x4)).tolist())
 
-    @property
-    def extras(self) -> dict:
-        """What a run records about this controller."""
-        return {"design": "re-implementation", "design_params": self.params.as_dict(),
-                "spong_parameters": _parameters_dict(self.controller_parameters)}
 
-
-class DrakeSpongControllerSpec:
+class DrakeSpongControllerSpec(_SpongSpec):
     """Drake's own ``pydrake.examples.AcrobotSpongController`` (ControllerSpec protocol).
 
     Its design model is always Drake's default acrobot (``params`` records it:
@@ -472,6 +462,7 @@ class DrakeSpongControllerSpec:
     """
 
     name = "drake_spong"
+    design = "Drake's AcrobotSpongController (internal default acrobot)"
 
     def __init__(self) -> None:
         from pydrake.examples import AcrobotSpongController
@@ -501,29 +492,6 @@ class DrakeSpongControllerSpec:
             out[index] = self._output.Eval(self._context)[0]
         return out
 
-    def torque_paper(self, x: ArrayLike) -> NDArray[np.float64]:
-        """u at paper states x (..., 4)."""
-        return self.torque_theta(paper_to_drake_theta(np.asarray(x, dtype=float)))
-
     def scalar_torque_paper(self, x1: float, x2: float, x3: float, x4: float) -> float:
         """u at one paper state (through the output port)."""
         return float(self.torque_theta(paper_to_drake_theta((x1, x2, x3, x4))))
-
-    @property
-    def extras(self) -> dict:
-        """What a run records about this controller."""
-        return {"design": "Drake's AcrobotSpongController (internal default acrobot)",
-                "design_params": self.params.as_dict(),
-                "spong_parameters": _parameters_dict(self.controller_parameters)}
-
-
-def _parameters_dict(parameters: SpongControllerParameters) -> dict:
-    return {
-        "k_e": parameters.k_e,
-        "k_p": parameters.k_p,
-        "k_d": parameters.k_d,
-        "balancing_threshold": parameters.balancing_threshold,
-        "lqr_state_weights": list(parameters.lqr_state_weights),
-        "lqr_input_weight": parameters.lqr_input_weight,
-        "torque_bound": parameters.torque_bound,
-    }

@@ -64,10 +64,8 @@ def as_paper_state(x: ArrayLike, *, name: str = "x") -> NDArray[np.float64]:
     """Validate a state in the paper's convention: finite, last axis of length 4."""
     array = np.asarray(x, dtype=float)
     if array.ndim == 0 or array.shape[-1] != 4:
-        raise InputError(
-            f"{name} must have 4 components (x1, x2, x3, x4) in the paper's convention, "
-            f"got shape {array.shape}"
-        )
+        raise InputError(f"{name} must have 4 components (x1, x2, x3, x4) in the paper's convention, "
+                         f"got shape {array.shape}")
     if not np.all(np.isfinite(array)):
         raise InputError(f"{name} must be finite, got {array.tolist()}")
     return array
@@ -99,9 +97,7 @@ def drake_theta_to_paper(theta: ArrayLike) -> NDArray[np.float64]:
 
 def wrap_angle(angle: ArrayLike) -> NDArray[np.float64]:
     """Wrap to the half-open interval (−π, π]."""
-    angle = np.asarray(angle, dtype=float)
-    wrapped = np.pi - np.mod(np.pi - angle, 2.0 * np.pi)
-    return wrapped
+    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2.0 * np.pi)
 
 
 def wrap_paper_angles(x: ArrayLike) -> NDArray[np.float64]:
@@ -162,9 +158,7 @@ def joint_state_to_paper_affine(joint_map: JointAngleMap) -> tuple[NDArray[np.fl
     that Drake systems (``AffineSystem``) and non-float scalars (``AutoDiffXd``) can apply it:
     ``A = diag(sign1, sign2, sign1, sign2)``, ``b = −A (offset1, offset2, 0, 0)``.
     """
-    sign = np.asarray(joint_map.sign, dtype=float)
-    matrix = np.diag(np.concatenate([sign, sign]))
-    offset = np.concatenate([np.asarray(joint_map.offset, dtype=float), np.zeros(2)])
+    matrix, offset = paper_to_joint_state_affine(joint_map)
     return matrix, -matrix @ offset
 
 
@@ -203,11 +197,6 @@ def drake_theta_to_paper_any_scalar(theta) -> NDArray:
     return matrix @ state + offset
 
 
-def _scalar_value(value) -> float:
-    # AutoDiffXd exposes its value by .value(); plain numbers convert directly.
-    return float(value.value()) if hasattr(value, "value") else float(value)
-
-
 def wrap_angle_any_scalar(angle):
     """:func:`wrap_angle` for one scalar of any Drake type, to (−π, π].
 
@@ -216,7 +205,7 @@ def wrap_angle_any_scalar(angle):
     """
     if isinstance(angle, (float, int, np.floating, np.integer)):
         return float(wrap_angle(angle))
-    value = _scalar_value(angle)
+    value = float(angle.value()) if hasattr(angle, "value") else float(angle)  # AutoDiffXd has .value()
     return angle + (float(wrap_angle(value)) - value)
 
 

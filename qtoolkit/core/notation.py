@@ -59,9 +59,7 @@ class Zeta(sp.Function):
 
     @classmethod
     def eval(cls, z, a, b, c):  # noqa: D102 - sympy hook
-        if z == 0:
-            return sp.Integer(0)
-        return None
+        return sp.Integer(0) if z == 0 else None
 
     def _latex(self, printer) -> str:
         """ζ(z), as the paper writes it (the constants are implied)."""

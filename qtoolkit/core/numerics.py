@@ -24,10 +24,7 @@ def decimal_rational(value: float) -> sp.Rational:
 
 
 def central_difference_jacobian(
-    function: Callable[[NDArray[np.float64]], NDArray[np.float64]],
-    x: ArrayLike,
-    *,
-    step: float,
+    function: Callable[[NDArray[np.float64]], NDArray[np.float64]], x: ArrayLike, *, step: float,
     relative: bool = False,
 ) -> NDArray[np.float64]:
     """∂function/∂x at ``x`` by central differences, one column per component of x.

@@ -22,17 +22,8 @@ __all__ = [
 
 #: Units of every field, used for tables and error messages.
 UNITS: dict[str, str] = {
-    "m1": "kg",
-    "m2": "kg",
-    "l1": "m",
-    "l2": "m",
-    "lc1": "m",
-    "lc2": "m",
-    "I1": "kg·m²",
-    "I2": "kg·m²",
-    "g": "m/s²",
-    "b1": "N·m·s/rad",
-    "b2": "N·m·s/rad",
+    "m1": "kg", "m2": "kg", "l1": "m", "l2": "m", "lc1": "m", "lc2": "m", "I1": "kg·m²", "I2": "kg·m²",
+    "g": "m/s²", "b1": "N·m·s/rad", "b2": "N·m·s/rad",
 }
 
 
@@ -106,20 +97,15 @@ class AcrobotParams:
                 raise InputError(f"AcrobotParams.{field.name} must be finite, got {value!r}")
             object.__setattr__(self, field.name, float(value))
         for name in ("m1", "m2", "l1", "l2", "I1", "I2"):
-            if getattr(self, name) <= 0.0:
-                raise InputError(
-                    f"AcrobotParams.{name} must be positive, got {getattr(self, name)!r} "
-                    f"{UNITS[name]}"
-                )
+            if (value := getattr(self, name)) <= 0.0:
+                raise InputError(f"AcrobotParams.{name} must be positive, got {value!r} {UNITS[name]}")
         for name in ("g", "b1", "b2"):
             if getattr(self, name) < 0.0:
                 raise InputError(f"AcrobotParams.{name} must not be negative, got {getattr(self, name)!r}")
         for centre, length in (("lc1", "l1"), ("lc2", "l2")):
             if not 0.0 <= getattr(self, centre) <= getattr(self, length):
-                raise InputError(
-                    f"AcrobotParams.{centre} = {getattr(self, centre)!r} m lies outside its link "
-                    f"[0, {length} = {getattr(self, length)!r} m]"
-                )
+                raise InputError(f"AcrobotParams.{centre} = {getattr(self, centre)!r} m lies outside its "
+                                 f"link [0, {length} = {getattr(self, length)!r} m]")
 
     # -- named parameter sets ---------------------------------------------------------------
 
@@ -183,17 +169,9 @@ TABLE1_ASSUMPTION = (
 def from_drake_params(drake_params) -> AcrobotParams:
     """Convert a ``pydrake.examples.AcrobotParams`` (Ic1, Ic2, gravity, ...) to AcrobotParams."""
     return AcrobotParams(
-        m1=drake_params.m1(),
-        m2=drake_params.m2(),
-        l1=drake_params.l1(),
-        l2=2.0 * drake_params.lc2(),
-        lc1=drake_params.lc1(),
-        lc2=drake_params.lc2(),
-        I1=drake_params.Ic1(),
-        I2=drake_params.Ic2(),
-        g=drake_params.gravity(),
-        b1=drake_params.b1(),
-        b2=drake_params.b2(),
+        m1=drake_params.m1(), m2=drake_params.m2(), l1=drake_params.l1(), l2=2.0 * drake_params.lc2(),
+        lc1=drake_params.lc1(), lc2=drake_params.lc2(), I1=drake_params.Ic1(), I2=drake_params.Ic2(),
+        g=drake_params.gravity(), b1=drake_params.b1(), b2=drake_params.b2(),
     )
 
 

@@ -110,12 +110,6 @@ def jet_bracket(X: Jet, Y: Jet) -> Jet:
 # -- the exact engine ----------------------------------------------------------------------------
 
 
-def _exact_fraction(value: float) -> Fraction:
-    # A Fraction, not core.numerics.exact_rational's sympy Rational: the field's ground domain QQ
-    # takes numerator and denominator, and Fraction is the exact value of the float as well.
-    return Fraction(float(value))
-
-
 class RationalFunctionField:
     """ℚ(t_angles, other states, parameters): where :class:`SymbolicLieEngine` computes.
 
@@ -130,10 +124,7 @@ class RationalFunctionField:
     """
 
     def __init__(
-        self,
-        states: Sequence[sp.Symbol],
-        *,
-        angle_states: Sequence[sp.Symbol],
+        self, states: Sequence[sp.Symbol], *, angle_states: Sequence[sp.Symbol],
         parameters: Sequence[sp.Symbol] = (),
     ) -> None:
         self.states = tuple(states)
@@ -193,9 +184,7 @@ class RationalFunctionField:
 
     def to_expression(self, element) -> sp.Expr:
         """A field element back in the states: t_θ = sin θ / (1 + cos θ), lightly simplified."""
-        back = {
-            half: sp.sin(angle) / (1 + sp.cos(angle)) for angle, half in self.half_angle_symbols.items()
-        }
+        back = {half: sp.sin(angle) / (1 + sp.cos(angle)) for angle, half in self.half_angle_symbols.items()}
         return sp.factor(sp.trigsimp(sp.together(element.as_expr().xreplace(back))))
 
     # -- exact evaluation ----------------------------------------------------------------------
@@ -205,7 +194,9 @@ class RationalFunctionField:
         for symbol, value in zip(self.states, state):
             if symbol in self.half_angle_symbols:
                 value = np.tan(float(value) / 2.0)
-            fraction = _exact_fraction(value)
+            # A Fraction, not core.numerics.exact_rational's sympy Rational: the ground domain QQ
+            # takes numerator and denominator, and Fraction is the exact value of the float as well.
+            fraction = Fraction(float(value))
             values.append(QQ(fraction.numerator, fraction.denominator))
         return values
 
@@ -278,10 +269,7 @@ class RationalFunctionField:
         if len(columns) in pivots:
             return None
         entries = reduced.to_list()
-        coefficients = []
-        for pivot_row, pivot_column in enumerate(pivots):
-            coefficients.append(entries[pivot_row][-1] / entries[pivot_row][pivot_column])
-        return tuple(coefficients)
+        return tuple(entries[row][-1] / entries[row][column] for row, column in enumerate(pivots))
 
 
 @dataclass(frozen=True)
@@ -328,13 +316,8 @@ class SymbolicLieEngine:
     """
 
     def __init__(
-        self,
-        drift: sp.Matrix,
-        input_field: sp.Matrix,
-        states: Sequence[sp.Symbol],
-        *,
-        angle_states: Sequence[sp.Symbol],
-        parameters: Sequence[sp.Symbol] = (),
+        self, drift: sp.Matrix, input_field: sp.Matrix, states: Sequence[sp.Symbol], *,
+        angle_states: Sequence[sp.Symbol], parameters: Sequence[sp.Symbol] = (),
     ) -> None:
         self.space = RationalFunctionField(states, angle_states=angle_states, parameters=parameters)
         self.f = self.space.vector(drift)
@@ -381,11 +364,7 @@ class SymbolicLieEngine:
                     raise ArithmeticError(f"bracket {pair} is not in the span although ranks agree")
                 coefficients[pair] = solution
         return ExactDistribution(
-            k=k,
-            rank=rank,
-            augmented_rank=augmented_rank,
-            involutive=involutive,
-            bracket_in_span=in_span,
+            k=k, rank=rank, augmented_rank=augmented_rank, involutive=involutive, bracket_in_span=in_span,
             span_coefficients=coefficients,
         )
 
@@ -397,9 +376,7 @@ class SymbolicLieEngine:
         """ad_f^k g for k ≤ depth and the brackets of Δ_{involutivity_depth}, evaluated exactly."""
         states = np.asarray(states, dtype=float)
         n = self.dimension
-        generators = np.stack(
-            [self.space.evaluate(self.ad(k), states) for k in range(depth + 1)], axis=-1
-        )
+        generators = np.stack([self.space.evaluate(self.ad(k), states) for k in range(depth + 1)], axis=-1)
         brackets = {
             pair: self.space.evaluate(self.bracket(*pair), states) for pair in bracket_pairs(involutivity_depth)
         }
@@ -595,12 +572,8 @@ def assess_distribution(
         else:
             augmented_singular, augmented_ranks = singular, ranks
     return DistributionAssessment(
-        k=k,
-        rank_tolerance=rank_tolerance,
-        singular_values=singular,
-        ranks=ranks,
-        augmented_singular_values=augmented_singular,
-        augmented_ranks=augmented_ranks,
+        k=k, rank_tolerance=rank_tolerance, singular_values=singular, ranks=ranks,
+        augmented_singular_values=augmented_singular, augmented_ranks=augmented_ranks,
         bracket_ranks=bracket_ranks,
     )
 

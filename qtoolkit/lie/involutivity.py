@@ -4,13 +4,10 @@ For a system ẋ = f(x) + g(x) u on ℝ⁴ the study computes Δ_k = span{g, ad_
 k ≤ 3 (rank) and the involutivity of Δ0, Δ1, Δ2, by
 
 ``symbolic``
-    :class:`qtoolkit.lie.brackets.SymbolicLieEngine` on the model of :mod:`qtoolkit.model.systems`: generic rank
-    and involutivity decided *exactly* over the rational function field, then every vector
-    evaluated exactly at the sample states;
+    :class:`~qtoolkit.lie.brackets.SymbolicLieEngine` on the model of :mod:`qtoolkit.model.systems`
+    (exact generic rank and involutivity, then exact values at the sample states);
 ``numeric``
-    :class:`qtoolkit.lie.brackets.NumericLieEngine` on the jets of the URDF model loaded by
-    :class:`qtoolkit.robots.rigid_body_fields.RigidBodyInputAffineSystem` (Pinocchio), at the same
-    states.
+    :class:`~qtoolkit.lie.brackets.NumericLieEngine` on the jets of the URDF model (Pinocchio).
 
 At the states both are judged by :func:`qtoolkit.lie.brackets.assess_distribution` (σ ≤
 :data:`~qtoolkit.lie.brackets.RANK_TOLERANCE` · σ_1 counts as zero) and their vectors are compared
@@ -135,13 +132,8 @@ class GeneralParameterResult:
     span: tuple[str, ...]
 
     def to_json(self) -> dict:
-        return {
-            "name": self.name,
-            "parameters": list(self.parameters),
-            "rank": self.rank,
-            "involutive": self.involutive,
-            "span": list(self.span),
-        }
+        return {"name": self.name, "parameters": list(self.parameters), "rank": self.rank,
+                "involutive": self.involutive, "span": list(self.span)}
 
 
 @dataclass(frozen=True)
@@ -164,12 +156,8 @@ class EngineAgreement:
         return self.max_relative_difference <= self.tolerance
 
     def to_json(self) -> dict:
-        return {
-            "tolerance": self.tolerance,
-            "max_relative_difference": self.max_relative_difference,
-            "agree": self.agree,
-            "per_vector": self.differences,
-        }
+        return {"tolerance": self.tolerance, "max_relative_difference": self.max_relative_difference,
+                "agree": self.agree, "per_vector": self.differences}
 
 
 @dataclass(frozen=True)
@@ -182,16 +170,12 @@ class ClaimVerdict:
     verdict: str
 
     def to_json(self) -> dict:
+        claim = self.claim
         return {
-            "id": self.claim.id,
-            "where": self.claim.where,
-            "quote": self.claim.quote,
-            "premise": self.claim.premise,
-            "property": self.claim.property,
-            "distribution": None if self.claim.distribution is None else f"Delta{self.claim.distribution}",
-            "expected": self.claim.expected,
-            "found": self.found,
-            "verdict": self.verdict,
+            "id": claim.id, "where": claim.where, "quote": claim.quote, "premise": claim.premise,
+            "property": claim.property,
+            "distribution": None if claim.distribution is None else f"Delta{claim.distribution}",
+            "expected": claim.expected, "found": self.found, "verdict": self.verdict,
         }
 
 
@@ -287,28 +271,16 @@ def general_parameter_results(name: str) -> tuple[GeneralParameterResult, ...]:
                 if expression != 0
             )
             span.append(f"{lie.bracket_label(i, j)} = {terms or '0'}")
-        results.append(
-            GeneralParameterResult(
-                name=f"Delta{k}",
-                k=k,
-                parameters=tuple(map(str, parameters)),
-                rank=exact.rank,
-                involutive=bool(exact.involutive),
-                span=tuple(span),
-            )
-        )
+        results.append(GeneralParameterResult(
+            name=f"Delta{k}", k=k, parameters=tuple(map(str, parameters)), rank=exact.rank,
+            involutive=bool(exact.involutive), span=tuple(span),
+        ))
     return tuple(results)
 
 
 def _distribution_result(
-    k: int,
-    method: Method,
-    *,
-    rank: int,
-    involutive: bool | None,
-    augmented_rank: int | None,
-    assessment: lie.DistributionAssessment,
-    samples_agree: bool | None,
+    k: int, method: Method, *, rank: int, involutive: bool | None, augmented_rank: int | None,
+    assessment: lie.DistributionAssessment, samples_agree: bool | None,
     bracket_in_span: dict[tuple[int, int], bool],
 ) -> DistributionResult:
     """Δ_k by one method, named; beyond :data:`INVOLUTIVITY_DEPTH` (no brackets computed) Δ_k
@@ -362,18 +334,10 @@ def _symbolic_results(
                 f"symbolic Δ{k}: the decisions at the samples differ from the exact ones "
                 f"(ranks {sorted(set(assessment.ranks.tolist()))} vs {exact.rank})"
             )
-        results.append(
-            _distribution_result(
-                k,
-                "symbolic",
-                rank=exact.rank,
-                involutive=exact.involutive,
-                augmented_rank=exact.augmented_rank,
-                assessment=assessment,
-                samples_agree=samples_agree,
-                bracket_in_span=exact.bracket_in_span,
-            )
-        )
+        results.append(_distribution_result(
+            k, "symbolic", rank=exact.rank, involutive=exact.involutive, augmented_rank=exact.augmented_rank,
+            assessment=assessment, samples_agree=samples_agree, bracket_in_span=exact.bracket_in_span,
+        ))
     return results, values, problems
 
 
@@ -388,18 +352,10 @@ def _numeric_results(
         test_involutivity = k <= INVOLUTIVITY_DEPTH
         assessment = lie.assess_distribution(values, k, rank_tolerance=rank_tolerance, involutivity=test_involutivity)
         augmented = None if assessment.augmented_ranks is None else int(assessment.augmented_ranks.max())
-        results.append(
-            _distribution_result(
-                k,
-                "numeric",
-                rank=assessment.rank,
-                involutive=assessment.involutive,
-                augmented_rank=augmented,
-                assessment=assessment,
-                samples_agree=None,
-                bracket_in_span=assessment.bracket_in_span,
-            )
-        )
+        results.append(_distribution_result(
+            k, "numeric", rank=assessment.rank, involutive=assessment.involutive, augmented_rank=augmented,
+            assessment=assessment, samples_agree=None, bracket_in_span=assessment.bracket_in_span,
+        ))
     return results, values
 
 
@@ -453,15 +409,9 @@ def _methods(system: str | None, urdf: Path | None, methods: tuple[str, ...] | N
 
 
 def run_study(
-    system: str | None = None,
-    *,
-    urdf: str | Path | None = None,
-    methods: tuple[str, ...] | None = None,
-    samples: int = 20,
-    seed: int = 0,
-    rank_tolerance: float = lie.RANK_TOLERANCE,
-    include_damping: bool = True,
-    general_parameters: bool = True,
+    system: str | None = None, *, urdf: str | Path | None = None, methods: tuple[str, ...] | None = None,
+    samples: int = 20, seed: int = 0, rank_tolerance: float = lie.RANK_TOLERANCE,
+    include_damping: bool = True, general_parameters: bool = True,
 ) -> InvolutivityStudy:
     """The involutivity study of a named system (both methods) or of a URDF (numeric).
 
@@ -556,20 +506,10 @@ def run_study(
 
     general = general_parameter_results(system) if (system and "symbolic" in chosen and general_parameters) else ()
     return InvolutivityStudy(
-        system=system if system is not None else "urdf",
-        title=title,
-        urdf=None if urdf_path is None else str(urdf_path),
-        methods=chosen,
-        samples=samples,
-        seed=seed,
-        rank_tolerance=rank_tolerance,
-        state_kinds=tuple(kinds),
-        states=states,
-        distributions=tuple(results),
-        feedback_linearizable_by_method=linearizable,
-        agreement=agreement,
+        system=system if system is not None else "urdf", title=title,
+        urdf=None if urdf_path is None else str(urdf_path), methods=chosen, samples=samples, seed=seed,
+        rank_tolerance=rank_tolerance, state_kinds=tuple(kinds), states=states, distributions=tuple(results),
+        feedback_linearizable_by_method=linearizable, agreement=agreement,
         claims=tuple(_claim_verdicts(system, results, linearizable)) if system else (),
-        general_parameters=tuple(general),
-        numeric_model=numeric_model,
-        problems=tuple(problems),
+        general_parameters=tuple(general), numeric_model=numeric_model, problems=tuple(problems),
     )

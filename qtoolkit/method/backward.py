@@ -84,13 +84,8 @@ class BackwardSweep:
 
 
 def _corollary1(
-    xi_desired: sp.Expr,
-    xi: sp.Symbol,
-    upper_states: tuple[sp.Symbol, ...],
-    upper_rates: tuple[sp.Expr, ...],
-    xi_drift: sp.Expr,
-    xi_input: sp.Expr,
-    gain: sp.Symbol,
+    xi_desired: sp.Expr, xi: sp.Symbol, upper_states: tuple[sp.Symbol, ...], upper_rates: tuple[sp.Expr, ...],
+    xi_drift: sp.Expr, xi_input: sp.Expr, gain: sp.Symbol,
 ) -> sp.Expr:
     """Eq. (15): u = (∂ξd/∂x · f_x − f_ξ + k (ξd − ξ)) / g."""
     directional = sum(sp.diff(xi_desired, state) * rate for state, rate in zip(upper_states, upper_rates))
@@ -131,31 +126,19 @@ def backward_sweep() -> BackwardSweep:
 
     w_in_x = sweep.w_in_x
     law_in_x = law.subs(dict(zip(W, w_in_x)), simultaneous=True)
-    singular = (
-        sp.factor(rate_y3_input),
-        sp.factor(rate_z4_input),
-        sp.factor(sp.denom(sp.together(y3d))),
-    )
+    singular = (sp.factor(rate_y3_input), sp.factor(rate_z4_input), sp.factor(sp.denom(sp.together(y3d))))
     return BackwardSweep(
         feedback_drift=sp.Matrix([rate_y1, rate_y2, rate_y3_drift, rate_z4_drift]),
         feedback_input=sp.Matrix([0, 0, rate_y3_input, rate_z4_input]),
-        y2d=y2d,
-        y3d=y3d,
-        z4d=z4d,
-        errors=(e1, e2, e3),
-        e1_rate_equation=e1_rate,
-        law=law,
-        law_in_x=law_in_x,
-        w_in_x=w_in_x,
-        singular_factors=singular,
+        y2d=y2d, y3d=y3d, z4d=z4d, errors=(e1, e2, e3), e1_rate_equation=e1_rate,
+        law=law, law_in_x=law_in_x, w_in_x=w_in_x, singular_factors=singular,
     )
 
 
 def _with_zeta_branch(expression: sp.Expr, branch: str) -> sp.Expr:
     """Replace every ζ(·) by its elementary closed form on the named branch."""
     return expression.replace(
-        lambda node: isinstance(node, Zeta),
-        lambda node: zeta_expression(*node.args, branch=branch),
+        lambda node: isinstance(node, Zeta), lambda node: zeta_expression(*node.args, branch=branch)
     )
 
 

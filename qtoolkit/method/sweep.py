@@ -201,16 +201,8 @@ def first_reduction(*, psi: sp.Expr = x3) -> FirstReduction:
     quotient_drift = projected.subs(z4, 0).applyfunc(sp.simplify)
     affine_residual = (projected - quotient_drift - quotient_input * z4).applyfunc(sp.simplify)
     return FirstReduction(
-        subsidiary=subsidiary,
-        phi=phi,
-        inverse=inverse,
-        f_z=f_z,
-        g_z=g_z,
-        quotient_drift=quotient_drift,
-        quotient_input=quotient_input,
-        affine_residual=affine_residual,
-        z4_drift=f_z[3],
-        z4_input=g_z[3],
+        subsidiary=subsidiary, phi=phi, inverse=inverse, f_z=f_z, g_z=g_z, quotient_drift=quotient_drift,
+        quotient_input=quotient_input, affine_residual=affine_residual, z4_drift=f_z[3], z4_input=g_z[3],
     )
 
 
@@ -230,13 +222,8 @@ def second_reduction(first: FirstReduction, *, psi: sp.Expr = z2) -> SecondReduc
     z_in_x = first.phi[:3, 0]
     y_in_x = phi_z.subs(dict(zip(states, z_in_x)), simultaneous=True).applyfunc(sp.expand)
     return SecondReduction(
-        subsidiary=subsidiary,
-        phi_z=phi_z,
-        inverse=inverse,
-        reduced=reduced,
-        y3_drift=y3_drift,
-        y3_input=y3_input,
-        y_in_x=y_in_x,
+        subsidiary=subsidiary, phi_z=phi_z, inverse=inverse, reduced=reduced, y3_drift=y3_drift,
+        y3_input=y3_input, y_in_x=y_in_x,
     )
 
 

@@ -117,9 +117,7 @@ def zeta_period_increment(c1: float, c2: float, c3: float) -> float:
 
 def _check_constants(c1: float, c2: float, c3: float) -> None:
     if not (c1 > 0 and c2 > 0 and c1 + c2 > 2 * abs(c3)):
-        raise ValueError(
-            f"ζ needs c1, c2 > 0 and c1 + c2 > 2|c3| (M11 > 0), got c1={c1}, c2={c2}, c3={c3}"
-        )
+        raise ValueError(f"ζ needs c1, c2 > 0 and c1 + c2 > 2|c3| (M11 > 0), got c1={c1}, c2={c2}, c3={c3}")
 
 
 def zeta(z: ArrayLike, c1: float, c2: float, c3: float, *, branch: Branch) -> NDArray[np.float64]:
@@ -156,12 +154,7 @@ def _scalar_integrand(c1: float, c2: float, c3: float):
 
 
 def zeta_by_quadrature(
-    z: ArrayLike,
-    c1: float,
-    c2: float,
-    c3: float,
-    *,
-    epsabs: float = QUADRATURE_TOLERANCE,
+    z: ArrayLike, c1: float, c2: float, c3: float, *, epsabs: float = QUADRATURE_TOLERANCE,
     epsrel: float = QUADRATURE_TOLERANCE,
 ) -> NDArray[np.float64]:
     """∫_0^z (c2 + c3 cos s)/(c1 + c2 + 2 c3 cos s) ds by adaptive quadrature (scipy ``quad``).
@@ -239,14 +232,8 @@ def principal_jump_size_symbolic(c1: float, c2: float, c3: float, *, at: int = 1
 
 
 def find_principal_jumps(
-    c1: float,
-    c2: float,
-    c3: float,
-    *,
-    lower: float,
-    upper: float,
-    grid_points: int = JUMP_SEARCH_GRID_POINTS,
-    threshold: float = FINDINGS_TOLERANCE,
+    c1: float, c2: float, c3: float, *, lower: float, upper: float,
+    grid_points: int = JUMP_SEARCH_GRID_POINTS, threshold: float = FINDINGS_TOLERANCE,
     epsilon: float = JUMP_LIMIT_OFFSET,
 ) -> tuple[ZetaJump, ...]:
     """Search [lower, upper] for discontinuities of the principal closed form.
@@ -283,16 +270,10 @@ def find_principal_jumps(
         left = float(zeta(location - epsilon, c1, c2, c3, branch="principal")) + epsilon * derivative
         right = float(zeta(location + epsilon, c1, c2, c3, branch="principal")) - epsilon * derivative
         odd = int(2 * np.round((location / np.pi - 1.0) / 2.0) + 1)
-        jumps.append(
-            ZetaJump(
-                location=location,
-                odd_multiple=odd,
-                location_error=abs(location - odd * np.pi),
-                left_limit=left,
-                right_limit=right,
-                size=right - left,
-            )
-        )
+        jumps.append(ZetaJump(
+            location=location, odd_multiple=odd, location_error=abs(location - odd * np.pi), left_limit=left,
+            right_limit=right, size=right - left,
+        ))
     return tuple(jumps)
 
 
@@ -434,14 +415,9 @@ class ZetaFindings:
             "period_increment_quadrature": self.period_increment_quadrature,
             "period_increment_closed_form_error": self.period_increment_closed_form_error,
             "jumps": [
-                {
-                    "location": jump.location,
-                    "odd_multiple_of_pi": jump.odd_multiple,
-                    "location_error": jump.location_error,
-                    "left_limit": jump.left_limit,
-                    "right_limit": jump.right_limit,
-                    "size": jump.size,
-                }
+                {"location": jump.location, "odd_multiple_of_pi": jump.odd_multiple,
+                 "location_error": jump.location_error, "left_limit": jump.left_limit,
+                 "right_limit": jump.right_limit, "size": jump.size}
                 for jump in self.jumps
             ],
             "jump_size_formula": self.jump_size_formula,
@@ -471,12 +447,7 @@ def _closed_form_derivative_error(c1: float, c2: float, c3: float, grid: NDArray
 
 @lru_cache(maxsize=16)
 def zeta_findings(
-    c1: float,
-    c2: float,
-    c3: float,
-    *,
-    periods: int = 3,
-    points_per_period: int = 200,
+    c1: float, c2: float, c3: float, *, periods: int = 3, points_per_period: int = 200,
     tolerance: float = FINDINGS_TOLERANCE,
 ) -> ZetaFindings:
     """Verify both branches of ζ against quadrature and locate the principal branch's jumps.
@@ -531,10 +502,7 @@ def zeta_findings(
     )
     derivative_grid = grid[np.abs(np.cos(grid / 2)) > DERIVATIVE_GRID_MARGIN]
     return ZetaFindings(
-        c1=float(c1),
-        c2=float(c2),
-        c3=float(c3),
-        periods=periods,
+        c1=float(c1), c2=float(c2), c3=float(c3), periods=periods,
         continuous_vs_quadrature=float(np.max(np.abs(continuous - reference))),
         principal_vs_quadrature_in_principal_interval=float(
             np.max(np.abs(principal[inside] - reference[inside]))

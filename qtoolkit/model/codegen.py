@@ -66,9 +66,7 @@ def compile_expressions(
     return evaluate
 
 
-def compile_matrix(
-    matrix: sp.Matrix, arguments: Sequence[sp.Symbol]
-) -> Callable[..., NDArray[np.float64]]:
+def compile_matrix(matrix: sp.Matrix, arguments: Sequence[sp.Symbol]) -> Callable[..., NDArray[np.float64]]:
     """Like :func:`compile_expressions` for a matrix: result shape ``broadcast + matrix.shape``."""
     rows, columns = matrix.shape
     flat = compile_expressions(list(matrix), arguments)

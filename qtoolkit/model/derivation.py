@@ -74,14 +74,9 @@ class LagrangianSystem:
 
 
 def euler_lagrange(
-    kinetic_energy: sp.Expr,
-    potential_energy: sp.Expr,
-    *,
-    parameters: tuple[sp.Symbol, ...],
-    input_matrix: sp.Matrix,
-    damping: sp.Matrix | None = None,
-    coordinates: tuple[sp.Symbol, ...] = (x1, x2),
-    velocities: tuple[sp.Symbol, ...] = (x3, x4),
+    kinetic_energy: sp.Expr, potential_energy: sp.Expr, *, parameters: tuple[sp.Symbol, ...],
+    input_matrix: sp.Matrix, damping: sp.Matrix | None = None,
+    coordinates: tuple[sp.Symbol, ...] = (x1, x2), velocities: tuple[sp.Symbol, ...] = (x3, x4),
 ) -> LagrangianSystem:
     """M, C, h, φ, f and g from T(q, q̇), V(q), the actuation column B and the damping torque D q̇.
 
@@ -121,16 +116,9 @@ def euler_lagrange(
     accelerations = (adjugate * (-bias - gravity - damping)).applyfunc(sp.expand) / determinant
     input_accelerations = (adjugate * input_matrix).applyfunc(sp.expand) / determinant
     return LagrangianSystem(
-        parameters=parameters,
-        kinetic_energy=kinetic_energy,
-        potential_energy=potential_energy,
-        mass_matrix=mass,
-        coriolis_matrix=coriolis,
-        bias=bias,
-        gravity=gravity,
-        damping=damping,
-        input_matrix=input_matrix,
-        f=sp.Matrix([*velocities, *accelerations]),
+        parameters=parameters, kinetic_energy=kinetic_energy, potential_energy=potential_energy,
+        mass_matrix=mass, coriolis_matrix=coriolis, bias=bias, gravity=gravity, damping=damping,
+        input_matrix=input_matrix, f=sp.Matrix([*velocities, *accelerations]),
         g=sp.Matrix([*([0] * n), *input_accelerations]),
     )
 
@@ -210,12 +198,8 @@ def identify_lumped_constants() -> dict[sp.Symbol, sp.Expr]:
 
 def lumped_mass_matrix() -> sp.Matrix:
     """M(q) written with c1–c3 (the structure that :func:`identify_lumped_constants` reads)."""
-    return sp.Matrix(
-        [
-            [c1 + c2 + 2 * c3 * sp.cos(x2), c2 + c3 * sp.cos(x2)],
-            [c2 + c3 * sp.cos(x2), c2],
-        ]
-    )
+    return sp.Matrix([[c1 + c2 + 2 * c3 * sp.cos(x2), c2 + c3 * sp.cos(x2)],
+                      [c2 + c3 * sp.cos(x2), c2]])
 
 
 def lumped_potential_energy() -> sp.Expr:

@@ -37,14 +37,11 @@ def _compiled() -> dict[str, object]:
         "mass_matrix": compile_matrix(symbolic.mass_matrix, _ARGUMENTS),
         "mass_matrix_rate": compile_matrix(mass_rate, _ARGUMENTS),
         "coriolis_matrix": compile_matrix(symbolic.coriolis_matrix, _ARGUMENTS),
-        "bias": compile_expressions(list(symbolic.bias), _ARGUMENTS),
-        "gravity": compile_expressions(list(symbolic.gravity), _ARGUMENTS),
-        "damping": compile_expressions(list(symbolic.damping), _ARGUMENTS),
-        "f": compile_expressions(list(symbolic.f), _ARGUMENTS),
-        "g": compile_expressions(list(symbolic.g), _ARGUMENTS),
-        "energy": compile_expressions(
-            [symbolic.kinetic_energy, symbolic.potential_energy], _ARGUMENTS
-        ),
+        **{
+            name: compile_expressions(list(getattr(symbolic, name)), _ARGUMENTS)
+            for name in ("bias", "gravity", "damping", "f", "g")
+        },
+        "energy": compile_expressions([symbolic.kinetic_energy, symbolic.potential_energy], _ARGUMENTS),
     }
 
 

@@ -91,11 +91,8 @@ def monomial_basis(variables: int, order: int) -> MonomialBasis:
             factor.append(float(raised[variable]))
         derivative_tables.append((np.array(source, dtype=np.int64), np.array(factor)))
     return MonomialBasis(
-        variables=variables,
-        order=order,
-        exponents=np.array(exponents, dtype=np.int64),
-        product_tables=tuple(product_tables),
-        derivative_tables=tuple(derivative_tables),
+        variables=variables, order=order, exponents=np.array(exponents, dtype=np.int64),
+        product_tables=tuple(product_tables), derivative_tables=tuple(derivative_tables),
     )
 
 
@@ -123,10 +120,8 @@ class Jet:
         coefficients = np.asarray(coefficients, dtype=float)
         expected = math.comb(variables + order, order)
         if coefficients.shape[-1:] != (expected,):
-            raise ValueError(
-                f"a jet of order {order} in {variables} variables has {expected} coefficients, "
-                f"got shape {coefficients.shape}"
-            )
+            raise ValueError(f"a jet of order {order} in {variables} variables has {expected} coefficients, "
+                             f"got shape {coefficients.shape}")
         self.coefficients = coefficients
         self.variables = variables
         self.order = order

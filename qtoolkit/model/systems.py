@@ -67,9 +67,7 @@ VELOCITIES = (x3, x4)
 
 #: Cart-pole parameter symbols: cart mass, pole mass, hinge-to-CoM distance, pole inertia about
 #: its centre of mass (gravity is :data:`qtoolkit.core.notation.g`).
-cart_mass, pole_mass, pole_com, pole_inertia = CARTPOLE_SYMBOLS = sp.symbols(
-    "m_c m_p l_p I_p", positive=True
-)
+cart_mass, pole_mass, pole_com, pole_inertia = CARTPOLE_SYMBOLS = sp.symbols("m_c m_p l_p I_p", positive=True)
 
 #: The names of the systems, in the order tables list them.
 SYSTEM_NAMES = ("acrobot", "pendubot", "cartpole")
@@ -115,10 +113,8 @@ class CartPoleParams:
         if self.g < 0.0:
             raise InputError(f"CartPoleParams.g must not be negative, got {self.g!r}")
         if self.pole_com > self.pole_length:
-            raise InputError(
-                f"CartPoleParams.pole_com = {self.pole_com!r} m lies outside the pole "
-                f"(length {self.pole_length!r} m)"
-            )
+            raise InputError(f"CartPoleParams.pole_com = {self.pole_com!r} m lies outside the pole "
+                             f"(length {self.pole_length!r} m)")
 
 
 @dataclass(frozen=True)
@@ -174,15 +170,8 @@ def _system(
         matrices = tuple(matrix.subs(values) for matrix in matrices)
     mass, bias, gravity, drift, input_field = matrices
     return SymbolicSystem(
-        states=STATES,
-        mass_matrix=mass,
-        bias=bias,
-        gravity=gravity,
-        input_matrix=model.input_matrix,
-        drift=drift,
-        input_field=input_field,
-        parameter_values=values,
-        **description,
+        states=STATES, mass_matrix=mass, bias=bias, gravity=gravity, input_matrix=model.input_matrix,
+        drift=drift, input_field=input_field, parameter_values=values, **description,
     )
 
 
@@ -197,10 +186,8 @@ def _two_link_system(name: str, params: AcrobotParams | None, parameters: Parame
     _check_mode(parameters)
     params = AcrobotParams.table1() if params is None else params
     if params.b1 != 0.0 or params.b2 != 0.0:
-        raise InputError(
-            f"the symbolic {name} is undamped (the paper's premise); got b1 = {params.b1}, "
-            f"b2 = {params.b2} N·m·s/rad"
-        )
+        raise InputError(f"the symbolic {name} is undamped (the paper's premise); got b1 = {params.b1}, "
+                         f"b2 = {params.b2} N·m·s/rad")
     input_matrix, actuated = _TWO_LINK_ACTUATION[name]
     # With symbols, the lumped constants c1–c5 keep the expressions small enough for exact
     # brackets (in m1 … I2 the third-order brackets swell beyond minutes).
@@ -215,14 +202,8 @@ def _two_link_system(name: str, params: AcrobotParams | None, parameters: Parame
         model = derivation.euler_lagrange(
             model.kinetic_energy, model.potential_energy, parameters=model.parameters, input_matrix=input_matrix
         )
-    return _system(
-        model,
-        values,
-        name=name,
-        title=f"{name}, Table I links ({actuated} actuated)" if params == AcrobotParams.table1() else name,
-        actuated_joint=actuated,
-        angle_states=(x1, x2),
-    )
+    title = f"{name}, Table I links ({actuated} actuated)" if params == AcrobotParams.table1() else name
+    return _system(model, values, name=name, title=title, actuated_joint=actuated, angle_states=(x1, x2))
 
 
 @lru_cache(maxsize=None)
@@ -262,29 +243,15 @@ def cartpole_system(
     _check_mode(parameters)
     params = CartPoleParams() if params is None else params
     kinetic, potential = cartpole_lagrangian()
-    model = derivation.euler_lagrange(
-        kinetic, potential, parameters=(*CARTPOLE_SYMBOLS, notation.g), input_matrix=sp.Matrix([1, 0])
-    )
-    values = (
-        {
-            cart_mass: decimal_rational(params.cart_mass),
-            pole_mass: decimal_rational(params.pole_mass),
-            pole_com: decimal_rational(params.pole_com),
-            pole_inertia: decimal_rational(params.pole_inertia),
-            notation.g: decimal_rational(params.g),
-        }
-        if parameters == "values"
-        else {}
-    )
+    symbols = (*CARTPOLE_SYMBOLS, notation.g)
+    model = derivation.euler_lagrange(kinetic, potential, parameters=symbols, input_matrix=sp.Matrix([1, 0]))
+    names = ("cart_mass", "pole_mass", "pole_com", "pole_inertia", "g")
+    values = {symbol: decimal_rational(getattr(params, name)) for symbol, name in zip(symbols, names)}
+    values = values if parameters == "values" else {}
+    title = "cart-pole (cart 1 kg, pole 0.1 kg × 1 m uniform rod; cart force actuated)"
     return _system(
-        model,
-        values,
-        name="cartpole",
-        title="cart-pole (cart 1 kg, pole 0.1 kg × 1 m uniform rod; cart force actuated)"
-        if params == CartPoleParams()
-        else "cart-pole",
-        actuated_joint="cart",
-        angle_states=(x2,),
+        model, values, name="cartpole", title=title if params == CartPoleParams() else "cart-pole",
+        actuated_joint="cart", angle_states=(x2,),
     )
 
 

@@ -84,11 +84,8 @@ NOT_FEEDBACK_LINEARIZABLE_CLAIM = (
 
 #: The printed terms of Section II by name, for tables.
 TERMS_AS_PRINTED: dict[str, sp.Expr] = {
-    "gamma": GAMMA_AS_PRINTED,
-    "f3": F3_AS_PRINTED,
-    "f4": F4_AS_PRINTED,
-    "g3": G3_AS_PRINTED,
-    "g4": G4_AS_PRINTED,
+    "gamma": GAMMA_AS_PRINTED, "f3": F3_AS_PRINTED, "f4": F4_AS_PRINTED,
+    "g3": G3_AS_PRINTED, "g4": G4_AS_PRINTED,
 }
 
 #: The arguments the printed terms are functions of, in the order a compiled term takes them.

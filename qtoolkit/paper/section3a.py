@@ -55,12 +55,7 @@ PSI_FIRST_AS_PRINTED: sp.Expr = x3
 
 #: Eq. (4): Φ(x) = (x1, x2, (c1 + c2 + 2 c3 cos x2) x3 + (c2 + c3 cos x2) x4, x3).
 EQ4_PHI_AS_PRINTED = sp.Matrix(
-    [
-        x1,
-        x2,
-        (c1 + c2 + 2 * c3 * sp.cos(x2)) * x3 + (c2 + c3 * sp.cos(x2)) * x4,
-        x3,
-    ]
+    [x1, x2, (c1 + c2 + 2 * c3 * sp.cos(x2)) * x3 + (c2 + c3 * sp.cos(x2)) * x4, x3]
 )
 
 #: "rank(∂Φ(x)/∂x) = 4".
@@ -87,28 +82,16 @@ EQ6_AFFINE_CLAIM = "(6) is affine in z4 even though f3 and f4 contain quadratic 
 f_z4_function = sp.Function("f_z4")
 g_z4_function = sp.Function("g_z4")
 z4_rate_symbol = sp.Symbol("zdot4")
-EQ7_AS_PRINTED = sp.Eq(
-    z4_rate_symbol, f_z4_function(z1, z2, z3, z4) + g_z4_function(z1, z2, z3, z4) * u
-)
+EQ7_AS_PRINTED = sp.Eq(z4_rate_symbol, f_z4_function(z1, z2, z3, z4) + g_z4_function(z1, z2, z3, z4) * u)
 EQ7_DEFINITION = "f_z4(z) and g_z4(z) the 4th elements of f_z(z) and g_z(z) defined in (5)"
 
 #: Eq. (8), the drift f̂_z(ẑ) = (0, −z3/(c2 + c3 cos z2), g (c4 sin z1 + c5 sin(z1 + z2))).
 EQ8_FHAT_AS_PRINTED = sp.Matrix(
-    [
-        0,
-        -z3 / (c2 + c3 * sp.cos(z2)),
-        g * (c4 * sp.sin(z1) + c5 * sp.sin(z1 + z2)),
-    ]
+    [0, -z3 / (c2 + c3 * sp.cos(z2)), g * (c4 * sp.sin(z1) + c5 * sp.sin(z1 + z2))]
 )
 
 #: Eq. (8), the input field ĝ_z(ẑ) = (1, (c1 + c2 + 2 c3 cos z2)/(c2 + c3 cos z2), 0).
-EQ8_GHAT_AS_PRINTED = sp.Matrix(
-    [
-        1,
-        (c1 + c2 + 2 * c3 * sp.cos(z2)) / (c2 + c3 * sp.cos(z2)),
-        0,
-    ]
-)
+EQ8_GHAT_AS_PRINTED = sp.Matrix([1, (c1 + c2 + 2 * c3 * sp.cos(z2)) / (c2 + c3 * sp.cos(z2)), 0])
 
 # -- the second reduction --------------------------------------------------------------------
 
@@ -150,9 +133,7 @@ ZETA_SINGULARITY_CLAIM = (
 EQ9_AS_PRINTED: sp.Expr = y2 / (c1 + c2 + 2 * c3 * sp.cos(y3))
 
 #: Eq. (10): ẏ2 = g (c4 sin(y1 + ζ(y3)) + c5 sin(y1 + ζ(y3) + y3)).
-EQ10_AS_PRINTED: sp.Expr = g * (
-    c4 * sp.sin(y1 + zeta_of(y3)) + c5 * sp.sin(y1 + zeta_of(y3) + y3)
-)
+EQ10_AS_PRINTED: sp.Expr = g * (c4 * sp.sin(y1 + zeta_of(y3)) + c5 * sp.sin(y1 + zeta_of(y3) + y3))
 
 #: "Since equations (9) and (10) are not affine in y3, Property (ii) is not satisfied."
 EQ9_10_NOT_AFFINE_CLAIM = "equations (9) and (10) are not affine in y3"
@@ -184,18 +165,9 @@ FEEDBACK_FORM_CLAIM = "equations (9), (10), (11) and (7) represent an alternate 
 
 #: The printed expressions by name, for tables.
 EQUATIONS_AS_PRINTED: dict[str, object] = {
-    "eq4": EQ4_PHI_AS_PRINTED,
-    "eq6": EQ6_AS_PRINTED,
-    "eq7": EQ7_AS_PRINTED,
-    "eq8_fhat": EQ8_FHAT_AS_PRINTED,
-    "eq8_ghat": EQ8_GHAT_AS_PRINTED,
-    "subsidiary_second": SUBSIDIARY_SECOND_AS_PRINTED,
-    "phi_z": PHI_Z_AS_PRINTED,
-    "phi_z_inverse": PHI_Z_INVERSE_AS_PRINTED,
-    "zeta_integrand": ZETA_INTEGRAND_AS_PRINTED,
-    "eq9": EQ9_AS_PRINTED,
-    "eq10": EQ10_AS_PRINTED,
-    "eq11": EQ11_AS_PRINTED,
-    "y1": Y1_AS_PRINTED,
-    "y2": Y2_AS_PRINTED,
+    "eq4": EQ4_PHI_AS_PRINTED, "eq6": EQ6_AS_PRINTED, "eq7": EQ7_AS_PRINTED, "eq8_fhat": EQ8_FHAT_AS_PRINTED,
+    "eq8_ghat": EQ8_GHAT_AS_PRINTED, "subsidiary_second": SUBSIDIARY_SECOND_AS_PRINTED,
+    "phi_z": PHI_Z_AS_PRINTED, "phi_z_inverse": PHI_Z_INVERSE_AS_PRINTED,
+    "zeta_integrand": ZETA_INTEGRAND_AS_PRINTED, "eq9": EQ9_AS_PRINTED, "eq10": EQ10_AS_PRINTED,
+    "eq11": EQ11_AS_PRINTED, "y1": Y1_AS_PRINTED, "y2": Y2_AS_PRINTED,
 }

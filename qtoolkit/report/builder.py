@@ -17,7 +17,7 @@ from qtoolkit.core.errors import ComputationFailed, InputError
 from qtoolkit.core.files import write_atomically
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.report import front_matter, registry
-from qtoolkit.report.blocks import Claim, Figure, SectionOutput
+from qtoolkit.report.blocks import Anchor, Claim, Figure, SectionOutput
 from qtoolkit.report.context import Progress, ReportContext, Section, print_progress
 from qtoolkit.report.figure_pdf import FigurePrinter, figure_style
 from qtoolkit.report.render import PdfRenderer
@@ -55,13 +55,8 @@ def check_output_path(out: Path) -> Path:
 
 
 def build_report(
-    out: Path = DEFAULT_OUTPUT,
-    *,
-    quick: bool = False,
-    seed: int = 0,
-    progress: Progress = print_progress,
-    sections: list[Section] | None = None,
-    date: datetime.date | None = None,
+    out: Path = DEFAULT_OUTPUT, *, quick: bool = False, seed: int = 0, progress: Progress = print_progress,
+    sections: list[Section] | None = None, date: datetime.date | None = None,
 ) -> ReportResult:
     """Compute every section and write the PDF to ``out`` (atomically).
 
@@ -120,8 +115,6 @@ def build_report(
 
 def _check_claims(claims: tuple[Claim, ...], outputs) -> None:
     """Every claim id is unique and points at an anchor that some section placed."""
-    from qtoolkit.report.blocks import Anchor
-
     seen: set[str] = set()
     anchors = {block.key for _section, output in outputs for block in output.blocks if isinstance(block, Anchor)}
     for claim in claims:

@@ -26,18 +26,10 @@ from matplotlib import rc_context  # noqa: E402
 
 #: matplotlib settings of every report figure: the report's font, embedded TrueType text.
 FIGURE_STYLE = {
-    "font.family": "DejaVu Sans",
-    "mathtext.fontset": "dejavusans",
-    "pdf.fonttype": 42,
-    "font.size": 9,
-    "axes.titlesize": 9,
-    "axes.labelsize": 9,
-    "legend.fontsize": 8,
-    "xtick.labelsize": 8,
-    "ytick.labelsize": 8,
-    "figure.dpi": 100,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
+    "font.family": "DejaVu Sans", "mathtext.fontset": "dejavusans", "pdf.fonttype": 42,
+    "font.size": 9, "axes.titlesize": 9, "axes.labelsize": 9,
+    "legend.fontsize": 8, "xtick.labelsize": 8, "ytick.labelsize": 8,
+    "figure.dpi": 100, "axes.grid": True, "grid.alpha": 0.3,
 }
 
 

@@ -24,15 +24,9 @@ def software_versions() -> list[tuple[str, str]]:
     from qtoolkit import __version__
 
     rows = [("qtoolkit", __version__), ("Python", platform.python_version())]
-    for label, distribution in (
-        ("Drake (pydrake)", "drake"),
-        ("Pinocchio", "pin"),
-        ("sympy", "sympy"),
-        ("numpy", "numpy"),
-        ("scipy", "scipy"),
-        ("matplotlib", "matplotlib"),
-        ("reportlab", "reportlab"),
-    ):
+    for label, distribution in (("Drake (pydrake)", "drake"), ("Pinocchio", "pin"), ("sympy", "sympy"),
+                                ("numpy", "numpy"), ("scipy", "scipy"), ("matplotlib", "matplotlib"),
+                                ("reportlab", "reportlab")):
         try:
             rows.append((label, metadata.version(distribution)))
         except metadata.PackageNotFoundError:
@@ -43,7 +37,7 @@ def software_versions() -> list[tuple[str, str]]:
 def title_page(context) -> list[Block]:
     """Title, scope, date, versions, seed and the parameters (with the lc = l/2 assumption)."""
     mode = "quick (fewer samples, shorter simulations)" if context.quick else "full"
-    blocks: list[Block] = [
+    return [
         Text("Validation report", "title"),
         Text(f"{PAPER_TITLE}", "subtitle"),
         Text(
@@ -59,22 +53,15 @@ def title_page(context) -> list[Block]:
             f"<b>Date:</b> {context.date.isoformat()} &nbsp;&nbsp; <b>Seed:</b> {context.seed} &nbsp;&nbsp; "
             f"<b>Mode:</b> {mode}"
         ),
-        Table(
-            header=("software", "version"),
-            rows=tuple(software_versions()),
-            caption="Software that computed this report.",
-            widths=(1, 1),
-            font_size=8,
-        ),
+        Table(header=("software", "version"), rows=tuple(software_versions()),
+              caption="Software that computed this report.", widths=(1, 1), font_size=8),
         Table(
             header=("parameter (Table I)", "value", "unit"),
             rows=tuple((name, f"{value:g}", unit) for name, value, unit in parameter_table_rows(context.params)),
             caption="Parameters of the paper's Table I as used throughout. " + TABLE1_ASSUMPTION,
-            widths=(2, 1, 1),
-            font_size=8,
+            widths=(2, 1, 1), font_size=8,
         ),
     ]
-    return blocks
 
 
 #: Longest reason printed in the summary table; the full reason is in the claim's section.
@@ -113,10 +100,7 @@ def summary_of_claims(claims: tuple[Claim, ...], pages: dict[str, int]) -> list[
             "paper makes it, the toolkit's verdict, the reason in one line, and the page where the evidence is."
         ),
         Table(
-            header=("id", "claim (paper)", "verdict", "reason (computed)", "page"),
-            rows=tuple(rows),
-            widths=(1.5, 3.2, 1.25, 4.4, 0.6),
-            font_size=7,
-            highlights=tuple(highlights),
+            header=("id", "claim (paper)", "verdict", "reason (computed)", "page"), rows=tuple(rows),
+            widths=(1.5, 3.2, 1.25, 4.4, 0.6), font_size=7, highlights=tuple(highlights),
         ),
     ]

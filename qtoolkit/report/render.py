@@ -29,16 +29,9 @@ from reportlab.lib.styles import ParagraphStyle  # noqa: E402
 from reportlab.lib.units import cm  # noqa: E402
 from reportlab.pdfbase import pdfmetrics  # noqa: E402
 from reportlab.pdfbase.ttfonts import TTFont  # noqa: E402
-from reportlab.platypus import (  # noqa: E402
-    CondPageBreak,
-    Flowable,
-    PageBreak as PlatypusPageBreak,
-    Paragraph,
-    SimpleDocTemplate,
-    Spacer,
-    Table as PlatypusTable,
-    TableStyle,
-)
+from reportlab.platypus import CondPageBreak, Flowable, Paragraph, SimpleDocTemplate, Spacer  # noqa: E402
+from reportlab.platypus import PageBreak as PlatypusPageBreak, Table as PlatypusTable  # noqa: E402
+from reportlab.platypus import TableStyle  # noqa: E402
 from pypdf import PdfReader, PdfWriter, Transformation  # noqa: E402
 
 from qtoolkit.report.blocks import Anchor, Block, Figure, Heading, Math, PageBreak, Table, Text
@@ -58,14 +51,8 @@ def _register_fonts() -> None:
     if FONT in pdfmetrics.getRegisteredFontNames():
         return
     font_folder = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
-    for name, file in (
-        (FONT, "DejaVuSans.ttf"),
-        (FONT_BOLD, "DejaVuSans-Bold.ttf"),
-        (FONT_ITALIC, "DejaVuSans-Oblique.ttf"),
-        ("DejaVuSans-BoldOblique", "DejaVuSans-BoldOblique.ttf"),
-        (FONT_MONO, "DejaVuSansMono.ttf"),
-    ):
-        pdfmetrics.registerFont(TTFont(name, str(font_folder / file)))
+    for name in (FONT, FONT_BOLD, FONT_ITALIC, "DejaVuSans-BoldOblique", FONT_MONO):
+        pdfmetrics.registerFont(TTFont(name, str(font_folder / f"{name}.ttf")))
     pdfmetrics.registerFontFamily(
         FONT, normal=FONT, bold=FONT_BOLD, italic=FONT_ITALIC, boldItalic="DejaVuSans-BoldOblique"
     )
@@ -184,17 +171,11 @@ class PdfRenderer:
         formula = _MathFlowable(block.latex, block.font_size, TEXT_WIDTH - label_width - 0.5 * cm)
         label = self._paragraph(block.label, "small") if block.label else ""
         table = PlatypusTable([[formula, label]], colWidths=[TEXT_WIDTH - label_width, label_width])
-        table.setStyle(
-            TableStyle(
-                [
-                    ("VALIGN", (0, 0), (-1, -1), "MIDDLE"),
-                    ("ALIGN", (0, 0), (0, 0), "CENTER"),
-                    ("LEFTPADDING", (0, 0), (-1, -1), 0),
-                    ("TOPPADDING", (0, 0), (-1, -1), 1),
-                    ("BOTTOMPADDING", (0, 0), (-1, -1), 1),
-                ]
-            )
-        )
+        table.setStyle(TableStyle([
+            ("VALIGN", (0, 0), (-1, -1), "MIDDLE"), ("ALIGN", (0, 0), (0, 0), "CENTER"),
+            ("LEFTPADDING", (0, 0), (-1, -1), 0), ("TOPPADDING", (0, 0), (-1, -1), 1),
+            ("BOTTOMPADDING", (0, 0), (-1, -1), 1),
+        ]))
         return [table]
 
     def _table(self, block: Table) -> list[Flowable]:
@@ -232,8 +213,9 @@ class PdfRenderer:
         caption = self._paragraph(block.caption, "caption") if block.caption else Spacer(1, 8)
         return [table, caption]
 
-    def _blocks(self, blocks: Sequence[Block], numbering: list[int], layout: _Layout,
-                toc: list[tuple[int, str, str]]) -> list[Flowable]:
+    def _blocks(
+        self, blocks: Sequence[Block], numbering: list[int], toc: list[tuple[int, str, str]]
+    ) -> list[Flowable]:
         flowables: list[Flowable] = []
         for block in blocks:
             if isinstance(block, Heading):
@@ -296,26 +278,16 @@ class PdfRenderer:
         self._placement_data.clear()
         buffer = io.BytesIO()
         document = _Document(
-            buffer,
-            footer=self.footer,
-            page_count=layout.page_count,
-            pagesize=A4,
-            leftMargin=MARGIN,
-            rightMargin=MARGIN,
-            topMargin=MARGIN,
-            bottomMargin=MARGIN,
-            title="qtoolkit validation report",
-            author="qtoolkit",
-            invariant=1,
+            buffer, footer=self.footer, page_count=layout.page_count, pagesize=A4, leftMargin=MARGIN,
+            rightMargin=MARGIN, topMargin=MARGIN, bottomMargin=MARGIN, title="qtoolkit validation report",
+            author="qtoolkit", invariant=1,
         )
         numbering = [0]
         toc_entries: list[tuple[int, str, str]] = []
-        body: list[Flowable] = []
-        summary_blocks = summary(layout)
-        body.extend(self._blocks(summary_blocks, numbering, layout, toc_entries))
+        body: list[Flowable] = self._blocks(summary(layout), numbering, toc_entries)
         for _title, blocks in sections:
-            body.extend(self._blocks(blocks, numbering, layout, toc_entries))
-        story: list[Flowable] = self._blocks(front, [0], layout, [])
+            body.extend(self._blocks(blocks, numbering, toc_entries))
+        story: list[Flowable] = self._blocks(front, [0], [])
         story.append(PlatypusPageBreak())
         story.append(self._paragraph("Contents", "h1"))
         for level, text, key in toc_entries:
@@ -329,9 +301,7 @@ class PdfRenderer:
         story.extend(body)
         document.build(story, onFirstPage=document.draw_footer, onLaterPages=document.draw_footer)
         layout = _Layout(pages=dict(document.marker_pages), page_count=document.page)
-        if not draw:
-            return b"", layout
-        return self._place_figures(buffer.getvalue()), layout
+        return (self._place_figures(buffer.getvalue()) if draw else b""), layout
 
     def _place_figures(self, pdf: bytes) -> bytes:
         """Stamp each figure's vector PDF onto its placeholder's page, scaled into its box.

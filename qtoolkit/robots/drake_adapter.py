@@ -61,16 +61,10 @@ def to_drake_params(params: AcrobotParams):
     from pydrake.examples import AcrobotParams as DrakeAcrobotParams
 
     drake_params = DrakeAcrobotParams()
-    drake_params.set_m1(params.m1)
-    drake_params.set_m2(params.m2)
-    drake_params.set_l1(params.l1)
-    drake_params.set_lc1(params.lc1)
-    drake_params.set_lc2(params.lc2)
-    drake_params.set_Ic1(params.I1)
-    drake_params.set_Ic2(params.I2)
-    drake_params.set_b1(params.b1)
-    drake_params.set_b2(params.b2)
-    drake_params.set_gravity(params.g)
+    names = (("m1", "m1"), ("m2", "m2"), ("l1", "l1"), ("lc1", "lc1"), ("lc2", "lc2"), ("Ic1", "I1"),
+             ("Ic2", "I2"), ("b1", "b1"), ("b2", "b2"), ("gravity", "g"))
+    for drake_name, name in names:
+        getattr(drake_params, f"set_{drake_name}")(getattr(params, name))
     return drake_params
 
 
@@ -96,26 +90,21 @@ class DrakeAcrobotPlantEvaluator:
         set_acrobot_plant_parameters(self.plant, self.context, params)
         self._input_port = self.plant.get_input_port(0)
 
-    def _set_theta(self, theta: NDArray[np.float64]) -> None:
-        self.context.SetContinuousState(theta)
+    def _at_paper_states(self, x: ArrayLike, evaluate, shape: tuple[int, ...]) -> NDArray[np.float64]:
+        theta = paper_to_drake_theta(np.asarray(x, dtype=float))
+        out = np.empty(theta.shape[:-1] + shape)
+        for index in np.ndindex(theta.shape[:-1]):
+            self.context.SetContinuousState(theta[index])
+            out[index] = evaluate(self.context)
+        return out
 
     def mass_matrix_paper(self, x: ArrayLike) -> NDArray[np.float64]:
         """M at paper states x (..., 4) → (..., 2, 2). (Same matrix in both conventions.)"""
-        theta = paper_to_drake_theta(np.asarray(x, dtype=float))
-        out = np.empty(theta.shape[:-1] + (2, 2))
-        for index in np.ndindex(theta.shape[:-1]):
-            self._set_theta(theta[index])
-            out[index] = self.plant.MassMatrix(self.context)
-        return out
+        return self._at_paper_states(x, self.plant.MassMatrix, (2, 2))
 
     def dynamics_bias_paper(self, x: ArrayLike) -> NDArray[np.float64]:
         """Drake's ``DynamicsBiasTerm`` (h + φ + B q̇ in Drake's sign) at paper states → (..., 2)."""
-        theta = paper_to_drake_theta(np.asarray(x, dtype=float))
-        out = np.empty(theta.shape[:-1] + (2,))
-        for index in np.ndindex(theta.shape[:-1]):
-            self._set_theta(theta[index])
-            out[index] = self.plant.DynamicsBiasTerm(self.context)
-        return out
+        return self._at_paper_states(x, self.plant.DynamicsBiasTerm, (2,))
 
     def xdot_paper(self, x: ArrayLike, u: ArrayLike) -> NDArray[np.float64]:
         """Time derivatives at paper states and elbow torques u, in the paper's convention."""
@@ -123,10 +112,9 @@ class DrakeAcrobotPlantEvaluator:
         torque = np.broadcast_to(np.asarray(u, dtype=float), theta.shape[:-1])
         out = np.empty(theta.shape)
         for index in np.ndindex(theta.shape[:-1]):
-            self._set_theta(theta[index])
+            self.context.SetContinuousState(theta[index])
             self._input_port.FixValue(self.context, [float(torque[index])])
-            derivatives = self.plant.EvalTimeDerivatives(self.context).CopyToVector()
-            out[index] = derivatives  # rates: d/dt θ = d/dt x component-wise
+            out[index] = self.plant.EvalTimeDerivatives(self.context).CopyToVector()  # d/dt θ = d/dt x
         return out
 
 
@@ -166,10 +154,6 @@ class MultibodyAcrobot:
         return self._context
 
     @property
-    def position_indices(self) -> list[int]:
-        return [self.shoulder.position_start(), self.elbow.position_start()]
-
-    @property
     def velocity_indices(self) -> list[int]:
         return [self.shoulder.velocity_start(), self.elbow.velocity_start()]
 
@@ -201,7 +185,8 @@ class MultibodyAcrobot:
         """Set the two joints' angles [rad] and rates [rad/s] (other coordinates zero)."""
         q = np.zeros(self.plant.num_positions())
         v = np.zeros(self.plant.num_velocities())
-        q[self.position_indices], v[self.velocity_indices] = angles, rates
+        q[[self.shoulder.position_start(), self.elbow.position_start()]] = angles
+        v[self.velocity_indices] = rates
         self.plant.SetPositions(self.context, q)
         self.plant.SetVelocities(self.context, v)
 

@@ -125,12 +125,14 @@ class PlanarGeometry:
         """Angle [rad] between the shoulder and elbow axes."""
         return _angle_between_axes(self.axis, self.elbow_axis)
 
-    def link1_centre_angle(self) -> float:
-        """Signed angle [rad] from link 1's joint-to-joint line to its centre of mass (0 if at the joint)."""
-        centre = self.centre1_in_plane
+    def _angle_from_joint_line(self, centre: NDArray[np.float64]) -> float:
         if np.linalg.norm(centre) == 0.0:
             return 0.0
         return _signed_angle(_unit(self.joint_line), _unit(centre), self.axis)
+
+    def link1_centre_angle(self) -> float:
+        """Signed angle [rad] from link 1's joint-to-joint line to its centre of mass (0 if at the joint)."""
+        return self._angle_from_joint_line(self.centre1_in_plane)
 
     def link1_centre_offset(self) -> float:
         """Distance [m] of link 1's centre of mass from its joint-to-joint line, in the plane."""
@@ -139,10 +141,7 @@ class PlanarGeometry:
 
     def link2_centre_angle(self) -> float:
         """Signed angle [rad] from link 1's joint line to link 2's centre of mass, at elbow angle 0."""
-        centre = self.centre2_in_plane
-        if np.linalg.norm(centre) == 0.0:
-            return 0.0
-        return _signed_angle(_unit(self.joint_line), _unit(centre), self.axis)
+        return self._angle_from_joint_line(self.centre2_in_plane)
 
     def gravity_tilt(self) -> float:
         """Angle [rad] between the joint axis and the horizontal plane (0 for a vertical plane of motion)."""
@@ -168,12 +167,9 @@ class PlanarGeometry:
         model class has link 2's axis through its centre of mass, so any angle link 2's centre of
         mass makes at a URDF elbow angle of 0 is an offset, not a departure.
         """
-        line = _unit(self.joint_line)
-        shoulder_angle_at_zero = _signed_angle(self.upward, line, self.axis)
-        elbow_sign = self.elbow_sign
-        offset1 = float(wrap_angle(-shoulder_angle_at_zero))
-        offset2 = float(wrap_angle(-elbow_sign * self.link2_centre_angle()))
-        return JointAngleMap(sign=(1.0, elbow_sign), offset=(offset1, offset2))
+        offset1 = float(wrap_angle(-_signed_angle(self.upward, _unit(self.joint_line), self.axis)))
+        offset2 = float(wrap_angle(-self.elbow_sign * self.link2_centre_angle()))
+        return JointAngleMap(sign=(1.0, self.elbow_sign), offset=(offset1, offset2))
 
 
 def identify_planar_geometry(adapter: PinocchioAdapter, path: Path) -> PlanarGeometry:
@@ -234,18 +230,11 @@ def identify_planar_geometry(adapter: PinocchioAdapter, path: Path) -> PlanarGeo
         ]
         links.append(frame_names[0] if frame_names else model.names[joint])
     geometry = PlanarGeometry(
-        axis=axis,
-        elbow_axis=axes[1],
-        gravity=gravity,
-        upward=-_unit(in_plane_gravity),
+        axis=axis, elbow_axis=axes[1], gravity=gravity, upward=-_unit(in_plane_gravity),
         shoulder=np.array(placements[1].translation, dtype=float),
-        elbow=np.array(placements[2].translation, dtype=float),
-        centre1=centres[0],
-        centre2=centres[1],
-        masses=(masses[0], masses[1]),
-        axis_inertias=(inertias[0], inertias[1]),
-        joint_names=(str(model.names[1]), str(model.names[2])),
-        link_names=(links[0], links[1]),
+        elbow=np.array(placements[2].translation, dtype=float), centre1=centres[0], centre2=centres[1],
+        masses=(masses[0], masses[1]), axis_inertias=(inertias[0], inertias[1]),
+        joint_names=(str(model.names[1]), str(model.names[2])), link_names=(links[0], links[1]),
     )
     if np.linalg.norm(geometry.joint_line) < COINCIDENT_AXES_DISTANCE:
         raise InputError(f"{path}: the elbow axis coincides with the shoulder axis (l1 = 0)")
@@ -267,17 +256,9 @@ def params_from_geometry(
     l1 = float(np.linalg.norm(geometry.joint_line))
     try:
         return AcrobotParams(
-            m1=geometry.masses[0],
-            m2=geometry.masses[1],
-            l1=l1,
-            l2=2.0 * lc2 if lc2 > 0 else l1,
-            lc1=float(np.linalg.norm(geometry.centre1_in_plane)),
-            lc2=lc2,
-            I1=geometry.axis_inertias[0],
-            I2=geometry.axis_inertias[1],
-            g=geometry.in_plane_gravity,
-            b1=damping[0],
-            b2=damping[1],
+            m1=geometry.masses[0], m2=geometry.masses[1], l1=l1, l2=2.0 * lc2 if lc2 > 0 else l1,
+            lc1=float(np.linalg.norm(geometry.centre1_in_plane)), lc2=lc2, I1=geometry.axis_inertias[0],
+            I2=geometry.axis_inertias[1], g=geometry.in_plane_gravity, b1=damping[0], b2=damping[1],
         )
     except InputError as error:
         raise InputError(f"{path}: the identified parameters are invalid: {error}") from None
@@ -319,21 +300,15 @@ def _lumped_design_rows(x: NDArray[np.float64], gravity: float) -> dict[str, NDA
     x1, x2, x3, x4 = (x[:, i] for i in range(4))
     ones, zeros = np.ones_like(x1), np.zeros_like(x1)
     cos2, sin2 = np.cos(x2), np.sin(x2)
-    mass = np.stack(
-        [
-            np.stack([ones, ones, 2 * cos2], axis=-1),  # M11 = c1 + c2 + 2 c3 cos x2
-            np.stack([zeros, ones, cos2], axis=-1),  # M12 = c2 + c3 cos x2
-            np.stack([zeros, ones, zeros], axis=-1),  # M22 = c2
-        ],
-        axis=1,
-    )
-    gravity_rows = np.stack(
-        [
-            np.stack([-gravity * np.sin(x1), -gravity * np.sin(x1 + x2)], axis=-1),
-            np.stack([zeros, -gravity * np.sin(x1 + x2)], axis=-1),
-        ],
-        axis=1,
-    )
+    mass = np.stack([
+        np.stack([ones, ones, 2 * cos2], axis=-1),  # M11 = c1 + c2 + 2 c3 cos x2
+        np.stack([zeros, ones, cos2], axis=-1),  # M12 = c2 + c3 cos x2
+        np.stack([zeros, ones, zeros], axis=-1),  # M22 = c2
+    ], axis=1)
+    gravity_rows = np.stack([
+        np.stack([-gravity * np.sin(x1), -gravity * np.sin(x1 + x2)], axis=-1),
+        np.stack([zeros, -gravity * np.sin(x1 + x2)], axis=-1),
+    ], axis=1)
     bias = np.stack([-sin2 * (2 * x3 * x4 + x4**2), sin2 * x3**2], axis=-1)  # h = c3 · bias
     return {"M": mass, "phi": gravity_rows, "h": bias}
 
@@ -345,12 +320,8 @@ def _relative_residual(fitted: NDArray, reference: NDArray) -> float:
 
 
 def fit_lumped_constants(
-    x: NDArray[np.float64],
-    mass_matrix: NDArray[np.float64],
-    bias: NDArray[np.float64],
-    gravity_torque: NDArray[np.float64],
-    *,
-    gravity: float,
+    x: NDArray[np.float64], mass_matrix: NDArray[np.float64], bias: NDArray[np.float64],
+    gravity_torque: NDArray[np.float64], *, gravity: float,
 ) -> LumpedFit:
     """Least-squares c1–c5 from M (N, 2, 2), h (N, 2), φ (N, 2) at paper states x (N, 4)."""
     rows = _lumped_design_rows(x, gravity)
@@ -434,10 +405,8 @@ def model_class_verdict(geometry: PlanarGeometry, fit: LumpedFit, *, elbow_actua
             f"({departure['link1_centre_angle_rad']:.3g} rad) off its joint-to-joint line"
         )
     if departure["lumped_structure_residual"] > tolerance:
-        reasons.append(
-            "c1-c5 do not reproduce Pinocchio's M, h, phi (relative residual "
-            f"{departure['lumped_structure_residual']:.3g})"
-        )
+        reasons.append(f"c1-c5 do not reproduce Pinocchio's M, h, phi (relative residual "
+                       f"{departure['lumped_structure_residual']:.3g})")
     details: dict[str, object] = {
         "joint_axes_angle_rad": geometry.joint_axes_angle(),
         "link2_centre_angle_at_zero_rad": geometry.link2_centre_angle(),

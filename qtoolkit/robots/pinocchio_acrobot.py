@@ -23,21 +23,11 @@ from numpy.typing import ArrayLike, NDArray
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.robots.identification import (
-    LumpedFit,
-    ModelClassVerdict,
-    fit_lumped_constants,
-    identification_states,
-    identify_planar_geometry,
-    model_class_verdict,
-    params_from_geometry,
+    LumpedFit, ModelClassVerdict, fit_lumped_constants, identification_states, identify_planar_geometry,
+    model_class_verdict, params_from_geometry,
 )
 from qtoolkit.robots.pinocchio_adapter import PinocchioAdapter, build_pinocchio_model
-from qtoolkit.robots.urdf_io import (
-    UrdfDocument,
-    parse_urdf_text,
-    read_urdf,
-    transmission_joint_names,
-)
+from qtoolkit.robots.urdf_io import UrdfDocument, parse_urdf_text, read_urdf, transmission_joint_names
 
 __all__ = ["ACROBOT_JOINT_TYPES", "PinocchioAcrobot"]
 
@@ -199,10 +189,8 @@ class PinocchioAcrobot:
         return (drift * sign).reshape(shape + (2,)), (input_field * sign).reshape(shape + (2,))
 
     def f(self, x: ArrayLike, *, include_damping: bool = True) -> NDArray[np.float64]:
-        """Drift f(x) = (x3, x4, M⁻¹(−h − φ − B q̇)), paper coordinates, (..., 4).
-
-        ``include_damping=False`` drops −B q̇ (the paper's model has no damping).
-        """
+        """Drift f(x) = (x3, x4, M⁻¹(−h − φ − B q̇)), paper coordinates, (..., 4); ``include_damping=False``
+        drops −B q̇ (the paper's model has no damping)."""
         x = np.asarray(x, dtype=float)
         drift, _ = self._dynamics(x, include_damping=include_damping)
         return np.concatenate([x[..., 2:4], drift], axis=-1)

@@ -24,9 +24,7 @@ from qtoolkit.core.conventions import BUNDLED_URDF_MAP, DRAKE_THETA_MAP, JointAn
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.robots.drake_adapter import (
-    check_multibody_matches_model,
-    drake_acrobot_urdf_path,
-    load_multibody_acrobot,
+    check_multibody_matches_model, drake_acrobot_urdf_path, load_multibody_acrobot,
 )
 from qtoolkit.robots.pinocchio_acrobot import PinocchioAcrobot
 
@@ -44,9 +42,7 @@ URDF_DIRECTORY = Path(__file__).resolve().parents[2] / "urdf"
 
 #: Bundled URDF file of each named system (:data:`qtoolkit.model.systems.SYSTEM_NAMES`).
 BUNDLED_URDF_FILES = {
-    "acrobot": "acrobot_table1.urdf",
-    "pendubot": "pendubot_table1.urdf",
-    "cartpole": "cartpole.urdf",
+    "acrobot": "acrobot_table1.urdf", "pendubot": "pendubot_table1.urdf", "cartpole": "cartpole.urdf",
 }
 
 
@@ -94,21 +90,16 @@ class RobotEntry:
     locate: Callable[[], Path]
 
 
+def _example_robot_data_entry(filename: str) -> RobotEntry:
+    return RobotEntry(f"example-robot-data {filename}", lambda: example_robot_data_urdf_path(filename))
+
+
 #: The robots known by name, in the order the CLI lists them. ``table1`` is an alias of ``bundled``.
 ROBOTS: dict[str, RobotEntry] = {
     "bundled": RobotEntry("the paper's Table I acrobot, urdf/acrobot_table1.urdf", lambda: bundled_urdf_path("acrobot")),
     "drake_acrobot": RobotEntry("Drake's examples/acrobot/Acrobot.urdf (inside the drake wheel)", drake_acrobot_urdf_path),
-    "double_pendulum": RobotEntry(
-        "example-robot-data double_pendulum.urdf", lambda: example_robot_data_urdf_path("double_pendulum.urdf")
-    ),
-    "double_pendulum_continuous": RobotEntry(
-        "example-robot-data double_pendulum_continuous.urdf",
-        lambda: example_robot_data_urdf_path("double_pendulum_continuous.urdf"),
-    ),
-    "double_pendulum_simple": RobotEntry(
-        "example-robot-data double_pendulum_simple.urdf",
-        lambda: example_robot_data_urdf_path("double_pendulum_simple.urdf"),
-    ),
+    **{name: _example_robot_data_entry(f"{name}.urdf")
+       for name in ("double_pendulum", "double_pendulum_continuous", "double_pendulum_simple")},
 }
 ROBOT_ALIASES = {"table1": "bundled"}
 
@@ -173,15 +164,6 @@ def plant_from_params(params: AcrobotParams, *, name: str) -> PlantSpec:
     return PlantSpec(name=name, kind="acrobot_plant", params=params, urdf_path=None, joint_map=DRAKE_THETA_MAP)
 
 
-def _known_joint_map(path: Path) -> JointAngleMap | None:
-    """The joint map :mod:`qtoolkit.core.conventions` states for Drake's and the bundled URDF."""
-    if path.resolve() == drake_acrobot_urdf_path().resolve():
-        return DRAKE_THETA_MAP
-    if bundled_system_of(path) == "acrobot":
-        return BUNDLED_URDF_MAP
-    return None
-
-
 def plant_from_urdf(path: str | Path, *, joint_map: JointAngleMap | None = None, name: str | None = None) -> PlantSpec:
     """A continuous ``MultibodyPlant`` parsed from a planar two-link acrobot URDF.
 
@@ -211,8 +193,10 @@ def plant_from_urdf(path: str | Path, *, joint_map: JointAngleMap | None = None,
     if not path.is_file():
         raise InputError(f"URDF file not found: {path}")
     robot = PinocchioAcrobot.from_urdf(path)
-    if joint_map is None:
-        joint_map = _known_joint_map(path) or robot.angle_map
+    if joint_map is None and path.resolve() == drake_acrobot_urdf_path().resolve():
+        joint_map = DRAKE_THETA_MAP
+    elif joint_map is None:
+        joint_map = BUNDLED_URDF_MAP if bundled_system_of(path) == "acrobot" else robot.angle_map
     multibody = load_multibody_acrobot(path)
     multibody.require_elbow_actuator()
     check_multibody_matches_model(multibody, robot.params, joint_map)
@@ -224,10 +208,8 @@ def plant_from_urdf(path: str | Path, *, joint_map: JointAngleMap | None = None,
 def named_plant(name: str) -> PlantSpec:
     """``"table1"`` (Table I, undamped), ``"drake"`` (Drake's defaults, damping 0.1 N·m·s/rad)
     or ``"drake_undamped"`` (Drake's defaults without damping), each an AcrobotPlant."""
-    if name == "table1":
-        return plant_from_params(AcrobotParams.table1(), name="table1")
-    if name == "drake":
-        return plant_from_params(AcrobotParams.drake_default(), name="drake")
-    if name == "drake_undamped":
-        return plant_from_params(AcrobotParams.drake_default().replace(b1=0.0, b2=0.0), name="drake_undamped")
+    parameters = {"table1": AcrobotParams.table1, "drake": AcrobotParams.drake_default,
+                  "drake_undamped": lambda: AcrobotParams.drake_default().replace(b1=0.0, b2=0.0)}
+    if name in parameters:
+        return plant_from_params(parameters[name](), name=name)
     raise InputError(f"unknown plant {name!r}; expected one of {', '.join(PLANT_NAMES)} (or a URDF)")

@@ -68,19 +68,12 @@ __all__ = [
 
 JointKind = Literal["revolute", "continuous", "prismatic"]
 
+#: Pinocchio's joint model short names (one per axis X, Y, Z, and unaligned) by kind.
 _JOINT_KINDS: dict[str, JointKind] = {
-    "JointModelRX": "revolute",
-    "JointModelRY": "revolute",
-    "JointModelRZ": "revolute",
-    "JointModelRevoluteUnaligned": "revolute",
-    "JointModelRUBX": "continuous",
-    "JointModelRUBY": "continuous",
-    "JointModelRUBZ": "continuous",
-    "JointModelRevoluteUnboundedUnaligned": "continuous",
-    "JointModelPX": "prismatic",
-    "JointModelPY": "prismatic",
-    "JointModelPZ": "prismatic",
-    "JointModelPrismaticUnaligned": "prismatic",
+    name: kind
+    for prefix, unaligned, kind in (("R", "Revolute", "revolute"), ("RUB", "RevoluteUnbounded", "continuous"),
+                                    ("P", "Prismatic", "prismatic"))
+    for name in (*(f"JointModel{prefix}{axis}" for axis in "XYZ"), f"JointModel{unaligned}Unaligned")
 }
 
 #: Interpolation nodes: 5 angles for degree-2 trigonometric polynomials, 3 positions [m] for
@@ -116,31 +109,18 @@ def _basis_values(kind: JointKind, coordinate: NDArray[np.float64]) -> NDArray[n
     """Interpolation basis of one joint at coordinates (...,) → (..., 5 or 3)."""
     if kind == "prismatic":
         return np.stack([np.ones_like(coordinate), coordinate, coordinate**2], axis=-1)
-    return np.stack(
-        [
-            np.ones_like(coordinate),
-            np.cos(coordinate),
-            np.sin(coordinate),
-            np.cos(2 * coordinate),
-            np.sin(2 * coordinate),
-        ],
-        axis=-1,
-    )
+    one, double = np.ones_like(coordinate), 2 * coordinate
+    return np.stack([one, np.cos(coordinate), np.sin(coordinate), np.cos(double), np.sin(double)], axis=-1)
 
 
 def _basis_jets(kind: JointKind, coordinate: Jet) -> Jet:
     """The same basis as jets of one joint coordinate: shape (..., 5 or 3)."""
+    one = coordinate * 0.0 + 1.0
     if kind == "prismatic":
-        return jets.stack([coordinate * 0.0 + 1.0, coordinate, coordinate * coordinate], axis=-1)
+        return jets.stack([one, coordinate, coordinate * coordinate], axis=-1)
+    double = coordinate * 2.0
     return jets.stack(
-        [
-            coordinate * 0.0 + 1.0,
-            jets.cos(coordinate),
-            jets.sin(coordinate),
-            jets.cos(coordinate * 2.0),
-            jets.sin(coordinate * 2.0),
-        ],
-        axis=-1,
+        [one, jets.cos(coordinate), jets.sin(coordinate), jets.cos(double), jets.sin(double)], axis=-1
     )
 
 
@@ -170,13 +150,8 @@ class RigidBodyInputAffineSystem:
     """
 
     def __init__(
-        self,
-        urdf_path: str | Path,
-        *,
-        include_damping: bool = True,
-        gravity: float = DEFAULT_GRAVITY,
-        check_samples: int = DEFAULT_CHECK_SAMPLES,
-        check_seed: int = DEFAULT_CHECK_SEED,
+        self, urdf_path: str | Path, *, include_damping: bool = True, gravity: float = DEFAULT_GRAVITY,
+        check_samples: int = DEFAULT_CHECK_SAMPLES, check_seed: int = DEFAULT_CHECK_SEED,
     ) -> None:
         document = read_urdf(urdf_path)
         self.path = document.path.resolve()
@@ -262,11 +237,10 @@ class RigidBodyInputAffineSystem:
         return coordinates + ("rate", "rate")
 
     def _random_coordinates(self, rng: np.random.Generator, count: int) -> NDArray[np.float64]:
-        columns = [
+        return np.column_stack([
             rng.uniform(-np.pi, np.pi, count) if joint.kind != "prismatic" else rng.uniform(-1.0, 1.0, count)
             for joint in self.joints
-        ]
-        return np.column_stack(columns)
+        ])
 
     def configuration(self, coordinates: ArrayLike) -> NDArray[np.float64]:
         """Pinocchio's q (nq entries) from the two joint coordinates.
@@ -324,19 +298,12 @@ class RigidBodyInputAffineSystem:
         return out
 
     def first_order(self, x: ArrayLike) -> tuple[NDArray[np.float64], ...]:
-        """f, g and their Jacobians ∂f/∂x, ∂g/∂x at states (N, 4), from Pinocchio's derivatives.
-
-        Returns
-        -------
-        f, g : (N, 4)
-        f_jacobian, g_jacobian : (N, 4, 4)
-        """
+        """f, g (N, 4) and their Jacobians ∂f/∂x, ∂g/∂x (N, 4, 4) at states (N, 4), from
+        Pinocchio's derivatives."""
         x = self._as_states(x).reshape(-1, 4)
         count = x.shape[0]
-        f = np.zeros((count, 4))
-        g = np.zeros((count, 4))
-        f_jacobian = np.zeros((count, 4, 4))
-        g_jacobian = np.zeros((count, 4, 4))
+        f, g = np.zeros((count, 4)), np.zeros((count, 4))
+        f_jacobian, g_jacobian = np.zeros((count, 4, 4)), np.zeros((count, 4, 4))
         adapter = self.adapter
         zero = np.zeros(2)
         for row, state in enumerate(x):
@@ -422,15 +389,11 @@ class RigidBodyInputAffineSystem:
         first = _basis_jets(self.joints[0].kind, state[..., 0])
         second = _basis_jets(self.joints[1].kind, state[..., 1])
         tensor = first[..., :, None] * second[..., None, :]  # (N, b1, b2)
-        basis = Jet(
-            tensor.coefficients.reshape(x.shape[0], -1, tensor.coefficients.shape[-1]),
-            variables=4,
-            order=order,
-        )  # (N, P)
+        flat_tensor = tensor.coefficients.reshape(x.shape[0], -1, tensor.coefficients.shape[-1])
+        basis = Jet(flat_tensor, variables=4, order=order)  # (N, P)
         # Linear in the basis: contract the interpolation coefficients with the basis jets.
-        terms = Jet(
-            np.einsum("npm,pt->ntm", basis.coefficients, self._coefficients), variables=4, order=order
-        )  # (N, 14)
+        contracted = np.einsum("npm,pt->ntm", basis.coefficients, self._coefficients)
+        terms = Jet(contracted, variables=4, order=order)  # (N, 14)
         mass = Jet(terms.coefficients[:, :4].reshape(x.shape[0], 2, 2, -1), variables=4, order=order)
         gravity = terms[:, 4:6]
         christoffel = Jet(terms.coefficients[:, 6:].reshape(x.shape[0], 2, 2, 2, -1), variables=4, order=order)
@@ -479,9 +442,7 @@ class RigidBodyInputAffineSystem:
     def description(self) -> str:
         """One line: joints, kinds, actuated joint, damping."""
         joints = ", ".join(f"{joint.name} ({joint.kind})" for joint in self.joints)
-        damping = (
-            f"damping {self.damping.tolist()} N·m·s/rad from the URDF"
-            if self.include_damping
-            else "damping ignored"
-        )
+        damping = "damping ignored"
+        if self.include_damping:
+            damping = f"damping {self.damping.tolist()} N·m·s/rad from the URDF"
         return f"{self.path.name}: joints {joints}; actuated {self.actuated_joint}; {damping}; g = {self.gravity} m/s²"

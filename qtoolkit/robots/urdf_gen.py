@@ -100,6 +100,25 @@ def _inertial(mass: float, com_z: float, ixx: float, iyy: float, izz: float, ind
     )
 
 
+def _link(name: str, mass: float, com_z: float, ixx: float, iyy: float, izz: float) -> str:
+    return f'  <link name="{name}">\n' + _inertial(mass, com_z, ixx, iyy, izz, "    ") + "  </link>\n"
+
+
+def _joint(
+    name: str, kind: str, parent: str, child: str, *, z: str = "0", axis: str = "0 1 0", extra: str = ""
+) -> str:
+    """A joint whose origin is ``z`` [m] (text, as written) above its parent's frame."""
+    return (
+        f'  <joint name="{name}" type="{kind}">\n'
+        f'    <parent link="{parent}"/>\n'
+        f'    <child link="{child}"/>\n'
+        f'    <origin xyz="0 0 {z}" rpy="0 0 0"/>\n'
+        f'    <axis xyz="{axis}"/>\n'
+        f"{extra}"
+        "  </joint>\n"
+    )
+
+
 def _transmission(joint: str, actuator: str) -> str:
     return (
         f'  <transmission type="SimpleTransmission" name="{joint}_transmission">\n'
@@ -128,15 +147,8 @@ def _acrobot_link(name: str, mass: float, centre: float, inertia: float, length:
 
 
 def _acrobot_joint(name: str, parent: str, child: str, height: float, damping: float) -> str:
-    return (
-        f'  <joint name="{name}" type="continuous">\n'
-        f'    <parent link="{parent}"/>\n'
-        f'    <child link="{child}"/>\n'
-        f'    <origin xyz="0 0 {_number(height)}" rpy="0 0 0"/>\n'
-        '    <axis xyz="0 1 0"/>\n'
-        f'    <dynamics damping="{_number(damping)}"/>\n'
-        "  </joint>\n"
-    )
+    dynamics = f'    <dynamics damping="{_number(damping)}"/>\n'
+    return _joint(name, "continuous", parent, child, z=_number(height), extra=dynamics)
 
 
 def acrobot_urdf_text(
@@ -209,24 +221,10 @@ def two_link_urdf_text(
         f"<!--\n{header}\n-->\n"
         f'<robot name="{robot_name}">\n'
         '  <link name="base"/>\n'
-        '  <link name="link1">\n'
-        + _inertial(params.m1, params.lc1, params.I1, params.I1, PENDUBOT_AXIAL_INERTIA, "    ")
-        + "  </link>\n"
-        '  <link name="link2">\n'
-        + _inertial(params.m2, params.lc2, params.I2, params.I2, PENDUBOT_AXIAL_INERTIA, "    ")
-        + "  </link>\n"
-        '  <joint name="shoulder" type="continuous">\n'
-        '    <parent link="base"/>\n'
-        '    <child link="link1"/>\n'
-        '    <origin xyz="0 0 0" rpy="0 0 0"/>\n'
-        '    <axis xyz="0 1 0"/>\n'
-        "  </joint>\n"
-        '  <joint name="elbow" type="continuous">\n'
-        '    <parent link="link1"/>\n'
-        '    <child link="link2"/>\n'
-        f'    <origin xyz="0 0 {_number(params.l1)}" rpy="0 0 0"/>\n'
-        '    <axis xyz="0 1 0"/>\n'
-        "  </joint>\n"
+        + _link("link1", params.m1, params.lc1, params.I1, params.I1, PENDUBOT_AXIAL_INERTIA)
+        + _link("link2", params.m2, params.lc2, params.I2, params.I2, PENDUBOT_AXIAL_INERTIA)
+        + _joint("shoulder", "continuous", "base", "link1")
+        + _joint("elbow", "continuous", "link1", "link2", z=_number(params.l1))
         + _transmission(actuated_joint, f"{actuated_joint}_actuator")
         + "</robot>\n"
     )
@@ -270,28 +268,12 @@ def cartpole_urdf_text(params: CartPoleParams | None = None) -> str:
         f"<!--\n{header}\n-->\n"
         '<robot name="cartpole">\n'
         '  <link name="rail"/>\n'
-        '  <link name="cart">\n'
-        + _inertial(params.cart_mass, 0.0, cart_inertia["ixx"], cart_inertia["iyy"], cart_inertia["izz"], "    ")
-        + "  </link>\n"
-        '  <link name="pole">\n'
-        + _inertial(
-            params.pole_mass, params.pole_com, params.pole_inertia, params.pole_inertia,
-            CARTPOLE_POLE_AXIAL_INERTIA, "    ",
-        )
-        + "  </link>\n"
-        '  <joint name="cart" type="prismatic">\n'
-        '    <parent link="rail"/>\n'
-        '    <child link="cart"/>\n'
-        '    <origin xyz="0 0 0" rpy="0 0 0"/>\n'
-        '    <axis xyz="1 0 0"/>\n'
-        f'    <limit lower="-{limit}" upper="{limit}" effort="{limit}" velocity="{limit}"/>\n'
-        "  </joint>\n"
-        '  <joint name="pole" type="continuous">\n'
-        '    <parent link="cart"/>\n'
-        '    <child link="pole"/>\n'
-        '    <origin xyz="0 0 0" rpy="0 0 0"/>\n'
-        '    <axis xyz="0 1 0"/>\n'
-        "  </joint>\n"
+        + _link("cart", params.cart_mass, 0.0, cart_inertia["ixx"], cart_inertia["iyy"], cart_inertia["izz"])
+        + _link("pole", params.pole_mass, params.pole_com, params.pole_inertia, params.pole_inertia,
+                CARTPOLE_POLE_AXIAL_INERTIA)
+        + _joint("cart", "prismatic", "rail", "cart", axis="1 0 0",
+                 extra=f'    <limit lower="-{limit}" upper="{limit}" effort="{limit}" velocity="{limit}"/>\n')
+        + _joint("pole", "continuous", "cart", "pole")
         + _transmission("cart", "cart_actuator")
         + "</robot>\n"
     )
@@ -301,9 +283,7 @@ def cartpole_urdf_text(params: CartPoleParams | None = None) -> str:
 
 #: The generator of each bundled file of :data:`qtoolkit.robots.registry.BUNDLED_URDF_FILES`.
 GENERATORS: dict[str, Callable[[], str]] = {
-    "acrobot": bundled_acrobot_urdf_text,
-    "pendubot": pendubot_urdf_text,
-    "cartpole": cartpole_urdf_text,
+    "acrobot": bundled_acrobot_urdf_text, "pendubot": pendubot_urdf_text, "cartpole": cartpole_urdf_text,
 }
 
 

@@ -88,8 +88,7 @@ def parse_urdf_text(text: str, *, path: Path | str = "<string>") -> UrdfDocument
         _refuse_declarations(text)
     except _DeclarationRefused:
         raise InputError(
-            f"URDF contains a DOCTYPE or ENTITY declaration (refused, possible entity "
-            f"expansion bomb): {path}"
+            f"URDF contains a DOCTYPE or ENTITY declaration (refused, possible entity expansion bomb): {path}"
         ) from None
     except xml.parsers.expat.ExpatError as error:
         raise InputError(f"malformed XML in {path}: {error}") from None
@@ -168,14 +167,11 @@ def check_inertials(document: UrdfDocument) -> None:
         for name in ("ixx", "iyy", "izz"):
             if values[name] < 0:
                 raise InputError(f"{where} has a negative moment of inertia {name} = {values[name]} kg·m²")
-        tensor = np.array(
-            [
-                [values["ixx"], values["ixy"], values["ixz"]],
-                [values["ixy"], values["iyy"], values["iyz"]],
-                [values["ixz"], values["iyz"], values["izz"]],
-            ]
-        )
-        principal = np.linalg.eigvalsh(tensor)
+        principal = np.linalg.eigvalsh(np.array([
+            [values["ixx"], values["ixy"], values["ixz"]],
+            [values["ixy"], values["iyy"], values["iyz"]],
+            [values["ixz"], values["iyz"], values["izz"]],
+        ]))
         slack = INERTIA_TRIANGLE_SLACK * max(float(np.max(np.abs(principal))), np.finfo(float).tiny)
         if principal[0] < -slack or principal[2] > principal[0] + principal[1] + slack:
             raise InputError(

@@ -34,8 +34,7 @@ FRAMES_PER_SECOND = 30.0
 def link_directions(x: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Unit vectors (x, y, z) along link 1 and link 2 for paper states x of shape (..., 4)."""
     x = np.asarray(x, dtype=float)
-    first = x[..., 0]
-    second = x[..., 0] + x[..., 1]
+    first, second = x[..., 0], x[..., 0] + x[..., 1]
     zeros = np.zeros_like(first)
     return (
         np.stack([np.sin(first), zeros, np.cos(first)], axis=-1),
@@ -63,19 +62,9 @@ def resample(t: ArrayLike, x: ArrayLike, frames_per_second: float) -> tuple[NDAr
 def write_run_html(
     run, params: AcrobotParams, path: str | Path, *, frames_per_second: float = FRAMES_PER_SECOND
 ) -> Path:
-    """Record ``run`` (a :class:`qtoolkit.sim.simulation.ClosedLoopRun`) in Meshcat and write its HTML.
-
-    Parameters
-    ----------
-    run : ClosedLoopRun
-        Paper-convention states; the arm is drawn with ``params.l1`` and ``params.l2``.
-    params : AcrobotParams
-        The simulated plant's parameters (the lengths drawn).
-    path : str or Path
-        The HTML file, written atomically.
-    frames_per_second : float
-        Animation rate; playback is real time.
-    """
+    """Record ``run`` (a :class:`qtoolkit.sim.simulation.ClosedLoopRun`, paper convention) in
+    Meshcat, the arm drawn with ``params.l1`` and ``params.l2``, and write its HTML to ``path``
+    atomically; playback is real time at ``frames_per_second``."""
     from pydrake.geometry import Cylinder, Meshcat, MeshcatAnimation, MeshcatParams, Rgba, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
 

@@ -24,16 +24,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit.core.conventions import (
-    drake_theta_to_paper,
-    joint_state_to_drake_theta_affine,
-    paper_to_drake_theta,
+    drake_theta_to_paper, joint_state_to_drake_theta_affine, paper_to_drake_theta,
     paper_to_joint_state_affine,
 )
 from qtoolkit.core.errors import InputError
 from qtoolkit.robots.drake_adapter import (
-    MultibodyAcrobot,
-    load_multibody_acrobot,
-    set_acrobot_plant_parameters,
+    MultibodyAcrobot, load_multibody_acrobot, set_acrobot_plant_parameters,
 )
 from qtoolkit.robots.registry import PlantSpec
 
@@ -100,12 +96,7 @@ def build_closed_loop_diagram(
     from pydrake.examples import AcrobotPlant
     from pydrake.multibody.plant import MultibodyPlant
     from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import (
-        AffineSystem,
-        Gain,
-        LogVectorOutput,
-        Saturation,
-    )
+    from pydrake.systems.primitives import AffineSystem, Gain, LogVectorOutput, Saturation
 
     builder = DiagramBuilder()
     multibody = None
@@ -150,15 +141,8 @@ def build_closed_loop_diagram(
     if log_period is not None:
         state_logger = LogVectorOutput(theta_source, builder, log_period)
         torque_logger = LogVectorOutput(torque_source, builder, log_period)
-    diagram = builder.Build()
     return ClosedLoopDiagram(
-        diagram=diagram,
-        plant=plant_system,
-        controller=controller_system,
-        theta_source=theta_source,
-        torque_source=torque_source,
-        state_logger=state_logger,
-        torque_logger=torque_logger,
-        plant_spec=plant,
+        diagram=builder.Build(), plant=plant_system, controller=controller_system, theta_source=theta_source,
+        torque_source=torque_source, state_logger=state_logger, torque_logger=torque_logger, plant_spec=plant,
         multibody=multibody,
     )

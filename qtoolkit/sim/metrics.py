@@ -84,10 +84,8 @@ class RunSummary:
 
 def convergence_criterion(*, ball: float, hold: float) -> str:
     """The convergence criterion in words."""
-    return (
-        f"converged: the state with x1, x2 taken modulo 2π (wrapped to (−π, π]) stays within "
-        f"‖x‖₂ ≤ {ball:g} of the upright x = 0 for the last {hold:g} s of the run"
-    )
+    return (f"converged: the state with x1, x2 taken modulo 2π (wrapped to (−π, π]) stays within "
+            f"‖x‖₂ ≤ {ball:g} of the upright x = 0 for the last {hold:g} s of the run")
 
 
 def wrap_sheet_index(angles: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -104,8 +102,7 @@ def count_wrap_crossings(x: NDArray[np.float64]) -> int:
     x = np.asarray(x, dtype=float)
     if len(x) < 2:
         return 0
-    sheets = wrap_sheet_index(x[:, :2])
-    return int(np.abs(np.diff(sheets, axis=0)).sum())
+    return int(np.abs(np.diff(wrap_sheet_index(x[:, :2]), axis=0)).sum())
 
 
 def inside_ball(x: NDArray[np.float64], ball: float) -> NDArray[np.bool_]:

@@ -87,27 +87,11 @@ def scalar_xdot(params: AcrobotParams):
     return xdot
 
 
-def _scalar_controller(controller: ControllerSpec):
-    fast = getattr(controller, "scalar_torque_paper", None)
-    if fast is not None:
-        return fast
-    return lambda x1, x2, x3, x4: float(controller.torque_paper(np.array([x1, x2, x3, x4])))
-
-
 def integrate_reference(
-    *,
-    params: AcrobotParams,
-    controller: ControllerSpec,
-    x0_paper: ArrayLike,
-    duration: float,
-    sample_times: ArrayLike | None = None,
-    log_period: float = DEFAULT_LOG_PERIOD,
-    torque_limit: float | None = None,
-    method: str = REFERENCE_METHOD,
-    rtol: float = REFERENCE_TOLERANCE,
-    atol: float = REFERENCE_TOLERANCE,
-    divergence_bound: float = DIVERGENCE_BOUND,
-    plant_name: str = "",
+    *, params: AcrobotParams, controller: ControllerSpec, x0_paper: ArrayLike, duration: float,
+    sample_times: ArrayLike | None = None, log_period: float = DEFAULT_LOG_PERIOD,
+    torque_limit: float | None = None, method: str = REFERENCE_METHOD, rtol: float = REFERENCE_TOLERANCE,
+    atol: float = REFERENCE_TOLERANCE, divergence_bound: float = DIVERGENCE_BOUND, plant_name: str = "",
 ) -> ClosedLoopRun:
     """Integrate the closed loop with ``solve_ivp`` on the derived model of ``params``.
 
@@ -135,7 +119,9 @@ def integrate_reference(
     if not (math.isfinite(duration) and duration > 0):
         raise InputError(f"duration must be positive and finite, got {duration!r} s")
     xdot = scalar_xdot(params)
-    law = _scalar_controller(controller)
+    law = getattr(controller, "scalar_torque_paper", None) or (
+        lambda x1, x2, x3, x4: float(controller.torque_paper(np.array([x1, x2, x3, x4])))
+    )
     limit = None if torque_limit is None else float(torque_limit)
 
     def torque(x: NDArray[np.float64]) -> float:
@@ -179,16 +165,9 @@ def integrate_reference(
         x = solution.sol(t).T
     u = np.array([torque(state) for state in x])
     return ClosedLoopRun(
-        t=t,
-        x=x,
-        u=u,
-        controller=controller.name,
-        plant=plant_name,
-        integrator=f"scipy solve_ivp {method} (rtol {rtol:g}, atol {atol:g})",
-        torque_limit=limit,
-        status=status,
-        message=message,
-        extras={
+        t=t, x=x, u=u, controller=controller.name, plant=plant_name,
+        integrator=f"scipy solve_ivp {method} (rtol {rtol:g}, atol {atol:g})", torque_limit=limit,
+        status=status, message=message, extras={
             **dict(getattr(controller, "extras", {}) or {}),
             "simulator": "scipy",
             "derivative_evaluations": int(solution.nfev) if solution is not None else 0,
@@ -216,14 +195,8 @@ def reference_for(run: ClosedLoopRun, *, plant: PlantSpec, controller: Controlle
         period = float(np.median(np.diff(samples))) if len(samples) > 1 else DEFAULT_LOG_PERIOD
         sample_times = np.unique(np.concatenate([samples, np.arange(samples[-1], duration, period), [duration]]))
     return integrate_reference(
-        params=plant.params,
-        controller=controller,
-        x0_paper=run.x[0],
-        duration=duration,
-        sample_times=sample_times,
-        torque_limit=run.torque_limit,
-        plant_name=plant.name,
-        **options,
+        params=plant.params, controller=controller, x0_paper=run.x[0], duration=duration,
+        sample_times=sample_times, torque_limit=run.torque_limit, plant_name=plant.name, **options,
     )
 
 
@@ -280,12 +253,8 @@ class CrossValidation:
 
 
 def cross_validate(
-    run: ClosedLoopRun,
-    reference: ClosedLoopRun,
-    *,
-    tolerance: float = FINAL_STATE_TOLERANCE,
-    ball: float = UPRIGHT_BALL,
-    hold: float = UPRIGHT_HOLD,
+    run: ClosedLoopRun, reference: ClosedLoopRun, *, tolerance: float = FINAL_STATE_TOLERANCE,
+    ball: float = UPRIGHT_BALL, hold: float = UPRIGHT_HOLD,
 ) -> CrossValidation:
     """Compare a Drake run with the reference integration of the same closed loop."""
     drake_summary = summarize_run(run, ball=ball, hold=hold)
@@ -315,16 +284,9 @@ def cross_validate(
         + (f", paths separate by > {SEPARATION_THRESHOLD:g} at t = {separation_time:g} s" if separation_time is not None else "")
     )
     return CrossValidation(
-        agree=agree,
-        same_outcome=same_outcome,
-        same_status=same_status,
-        final_state_difference=final_norm,
-        tolerance=tolerance,
-        max_deviation=max_deviation,
-        separation_time=separation_time,
-        drake=drake_summary,
-        reference=reference_summary,
-        explanation=explanation,
+        agree=agree, same_outcome=same_outcome, same_status=same_status, final_state_difference=final_norm,
+        tolerance=tolerance, max_deviation=max_deviation, separation_time=separation_time,
+        drake=drake_summary, reference=reference_summary, explanation=explanation,
     )
 
 

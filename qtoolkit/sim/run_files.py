@@ -37,19 +37,11 @@ def write_run(run: ClosedLoopRun, path: str | Path, *, metadata: dict | None = N
     their text).
     """
     path = check_run_file(path)
-    info = json_ready(
-        {
-            "convention": "paper x (x1 from the upward vertical), angles not wrapped",
-            "controller": run.controller,
-            "plant": run.plant,
-            "integrator": run.integrator,
-            "torque_limit": run.torque_limit,
-            "status": run.status,
-            "message": run.message,
-            **(metadata or {}),
-        },
-        other=str,
-    )
+    info = json_ready({
+        "convention": "paper x (x1 from the upward vertical), angles not wrapped",
+        "controller": run.controller, "plant": run.plant, "integrator": run.integrator,
+        "torque_limit": run.torque_limit, "status": run.status, "message": run.message, **(metadata or {}),
+    }, other=str)
     with atomic_output_path(path) as temporary:
         if path.suffix.lower() == ".npz":
             np.savez(temporary, t=run.t, x=run.x, u=run.u, metadata=json.dumps(info, allow_nan=False))

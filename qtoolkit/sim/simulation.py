@@ -20,11 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 from qtoolkit.core.conventions import as_paper_state, drake_theta_to_paper
 from qtoolkit.core.errors import InputError
 from qtoolkit.robots.registry import PlantSpec
-from qtoolkit.sim.diagram import (
-    ClosedLoopDiagram,
-    ControllerSpec,
-    build_closed_loop_diagram,
-)
+from qtoolkit.sim.diagram import ClosedLoopDiagram, ControllerSpec, build_closed_loop_diagram
 
 __all__ = [
     "DEFAULT_ACCURACY", "DEFAULT_INTEGRATOR", "DEFAULT_LOG_PERIOD", "DEFAULT_MAX_STEP", "DIVERGENCE_BOUND",
@@ -107,24 +103,15 @@ def describe_integrator(integrator) -> str:
     """How a Drake integrator is configured, in words."""
     if integrator.get_fixed_step_mode():
         return f"fixed step {integrator.get_maximum_step_size():g} s"
-    return (
-        f"error-controlled, accuracy {integrator.get_target_accuracy():g}, "
-        f"max step {integrator.get_maximum_step_size():g} s"
-    )
+    return (f"error-controlled, accuracy {integrator.get_target_accuracy():g}, "
+            f"max step {integrator.get_maximum_step_size():g} s")
 
 
 def simulate_closed_loop(
-    *,
-    plant: PlantSpec,
-    controller: ControllerSpec,
-    x0_paper: ArrayLike,
-    duration: float,
-    integrator: str = DEFAULT_INTEGRATOR,
-    accuracy: float = DEFAULT_ACCURACY,
-    max_step: float = DEFAULT_MAX_STEP,
-    torque_limit: float | None = None,
-    log_period: float = DEFAULT_LOG_PERIOD,
-    divergence_bound: float = DIVERGENCE_BOUND,
+    *, plant: PlantSpec, controller: ControllerSpec, x0_paper: ArrayLike, duration: float,
+    integrator: str = DEFAULT_INTEGRATOR, accuracy: float = DEFAULT_ACCURACY,
+    max_step: float = DEFAULT_MAX_STEP, torque_limit: float | None = None,
+    log_period: float = DEFAULT_LOG_PERIOD, divergence_bound: float = DIVERGENCE_BOUND,
 ) -> ClosedLoopRun:
     """Simulate the closed loop with Drake's ``Simulator`` from a paper state.
 
@@ -155,11 +142,7 @@ def simulate_closed_loop(
         status ``"ok"``, or ``"diverged"`` / ``"integrator_failed"`` with the trajectory up to
         the stop and a message; never raises for those.
     """
-    from pydrake.systems.analysis import (
-        ApplySimulatorConfig,
-        Simulator,
-        SimulatorConfig,
-    )
+    from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
     from pydrake.systems.framework import EventStatus
 
     x0 = as_paper_state(x0_paper, name="initial state")
@@ -199,10 +182,8 @@ def simulate_closed_loop(
         result = simulator.AdvanceTo(duration)
         if result.reason() == result.ReturnReason.kReachedTerminationCondition:
             status = "diverged"
-            message = (
-                f"diverged: the state left |x_i| ≤ {divergence_bound:g} (or became non-finite) at t = "
-                f"{context.get_time():.6g} s"
-            )
+            message = (f"diverged: the state left |x_i| ≤ {divergence_bound:g} (or became non-finite) at t = "
+                       f"{context.get_time():.6g} s")
     except RuntimeError as error:
         status = "integrator_failed"
         text = str(error).strip().splitlines()
@@ -212,15 +193,11 @@ def simulate_closed_loop(
     t, x, u = _collect_log(built, context, status)
     stats = simulator.get_integrator()
     extras = dict(getattr(controller, "extras", {}) or {})
-    extras.update(
-        {
-            "integrator_steps": int(stats.get_num_steps_taken()),
-            "derivative_evaluations": int(stats.get_num_derivative_evaluations()),
-            "wall_time_s": wall_time,
-            "simulator": "drake",
-            "requested_duration": duration,
-        }
-    )
+    extras.update({
+        "integrator_steps": int(stats.get_num_steps_taken()),
+        "derivative_evaluations": int(stats.get_num_derivative_evaluations()),
+        "wall_time_s": wall_time, "simulator": "drake", "requested_duration": duration,
+    })
     return ClosedLoopRun(
         t=t, x=x, u=u, controller=controller.name, plant=plant.name, integrator=description,
         torque_limit=torque_limit, status=status, message=message, extras=extras,

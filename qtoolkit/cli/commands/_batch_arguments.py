@@ -57,12 +57,10 @@ def limits_list(text: str) -> tuple[float, ...]:
     values = []
     for part in text.split(","):
         part = part.strip().lower()
-        value = math.inf if part in ("inf", "none") else None
-        if value is None:
-            try:
-                value = float(part)
-            except ValueError:
-                raise argparse.ArgumentTypeError(f"limits: expected numbers or inf, got {part!r}") from None
+        try:
+            value = math.inf if part in ("inf", "none") else float(part)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"limits: expected numbers or inf, got {part!r}") from None
         if math.isnan(value) or value <= 0:
             raise argparse.ArgumentTypeError(f"limits: every limit must be positive, got {part!r}")
         values.append(value)

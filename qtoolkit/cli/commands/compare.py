@@ -79,20 +79,11 @@ def run(args: argparse.Namespace) -> int:
     initial_states = None
     if args.x0:
         initial_states = {f"x0 = ({', '.join(f'{value:g}' for value in x0)})": x0 for x0 in args.x0}
-    result = run_comparison(
-        duration=args.duration,
-        plants=args.plants,
-        initial_states=initial_states,
-        controllers=controllers,
-        limited_plants=args.limited_plants,
-        workers=args.workers,
-        progress=lambda line: print(line, file=sys.stderr, flush=True),
-    )
+    result = run_comparison(duration=args.duration, plants=args.plants, initial_states=initial_states,
+                            controllers=controllers, limited_plants=args.limited_plants, workers=args.workers,
+                            progress=lambda line: print(line, file=sys.stderr, flush=True))
     if args.figures is not None:
         for path in write_figures(comparison_figures(result), args.figures):
             print(f"wrote {path}", file=sys.stderr)
-    if args.json:
-        print(json.dumps(result.table_rows(), indent=2, allow_nan=False))
-    else:
-        print(format_table(result))
+    print(json.dumps(result.table_rows(), indent=2, allow_nan=False) if args.json else format_table(result))
     return 0

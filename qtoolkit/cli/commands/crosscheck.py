@@ -32,9 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     source = parser.add_mutually_exclusive_group()
     source.add_argument("--urdf", metavar="PATH", help="a planar two-link acrobot URDF")
-    source.add_argument(
-        "--robot", metavar="NAME", help=f"a named robot: {_robot_choices()} (default: bundled)"
-    )
+    source.add_argument("--robot", metavar="NAME",
+                        help=f"a named robot: {_robot_choices()} (default: bundled)")
     parser.add_argument("--samples", type=positive_int, default=DEFAULT_SAMPLES, metavar="N",
                         help=f"random states (default {DEFAULT_SAMPLES})")
     parser.add_argument("--seed", type=non_negative_int, default=DEFAULT_SEED, metavar="S",
@@ -46,11 +45,7 @@ def run(args: argparse.Namespace) -> int:
     """Run the cross-check and print its table or its JSON; see the module docstring for exit codes."""
     import json
 
-    from qtoolkit.checks.crosscheck import (
-        format_crosscheck_table,
-        result_json_ready,
-        run_crosscheck,
-    )
+    from qtoolkit.checks.crosscheck import format_crosscheck_table, result_json_ready, run_crosscheck
 
     result = run_crosscheck(args.urdf, robot=args.robot, samples=args.samples, seed=args.seed)
     if args.json:

@@ -1,9 +1,7 @@
 """``qtoolkit eig``: closed-loop eigenvalues at the upright by three methods, and gain placement.
 
-The methods (see :mod:`qtoolkit.checks.eigenvalues`): the exact symbolic Jacobian
-(:mod:`qtoolkit.checks.linearization`), Drake's ``Linearize`` of the closed-loop diagram, central
-finite differences. Each eigenvalue is printed with its error
-against the exact one and the sensitivity that its multiplicity implies.
+The methods are those of :mod:`qtoolkit.checks.eigenvalues`; each eigenvalue is printed with its
+error against the exact one and the sensitivity that its multiplicity implies.
 """
 
 from __future__ import annotations
@@ -45,12 +43,8 @@ def run(args: argparse.Namespace) -> int:
     from qtoolkit.robots.registry import named_plant
 
     params = named_plant(args.params).params
-    placed = None
-    if args.place is not None:
-        placed = place_gains(args.place, params)
-        gains = placed
-    else:
-        gains = check_gains(GAINS_AS_PRINTED if args.gains is None else args.gains)
+    placed = None if args.place is None else place_gains(args.place, params)
+    gains = placed or check_gains(GAINS_AS_PRINTED if args.gains is None else args.gains)
     comparison = compare_eigenvalues(params, gains)
     linearization = symbolic_linearization()
     result = {
@@ -58,21 +52,14 @@ def run(args: argparse.Namespace) -> int:
         "gains_analysed": list(comparison.gains),
         "eigenvalues": {name: method.pairs() for name, method in comparison.methods.items()},
         "exact": [
-            {
-                "value": [item.value.real, item.value.imag],
-                "exact": item.exact,
-                "algebraic_multiplicity": item.algebraic_multiplicity,
-                "geometric_multiplicity": item.geometric_multiplicity,
-            }
+            {"value": [item.value.real, item.value.imag], "exact": item.exact,
+             "algebraic_multiplicity": item.algebraic_multiplicity,
+             "geometric_multiplicity": item.geometric_multiplicity}
             for item in comparison.exact
         ],
         "accuracy": {
-            name: {
-                "jacobian_error": method.jacobian_error,
-                "error": method.error.tolist(),
-                "sensitivity": method.uncertainty.tolist(),
-                "note": method.note,
-            }
+            name: {"jacobian_error": method.jacobian_error, "error": method.error.tolist(),
+                   "sensitivity": method.uncertainty.tolist(), "note": method.note}
             for name, method in comparison.methods.items()
         },
         "cluster_means": comparison.cluster_means,

@@ -24,21 +24,12 @@ SYSTEM_CHOICES = ("acrobot", "pendubot", "cartpole")
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group()
-    source.add_argument(
-        "--system",
-        choices=SYSTEM_CHOICES,
-        help="a named system: its symbolic model and its bundled URDF (default: acrobot)",
-    )
-    source.add_argument(
-        "--urdf",
-        metavar="PATH",
-        help="a two-DOF serial-chain URDF with one <transmission> (numeric method only)",
-    )
-    parser.add_argument(
-        "--method",
-        choices=("symbolic", "numeric", "both"),
-        help="engine(s) to run (default: both for --system, numeric for --urdf)",
-    )
+    source.add_argument("--system", choices=SYSTEM_CHOICES,
+                        help="a named system: its symbolic model and its bundled URDF (default: acrobot)")
+    source.add_argument("--urdf", metavar="PATH",
+                        help="a two-DOF serial-chain URDF with one <transmission> (numeric method only)")
+    parser.add_argument("--method", choices=("symbolic", "numeric", "both"),
+                        help="engine(s) to run (default: both for --system, numeric for --urdf)")
     parser.add_argument("--samples", type=positive_int, default=20, help="seeded sample states (default 20)")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
@@ -91,16 +82,14 @@ def render_text(study: InvolutivityStudy) -> str:
         f"{study.samples} seeded states (seed {study.seed}; angles uniform in [−π, π], positions in "
         f"[−1, 1] m, rates normal σ = 1). Rank: σ ≤ {study.rank_tolerance:.0e} σ₁ counts as zero."
     )
-    lines.append(
-        "Relative singular values (σ/σ₁): smallest retained / largest discarded, minimum / maximum over the samples."
-    )
-    lines.append("")
     header = (
         f"{'':7} {'method':9} {'rank':>4} {'invol.':>6} {'exact':>5}  {'σ_min':>9}  "
         f"{'generators: kept / dropped':>27}  {'with brackets: kept / dropped':>30}"
     )
-    lines.append(header)
-    lines.append("-" * len(header))
+    lines += [
+        "Relative singular values (σ/σ₁): smallest retained / largest discarded, minimum / maximum over the samples.",
+        "", header, "-" * len(header),
+    ]
     for result in study.distributions:
         retained, discarded = result.assessment.generator_gap
         augmented_retained, augmented_discarded = result.assessment.augmented_gap
@@ -132,36 +121,28 @@ def render_text(study: InvolutivityStudy) -> str:
             f"{agreement.max_relative_difference:.1e}, tolerance {agreement.tolerance:.0e})"
         )
     if study.general_parameters:
-        lines.append("")
-        lines.append(
-            "Exact, with the parameters as symbols (involutive: an identity, so for every parameter "
-            "value; not involutive: for generic values):"
-        )
+        lines += ["", "Exact, with the parameters as symbols (involutive: an identity, so for every "
+                  "parameter value; not involutive: for generic values):"]
         for result in study.general_parameters:
             lines.append(
                 f"  {result.name}: rank {result.rank}, involutive {_yes_no(result.involutive)} "
                 f"(parameters {', '.join(result.parameters)})"
             )
-            for span in result.span:
-                lines.append(f"    {span}")
+            lines.extend(f"    {span}" for span in result.span)
     if study.claims:
-        lines.append("")
-        lines.append("The paper's claims:")
+        lines += ["", "The paper's claims:"]
         for verdict in study.claims:
             claim = verdict.claim
             found = ", ".join(f"{method}: {_yes_no(value)}" for method, value in verdict.found.items())
-            subject = (
-                f"Δ{claim.distribution} involutive" if claim.property == "involutive" else "feedback linearizable"
-            )
-            lines.append(
-                f"  [{verdict.verdict}] {claim.where}: {subject} = {_yes_no(claim.expected)} "
-                f"(found {found})"
-            )
+            subject = "feedback linearizable"
+            if claim.property == "involutive":
+                subject = f"Δ{claim.distribution} involutive"
+            expected = _yes_no(claim.expected)
+            lines.append(f"  [{verdict.verdict}] {claim.where}: {subject} = {expected} (found {found})")
             lines.append(f"      “{claim.quote}”")
             if claim.premise:
                 lines.append(f"      premise: {claim.premise}")
     if study.problems:
-        lines.append("")
-        lines.append("SELF-CONSISTENCY PROBLEMS:")
+        lines += ["", "SELF-CONSISTENCY PROBLEMS:"]
         lines.extend(f"  {problem}" for problem in study.problems)
     return "\n".join(lines)

@@ -57,31 +57,24 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
-def _check_html(path: Path) -> None:
-    from qtoolkit.core.errors import InputError
-
-    if not path.parent.is_dir():
-        raise InputError(f"folder for the HTML does not exist: {path.parent}")
-
-
 def run(args: argparse.Namespace) -> int:
     """Run the simulation; see the module docstring for exit codes."""
     import json
     import sys
 
+    from qtoolkit.control.registry import controller_from_name
+    from qtoolkit.core.errors import ComputationFailed, InputError
     from qtoolkit.robots.registry import named_plant, plant_from_urdf
+    from qtoolkit.sim.reference import cross_validate, reference_for
     from qtoolkit.sim.run_files import check_run_file, write_run
     from qtoolkit.sim.simulation import check_integrator, simulate_closed_loop
-    from qtoolkit.control.registry import controller_from_name
-    from qtoolkit.core.errors import ComputationFailed
-    from qtoolkit.sim.reference import cross_validate, reference_for
 
     # Everything that can be checked is checked before the (slow) law is compiled.
     check_integrator(args.integrator)
     if args.out is not None:
         check_run_file(args.out)
-    if args.html is not None:
-        _check_html(args.html)
+    if args.html is not None and not args.html.parent.is_dir():
+        raise InputError(f"folder for the HTML does not exist: {args.html.parent}")
     plant = plant_from_urdf(args.urdf) if args.urdf is not None else named_plant(args.plant)
     controller = controller_from_name(args.controller, plant.params, gains=args.gains, angles=args.angles)
     run_ = simulate_closed_loop(
@@ -102,7 +95,7 @@ def run(args: argparse.Namespace) -> int:
         "duration": args.duration,
         "simulated_until": float(run_.t[-1]),
         "torque_limit": args.torque_limit,
-        **{key: value for key, value in getattr(controller, "extras", {}).items()},
+        **getattr(controller, "extras", {}),
     }
     written = []
     if args.out is not None:

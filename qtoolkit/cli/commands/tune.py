@@ -21,11 +21,7 @@ __all__ = ["HELP", "NAME", "ORDER", "add_arguments", "run"]
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``[--samples N] [--angles A] [--k1-range LO,HI] … [--doa-grid N] [--limits L,...]`` plus the common options."""
     from qtoolkit.studies.batch.tune import (
-        DEFAULT_DOA_CANDIDATES,
-        DEFAULT_DOA_GRID,
-        DEFAULT_DOA_SCREEN_GRID,
-        DEFAULT_GAIN_RANGES,
-        DEFAULT_TORQUE_LIMITS,
+        DEFAULT_DOA_CANDIDATES, DEFAULT_DOA_GRID, DEFAULT_DOA_SCREEN_GRID, DEFAULT_GAIN_RANGES, DEFAULT_TORQUE_LIMITS,
     )
 
     parser.add_argument("--samples", type=positive_int, default=300, metavar="N",

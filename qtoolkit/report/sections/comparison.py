@@ -36,22 +36,14 @@ def _comparison(context):
     workers = context.choose(full=2, quick=1)
     controllers = (ControllerChoice.quotient("unwrapped"), ControllerChoice.spong(), ControllerChoice.drake_spong())
     duration = context.choose(full=DEFAULT_DURATION, quick=_QUICK_DURATION)
-    main = run_comparison(
-        duration=duration,
-        plants=("table1", "drake"),
-        initial_states={name: states[name] for name in chosen},
-        controllers=controllers,
-        limited_plants=(),
-        workers=workers,
-    )
+    main = run_comparison(duration=duration, plants=("table1", "drake"),
+                          initial_states={name: states[name] for name in chosen}, controllers=controllers,
+                          limited_plants=(), workers=workers)
     limits = context.choose(full=_TORQUE_LIMITS, quick=_TORQUE_LIMITS[:1])
     limited = run_comparison(
-        duration=duration,
-        plants=("table1",),
-        initial_states={_STATES[0]: states[_STATES[0]]},
+        duration=duration, plants=("table1",), initial_states={_STATES[0]: states[_STATES[0]]},
         controllers=tuple(ControllerChoice.quotient("unwrapped", torque_limit=limit) for limit in limits),
-        limited_plants=("table1",),
-        workers=workers,
+        limited_plants=("table1",), workers=workers,
     )
     return main, limited
 
@@ -59,21 +51,17 @@ def _comparison(context):
 def _rows(result) -> tuple[tuple[str, ...], tuple[tuple[str, ...], ...], tuple[tuple[int, str], ...]]:
     columns = tuple(name for name in TABLE_COLUMNS if name != "design")
     keep = [index for index, name in enumerate(TABLE_COLUMNS) if name != "design"]
-    rows = []
-    highlights = []
-    for index, row in enumerate(result.rows):
-        cells = table_cells(row)
-        rows.append(tuple(cells[i] for i in keep))
-        highlights.append((index, VERDICT_COLOURS["holds" if row.summary.converged else "fails"]))
-    return columns, tuple(rows), tuple(highlights)
+    rows = tuple(tuple(cells[i] for i in keep) for cells in map(table_cells, result.rows))
+    highlights = tuple((index, VERDICT_COLOURS["holds" if row.summary.converged else "fails"])
+                       for index, row in enumerate(result.rows))
+    return columns, rows, highlights
 
 
 def build(context) -> SectionOutput:
     main, limited = context.cached("comparison", lambda: _comparison(context))
-    equality = context.cached(
-        "spong_equality",
-        lambda: spong_equality_study(states=context.choose(full=EQUALITY_STATES, quick=_QUICK_EQUALITY_STATES), seed=context.seed),
-    )
+    states = context.choose(full=EQUALITY_STATES, quick=_QUICK_EQUALITY_STATES)
+    equality = context.cached("spong_equality",
+                              lambda: spong_equality_study(states=states, seed=context.seed))
     columns, rows, highlights = _rows(main)
     limited_columns, limited_rows, limited_highlights = _rows(limited)
     widths = (0.9, 1.6, 1.3, 2.2, 0.6, 0.8, 0.8, 0.7, 0.7, 1.4, 0.9)
@@ -112,10 +100,9 @@ def build(context) -> SectionOutput:
     blocks.append(Figure(effort_figure(main), caption="Peak torque and time to upright per run.", width=0.85))
     for plant in main.plants:
         state = next(iter(main.initial_states))
-        blocks.append(
-            Figure(trajectory_figure(main, plant=plant, initial_state=state),
-                   caption=f"Trajectories on the {plant} plant from {state}.", width=0.8)
-        )
+        blocks.append(Figure(trajectory_figure(main, plant=plant, initial_state=state),
+                             caption=f"Trajectories on the {plant} plant from {state}.", width=0.8))
+
     def successes(plant: str, kind: str) -> tuple[int, int]:
         rows = [row for row in main.rows if row.plant == plant and row.kind == kind]
         return sum(row.summary.converged for row in rows), len(rows)
@@ -132,19 +119,15 @@ def build(context) -> SectionOutput:
         verdict = "holds with qualification"
     else:
         verdict = "fails"
-    claims = [
-        Claim(
-            id="single_controller_swing_up_and_balance",
-            statement="Section V: a single controller achieves both swing-up and balancing (no switching to a "
-            "second strategy, unlike energy-based swing-up)",
-            verdict=verdict,
-            reason=(
-                f"quotient law (unwrapped) upright from {quotient_table1[0]}/{quotient_table1[1]} states on Table I and "
-                f"{quotient_drake[0]}/{quotient_drake[1]} on Drake's damped plant, with peak |u| up to "
-                f"{quotient_peak:.3g} N·m ({limited_success} from hanging); Spong (switching to LQR, "
-                f"±{DRAKE_TORQUE_BOUND:g} N·m) upright from {spong_table1[0]}/{spong_table1[1]} on Table I"
-            ),
-            anchor="comparison",
-        )
-    ]
-    return SectionOutput(blocks=blocks, claims=claims)
+    claim = Claim(
+        id="single_controller_swing_up_and_balance", verdict=verdict, anchor="comparison",
+        statement="Section V: a single controller achieves both swing-up and balancing (no switching to a "
+        "second strategy, unlike energy-based swing-up)",
+        reason=(
+            f"quotient law (unwrapped) upright from {quotient_table1[0]}/{quotient_table1[1]} states on Table I and "
+            f"{quotient_drake[0]}/{quotient_drake[1]} on Drake's damped plant, with peak |u| up to "
+            f"{quotient_peak:.3g} N·m ({limited_success} from hanging); Spong (switching to LQR, "
+            f"±{DRAKE_TORQUE_BOUND:g} N·m) upright from {spong_table1[0]}/{spong_table1[1]} on Table I"
+        ),
+    )
+    return SectionOutput(blocks=blocks, claims=[claim])

@@ -82,10 +82,9 @@ def build(context) -> SectionOutput:
             widths=(1.3, 4.5, 1.3, 1.3),
         ),
         Figure(
-            acrobot_drawing(params),
+            acrobot_drawing(params), width=0.75,
             caption="The acrobot and its three angle conventions: the Table I arm drawn to scale at "
             "x1 = 0.55 rad, x2 = 0.75 rad; positive angles turn about the joint axis +y (towards +x here).",
-            width=0.75,
         ),
         Heading("Lumped constants", level=2),
         Text(

@@ -9,15 +9,7 @@ from __future__ import annotations
 import sympy as sp
 
 from qtoolkit.checks import crosscheck
-from qtoolkit.report.blocks import (
-    Anchor,
-    Claim,
-    Heading,
-    Math,
-    SectionOutput,
-    Table,
-    Text,
-)
+from qtoolkit.report.blocks import Anchor, Claim, Heading, Math, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
 
 __all__ = ["QUICK_SAMPLES", "REPORT_ROBOTS", "build", "crosscheck_claim"]
@@ -83,28 +75,24 @@ def _evidence_blocks(term, result) -> list:
                 (row["printed_term"], f"{row['factor']:.6g}", row["recognised_as"] or "not a simple factor")
                 for row in fit["terms"]
             )
-            blocks.append(
-                Table(
-                    header=("printed numerator term", "fitted factor", "recognised as"),
-                    rows=rows,
-                    caption=(
-                        f"Least-squares factors by which each printed term of the numerator of {term.name} would "
-                        f"have to be scaled to reproduce Pinocchio (misfit {fit['fit_residual']:.1e})."
-                    ),
-                    widths=(4, 1.5, 2),
-                    highlights=tuple((i, VERDICT_COLOURS["fails"]) for i, row in enumerate(fit["terms"])
-                                     if not row["as_printed"]),
-                )
-            )
+            blocks.append(Table(
+                header=("printed numerator term", "fitted factor", "recognised as"),
+                rows=rows,
+                caption=(
+                    f"Least-squares factors by which each printed term of the numerator of {term.name} would "
+                    f"have to be scaled to reproduce Pinocchio (misfit {fit['fit_residual']:.1e})."
+                ),
+                widths=(4, 1.5, 2),
+                highlights=tuple((i, VERDICT_COLOURS["fails"]) for i, row in enumerate(fit["terms"])
+                                 if not row["as_printed"]),
+            ))
             repaired = crosscheck.repaired_printed_term(term.name, fit)
             if repaired is not None:
                 status = "equals" if repaired["equals_derived"] else "does NOT equal"
-                blocks.append(
-                    Text(
-                        f"Corrected form (the printed {term.name} with the fitted factors applied; sympy confirms it "
-                        f"{status} the toolkit's Lagrangian derivation):"
-                    )
-                )
+                blocks.append(Text(
+                    f"Corrected form (the printed {term.name} with the fitted factors applied; sympy confirms it "
+                    f"{status} the toolkit's Lagrangian derivation):"
+                ))
                 numerator, denominator = sp.fraction(repaired["expression"])
                 blocks.append(Math(f"{term.name[0]}_{term.name[1]} = N/({sp.latex(denominator)})",
                                    label=f"{term.name}, corrected", font_size=10))
@@ -144,12 +132,9 @@ def build(context) -> SectionOutput:
         Table(
             header=("robot", "fits the paper's model class", "largest departure", "derived model vs references"),
             rows=tuple(
-                (
-                    robot,
-                    "yes" if result.model_class.fits else "no",
-                    _largest_departure(result.model_class.to_dict()),
-                    "agrees" if result.derived_agrees else "disagrees",
-                )
+                (robot, "yes" if result.model_class.fits else "no",
+                 _largest_departure(result.model_class.to_dict()),
+                 "agrees" if result.derived_agrees else "disagrees")
                 for robot, result in results.items()
             ),
             widths=(2.2, 1.6, 3.4, 1.8),
@@ -159,33 +144,29 @@ def build(context) -> SectionOutput:
         Anchor("crosscheck-printed"),
     ]
     printed = [term for term in bundled.terms if term.source == "printed"]
-    blocks.append(
-        Table(
-            header=("term", "as printed", "max abs error", "max rel error", "verdict"),
-            rows=tuple(
-                (term.name, _TERM_STATEMENTS.get(term.name, ""), _format(term.max_abs_error),
-                 _format(term.max_rel_error), term.verdict)
-                for term in printed
-            ),
-            widths=(0.8, 3.6, 1.3, 1.3, 1.1),
-            highlights=tuple(
-                (index, VERDICT_COLOURS["holds" if term.verdict == "agrees" else "fails"])
-                for index, term in enumerate(printed)
-            ),
-        )
-    )
+    blocks.append(Table(
+        header=("term", "as printed", "max abs error", "max rel error", "verdict"),
+        rows=tuple(
+            (term.name, _TERM_STATEMENTS.get(term.name, ""), _format(term.max_abs_error),
+             _format(term.max_rel_error), term.verdict)
+            for term in printed
+        ),
+        widths=(0.8, 3.6, 1.3, 1.3, 1.1),
+        highlights=tuple(
+            (index, VERDICT_COLOURS["holds" if term.verdict == "agrees" else "fails"])
+            for index, term in enumerate(printed)
+        ),
+    ))
     blocks.append(Heading("The derived model against three references (bundled URDF)", level=2))
     derived = [term for term in bundled.terms if term.source == "derived"]
-    blocks.append(
-        Table(
-            header=("term", "reference", "max abs error", "max rel error", "verdict"),
-            rows=tuple(
-                (term.name, term.reference, _format(term.max_abs_error), _format(term.max_rel_error), term.verdict)
-                for term in derived
-            ),
-            widths=(0.8, 2.2, 1.4, 1.4, 1.1),
-        )
-    )
+    blocks.append(Table(
+        header=("term", "reference", "max abs error", "max rel error", "verdict"),
+        rows=tuple(
+            (term.name, term.reference, _format(term.max_abs_error), _format(term.max_rel_error), term.verdict)
+            for term in derived
+        ),
+        widths=(0.8, 2.2, 1.4, 1.4, 1.1),
+    ))
     for term in bundled.printed_disagreements():
         blocks.append(Anchor(f"crosscheck-{term.name}"))
         blocks.extend(_evidence_blocks(term, bundled))
@@ -193,13 +174,11 @@ def build(context) -> SectionOutput:
     coincidences = drake.printed_agreements_by_coincidence()
     if coincidences:
         names = ", ".join(term.name for term in coincidences)
-        blocks.append(
-            Text(
-                f"On Drake's Acrobot.urdf the printed {names} agree in value only because of that model's "
-                f"parameters (their parameter dependence differs, as above).",
-                "note",
-            )
-        )
+        blocks.append(Text(
+            f"On Drake's Acrobot.urdf the printed {names} agree in value only because of that model's "
+            f"parameters (their parameter dependence differs, as above).",
+            "note",
+        ))
     claims = []
     for term in printed:
         evidence_anchor = f"crosscheck-{term.name}" if term.verdict == "disagrees" else "crosscheck-printed"

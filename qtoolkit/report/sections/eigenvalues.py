@@ -24,21 +24,14 @@ def _complex(value: complex) -> str:
 
 
 def _method_table(comparison) -> Table:
-    rows = []
-    for name, method in comparison.methods.items():
-        rows.append(
-            (
-                name,
-                "; ".join(_complex(value) for value in method.eigenvalues),
-                f"{method.jacobian_error:.1e}",
-                f"{float(np.max(method.error)):.1e}",
-                f"{float(np.max(method.uncertainty)):.1e}",
-                method.note,
-            )
-        )
+    rows = tuple(
+        (name, "; ".join(_complex(value) for value in method.eigenvalues), f"{method.jacobian_error:.1e}",
+         f"{float(np.max(method.error)):.1e}", f"{float(np.max(method.uncertainty)):.1e}", method.note)
+        for name, method in comparison.methods.items()
+    )
     return Table(
         header=("method", "eigenvalues", "‖δA‖", "max error", "sensitivity at ‖δA‖", "note"),
-        rows=tuple(rows),
+        rows=rows,
         widths=(1.4, 4.2, 0.8, 0.9, 1.1, 2.6),
         font_size=7,
     )
@@ -107,14 +100,14 @@ def build(context) -> SectionOutput:
         _method_table(placed_comparison),
     ]
     hanging = eigen.hanging_closed_loop(params, GAINS_AS_PRINTED)
-    blocks.append(Anchor("eigenvalues-hanging"))
-    blocks.append(
+    blocks += [
+        Anchor("eigenvalues-hanging"),
         Text(
             f"At the open-loop stable equilibrium x = (π, 0, 0, 0) the law gives u = {hanging.torque:.6g} N·m and "
             f"the closed-loop rate ẋ = ({', '.join(f'{v:.4g}' for v in hanging.rate)}): it is "
             f"{'' if hanging.is_equilibrium else 'not '}an equilibrium of the closed loop."
-        )
-    )
+        ),
+    ]
     claims = [
         Claim(
             id="eigenvalues_at_minus_one",

@@ -47,19 +47,13 @@ def build(context) -> SectionOutput:
     for system, study in studies.items():
         rows = []
         for result in study.distributions:
-            retained, discarded = result.assessment.generator_gap
+            retained, _ = result.assessment.generator_gap
             augmented_retained, augmented_discarded = result.assessment.augmented_gap
-            rows.append(
-                (
-                    result.name,
-                    result.method,
-                    str(result.rank),
-                    _yes_no(result.involutive),
-                    f"{result.assessment.min_singular_value:.2e}",
-                    _relative(retained),
-                    f"{_relative(augmented_retained)} / {_relative(augmented_discarded)}",
-                )
-            )
+            rows.append((
+                result.name, result.method, str(result.rank), _yes_no(result.involutive),
+                f"{result.assessment.min_singular_value:.2e}", _relative(retained),
+                f"{_relative(augmented_retained)} / {_relative(augmented_discarded)}",
+            ))
         agreement = study.agreement
         agreement_text = (
             f" The engines' bracket values agree to {agreement.max_relative_difference:.1e} (relative)."
@@ -74,53 +68,39 @@ def build(context) -> SectionOutput:
             )
         else:
             general = "computed in the full report only (it takes a few seconds of exact algebra per system)"
-        blocks.extend(
-            [
-                Heading(study.title, level=2),
-                Anchor(f"involutivity-{system}"),
-                Table(
-                    header=("Δ", "method", "rank", "involutive", "min σ", "smallest kept σ/σ₁",
-                            "with brackets: kept / dropped σ/σ₁"),
-                    rows=tuple(rows),
-                    widths=(0.6, 1.0, 0.6, 0.9, 1.1, 1.3, 2.2),
-                    font_size=7.5,
-                ),
-                Text(
-                    f"Feedback linearizable: {_yes_no(study.feedback_linearizable)} "
-                    f"(by method: {', '.join(f'{m}: {_yes_no(v)}' for m, v in study.feedback_linearizable_by_method.items())})."
-                    + agreement_text
-                ),
-                Text(f"With the parameters kept as symbols: {general}."),
-            ]
-        )
+        by_method = ", ".join(f"{m}: {_yes_no(v)}" for m, v in study.feedback_linearizable_by_method.items())
+        blocks += [
+            Heading(study.title, level=2),
+            Anchor(f"involutivity-{system}"),
+            Table(
+                header=("Δ", "method", "rank", "involutive", "min σ", "smallest kept σ/σ₁",
+                        "with brackets: kept / dropped σ/σ₁"),
+                rows=tuple(rows), widths=(0.6, 1.0, 0.6, 0.9, 1.1, 1.3, 2.2), font_size=7.5,
+            ),
+            Text(f"Feedback linearizable: {_yes_no(study.feedback_linearizable)} (by method: {by_method})."
+                 + agreement_text),
+            Text(f"With the parameters kept as symbols: {general}."),
+        ]
     claims = []
     claim_rows = []
     for system, study in studies.items():
         for verdict in study.claims:
+            claim = verdict.claim
             found = ", ".join(f"{method}: {_yes_no(value)}" for method, value in verdict.found.items())
-            mapped = "holds" if verdict.verdict == "holds" else "fails"
-            claim_rows.append((verdict.claim.id, verdict.claim.where, verdict.claim.quote, found, verdict.verdict))
-            premise = f" (premise: {verdict.claim.premise})" if verdict.claim.premise else ""
-            claims.append(
-                Claim(
-                    id=verdict.claim.id,
-                    statement=f"{verdict.claim.where}: {verdict.claim.quote}",
-                    verdict=mapped,
-                    reason=f"{verdict.claim.property} of "
-                    f"{'Δ' + str(verdict.claim.distribution) if verdict.claim.distribution is not None else 'the system'}"
-                    f" found {found}{premise}",
-                    anchor=f"involutivity-{system}",
-                )
-            )
+            claim_rows.append((claim.id, claim.where, claim.quote, found, verdict.verdict))
+            premise = f" (premise: {claim.premise})" if claim.premise else ""
+            subject = "the system" if claim.distribution is None else f"Δ{claim.distribution}"
+            claims.append(Claim(
+                id=claim.id, statement=f"{claim.where}: {claim.quote}",
+                verdict="holds" if verdict.verdict == "holds" else "fails",
+                reason=f"{claim.property} of {subject} found {found}{premise}",
+                anchor=f"involutivity-{system}",
+            ))
     blocks.append(Heading("The paper's statements", level=2))
-    blocks.append(
-        Table(
-            header=("claim", "where", "paper", "found", "verdict"),
-            rows=tuple(claim_rows),
-            widths=(2.2, 1.3, 4.2, 1.8, 0.9),
-            font_size=7,
-            highlights=tuple((i, VERDICT_COLOURS["holds" if row[-1] == "holds" else "fails"])
-                             for i, row in enumerate(claim_rows)),
-        )
-    )
+    blocks.append(Table(
+        header=("claim", "where", "paper", "found", "verdict"), rows=tuple(claim_rows),
+        widths=(2.2, 1.3, 4.2, 1.8, 0.9), font_size=7,
+        highlights=tuple((i, VERDICT_COLOURS["holds" if row[-1] == "holds" else "fails"])
+                         for i, row in enumerate(claim_rows)),
+    ))
     return SectionOutput(blocks=blocks, claims=claims)

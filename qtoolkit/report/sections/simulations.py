@@ -26,40 +26,28 @@ def simulations_for_report(context):
     mode, shorter and looser when quick."""
     duration = context.choose(full=SIMULATION_DURATION, quick=_QUICK_DURATION)
     accuracy = context.choose(full=DEFAULT_ACCURACY, quick=_QUICK_ACCURACY)
-    return context.cached(
-        "paper_simulations",
-        lambda: reproduce_paper_simulations(
-            # The comparison's integrator: it takes far fewer steps than the default
-            # runge_kutta3 at the same requested accuracy.
-            params=context.params, duration=duration, accuracy=accuracy, integrator=COMPARISON_INTEGRATOR
-        ),
-    )
+    # COMPARISON_INTEGRATOR: far fewer steps than the default at the same requested accuracy.
+    return context.cached("paper_simulations", lambda: reproduce_paper_simulations(
+        params=context.params, duration=duration, accuracy=accuracy, integrator=COMPARISON_INTEGRATOR))
 
 
-def _optional(value, digits: str = ".2f") -> str:
-    return "–" if value is None else format(value, digits)
+def _verdict(held: int, total: int) -> str:
+    """All of ``total`` cases held: holds; some: holds with qualification; none: fails."""
+    return "holds" if held == total else ("holds with qualification" if held else "fails")
 
 
 def _run_rows(runs) -> tuple[tuple[str, ...], ...]:
     rows = []
     for run in runs:
-        summary = run.summary
+        summary, check = run.summary, run.cross_validation
         final = "" if summary.converged else "(" + ", ".join(f"{v:.3g}" for v in summary.final_state_wrapped) + ")"
-        rows.append(
-            (
-                run.label,
-                "yes" if summary.converged else "no",
-                _optional(summary.time_to_upright),
-                final,
-                f"{summary.peak_abs_x3:.3g}",
-                f"{summary.peak_abs_x4:.3g}",
-                f"{summary.peak_abs_u:.3g}",
-                f"{summary.integral_u_squared:.3g}",
-                str(summary.wrap_crossings),
-                f"{run.largest_jump:.3g}",
-                f"{'agree' if run.cross_validation.agree else 'DISAGREE'} ({run.cross_validation.final_state_difference:.0e})",
-            )
-        )
+        peaks = (summary.peak_abs_x3, summary.peak_abs_x4, summary.peak_abs_u, summary.integral_u_squared)
+        rows.append((
+            run.label, "yes" if summary.converged else "no",
+            "–" if summary.time_to_upright is None else f"{summary.time_to_upright:.2f}", final,
+            *(f"{value:.3g}" for value in peaks), str(summary.wrap_crossings), f"{run.largest_jump:.3g}",
+            f"{'agree' if check.agree else 'DISAGREE'} ({check.final_state_difference:.0e})",
+        ))
     return tuple(rows)
 
 
@@ -84,93 +72,61 @@ def build(context) -> SectionOutput:
               "∫u² dt", "wraps", "max jump [N·m]", "Drake vs scipy")
     for angles in ANGLE_TREATMENTS:
         runs = simulations.runs_for(angles)
-        blocks.append(Heading(f"Angles {angles}", level=2))
-        blocks.append(Anchor(f"simulations-{angles}"))
-        blocks.append(
+        observations = simulations.observations[angles]
+        highlights = tuple((index, VERDICT_COLOURS["holds" if run.summary.converged else "fails"])
+                           for index, run in enumerate(runs))
+        blocks += [
+            Heading(f"Angles {angles}", level=2),
+            Anchor(f"simulations-{angles}"),
             Figure(treatment_figure(simulations, angles),
                    caption=f"The three runs overlaid, {angles} angles, in the style of Figs. 2 and 3, with u(t).",
-                   width=0.95)
-        )
-        blocks.append(
-            Table(
-                header=header,
-                rows=_run_rows(runs),
-                widths=(2.2, 0.6, 0.9, 1.6, 0.7, 0.7, 0.9, 0.9, 0.6, 0.9, 1.2),
-                font_size=6.5,
-                highlights=tuple(
-                    (index, VERDICT_COLOURS["holds" if run.summary.converged else "fails"]) for index, run in enumerate(runs)
-                ),
-            )
-        )
-        observations = simulations.observations[angles]
-        blocks.append(
-            Table(
-                header=("observation", "criterion (computed)", "holds", "detail"),
-                rows=tuple((o.key, o.criterion, "yes" if o.holds else "no", o.detail) for o in observations),
-                widths=(1.2, 3.0, 0.6, 4.6),
-                font_size=7,
-                caption=f"Section IV observations judged on the {angles} runs.",
-            )
-        )
+                   width=0.95),
+            Table(header=header, rows=_run_rows(runs), font_size=6.5, highlights=highlights,
+                  widths=(2.2, 0.6, 0.9, 1.6, 0.7, 0.7, 0.9, 0.9, 0.6, 0.9, 1.2)),
+            Table(header=("observation", "criterion (computed)", "holds", "detail"),
+                  rows=tuple((o.key, o.criterion, "yes" if o.holds else "no", o.detail) for o in observations),
+                  widths=(1.2, 3.0, 0.6, 4.6), font_size=7,
+                  caption=f"Section IV observations judged on the {angles} runs."),
+        ]
     claims = []
     for number, (label, x0) in enumerate(INITIAL_STATES_AS_PRINTED.items(), start=1):
         outcome = {run.angles: run for run in simulations.runs if run.label == label}
         converged = [angles for angles, run in outcome.items() if run.summary.converged]
-        if len(converged) == len(outcome):
-            verdict = "holds"
-        elif converged:
-            verdict = "holds with qualification"
-        else:
-            verdict = "fails"
         parts = []
         for angles, run in outcome.items():
             summary = run.summary
             if summary.converged:
                 parts.append(f"{angles}: upright at {summary.time_to_upright:.1f} s, max|u| {summary.peak_abs_u:.3g} N·m")
             else:
-                parts.append(
-                    f"{angles}: not upright after {simulations.duration:g} s, ends at ("
-                    + ", ".join(f"{v:.2f}" for v in summary.final_state_wrapped) + ") mod 2π"
-                )
-        claims.append(
-            Claim(
-                id=f"simulation_{number}",
-                statement=f"Section IV: the controller swings up / stabilizes from {label} x0 = "
-                f"({', '.join(f'{v:.3g}' for v in x0)})",
-                verdict=verdict,
-                reason="; ".join(parts),
-                anchor="simulations",
-            )
-        )
+                ended = ", ".join(f"{v:.2f}" for v in summary.final_state_wrapped)
+                parts.append(f"{angles}: not upright after {simulations.duration:g} s, "
+                             f"ends at ({ended}) mod 2π")
+        claims.append(Claim(
+            id=f"simulation_{number}", verdict=_verdict(len(converged), len(outcome)),
+            reason="; ".join(parts),
+            statement=f"Section IV: the controller swings up / stabilizes from {label} x0 = "
+            f"({', '.join(f'{v:.3g}' for v in x0)})",
+            anchor="simulations",
+        ))
     for key in OBSERVATIONS_AS_PRINTED:
         verdicts = {angles: next(o for o in simulations.observations[angles] if o.key == key) for angles in ANGLE_TREATMENTS}
-        held = [angles for angles, o in verdicts.items() if o.holds]
-        verdict = "holds" if len(held) == len(verdicts) else ("holds with qualification" if held else "fails")
-        claims.append(
-            Claim(
-                id=key,
-                statement=f"Section IV: {OBSERVATIONS_AS_PRINTED[key]}",
-                verdict=verdict,
-                reason="; ".join(f"{angles}: {o.detail}" for angles, o in verdicts.items()),
-                anchor="simulations",
-            )
-        )
+        claims.append(Claim(
+            id=key, statement=f"Section IV: {OBSERVATIONS_AS_PRINTED[key]}",
+            verdict=_verdict(sum(o.holds for o in verdicts.values()), len(verdicts)),
+            reason="; ".join(f"{angles}: {o.detail}" for angles, o in verdicts.items()), anchor="simulations",
+        ))
     wrapped = simulations.runs_for("wrapped")
-    unwrapped = simulations.runs_for("unwrapped")
     largest_wrapped_jump = max((run.largest_jump for run in wrapped), default=0.0)
-    largest_unwrapped_jump = max((run.largest_jump for run in unwrapped), default=0.0)
+    largest_unwrapped_jump = max((run.largest_jump for run in simulations.runs_for("unwrapped")), default=0.0)
     crossings = sum(run.summary.wrap_crossings for run in wrapped)
-    claims.append(
-        Claim(
-            id="no_switching",
-            statement="Abstract: one smooth controller, it does not require switching",
-            verdict="holds with qualification" if largest_wrapped_jump > SWITCHING_JUMP else "holds",
-            reason=(
-                f"the law on the real line (unwrapped) is continuous (largest one-sided difference "
-                f"{largest_unwrapped_jump:.1e} N·m at a crossing); on the circle (wrapped, principal ζ) it jumps by up "
-                f"to {largest_wrapped_jump:.3g} N·m at {crossings} crossings of ±π in the three runs"
-            ),
-            anchor="simulations-wrapped",
-        )
-    )
+    claims.append(Claim(
+        id="no_switching", statement="Abstract: one smooth controller, it does not require switching",
+        verdict="holds with qualification" if largest_wrapped_jump > SWITCHING_JUMP else "holds",
+        reason=(
+            f"the law on the real line (unwrapped) is continuous (largest one-sided difference "
+            f"{largest_unwrapped_jump:.1e} N·m at a crossing); on the circle (wrapped, principal ζ) it jumps by up "
+            f"to {largest_wrapped_jump:.3g} N·m at {crossings} crossings of ±π in the three runs"
+        ),
+        anchor="simulations-wrapped",
+    ))
     return SectionOutput(blocks=blocks, claims=claims)

@@ -51,13 +51,8 @@ def math_lines(check_id: str, value, fallback: str | None) -> list[str]:
 def _safe(latex: str) -> str:
     """Rewrite sympy LaTeX that mathtext cannot parse."""
     replacements = {
-        r"\operatorname{atan}": r"\arctan",
-        r"\left(": "(",
-        r"\right)": ")",
-        r"\left[": "[",
-        r"\right]": "]",
-        r"\left|": "|",
-        r"\right|": "|",
+        r"\operatorname{atan}": r"\arctan", r"\left(": "(", r"\right)": ")", r"\left[": "[", r"\right]": "]",
+        r"\left|": "|", r"\right|": "|",
     }
     for old, new in replacements.items():
         latex = latex.replace(old, new)
@@ -94,18 +89,18 @@ def build(context) -> SectionOutput:
             f"{len(report.self_consistency)} self-consistency checks (each step verified against the dynamics)."
         ),
     ]
-    rows = []
-    highlights = []
-    for index, check in enumerate(report.checks):
-        rows.append((check.id, check.title, check.verdict, _residual(check.max_residual), check.note))
-        highlights.append((index, VERDICT_COLOURS[check.verdict]))
     blocks.append(
         Table(
             header=("id", "equation", "verdict", "max residual", "reason (computed)"),
-            rows=tuple(rows),
+            rows=tuple(
+                (check.id, check.title, check.verdict, _residual(check.max_residual), check.note)
+                for check in report.checks
+            ),
             widths=(1.5, 2.6, 0.9, 1.1, 5.0),
             font_size=7,
-            highlights=tuple(highlights),
+            highlights=tuple(
+                (index, VERDICT_COLOURS[check.verdict]) for index, check in enumerate(report.checks)
+            ),
             caption="Verdicts under each check's main premise; the per-equation pages give every reading.",
         )
     )
@@ -126,8 +121,10 @@ def build(context) -> SectionOutput:
 
 
 def _check_blocks(check) -> list:
-    blocks: list = [Anchor(f"eq-{check.id}"), Heading(f"{check.id}: {check.title}", level=2)]
-    blocks.append(Text(f"<i>{check.source}.</i> As printed:"))
+    blocks: list = [
+        Anchor(f"eq-{check.id}"), Heading(f"{check.id}: {check.title}", level=2),
+        Text(f"<i>{check.source}.</i> As printed:"),
+    ]
     printed_lines = math_lines(check.id, check.printed, check.printed_latex)
     if printed_lines:
         blocks.extend(_math_blocks(printed_lines, "printed"))

@@ -75,9 +75,8 @@ def build(context) -> SectionOutput:
                "multiples of π, the continuous branch follows quadrature everywhere.", width=0.9),
         Table(
             header=("near", "location [rad]", "distance to (2n+1)π", "left limit", "right limit", "jump"),
-            rows=jumps,
+            rows=jumps, widths=(0.8, 1.6, 1.3, 1.1, 1.1, 1.3),
             caption="Discontinuities of the principal closed form, located by bisection.",
-            widths=(0.8, 1.6, 1.3, 1.1, 1.1, 1.3),
         ),
     ]
     return SectionOutput(blocks=blocks, claims=[])

@@ -158,9 +158,8 @@ def tune_claims(study: TuneStudy) -> tuple[ClaimCheck, ...]:
     smallest = saturation.smallest_limit()
     parts = []
     for c, controller in enumerate(saturation.controllers):
-        values = [("none" if np.isnan(v) else level_text(v)) for v in smallest[c]]
-        parts.append(f"{controller.long_label}: " + ", ".join(f"{name} → {value}" for (name, _), value
-                                                              in zip(saturation.initial_states, values)))
+        parts.append(f"{controller.long_label}: " + ", ".join(f"{name} → {level_text(value)}" for (name, _), value
+                                                              in zip(saturation.initial_states, smallest[c])))
     claims.append(ClaimCheck(
         id="saturation_large_torques",
         statement="sharp changes in angular velocities require large torques (Sec. IV, observation 3); input "

@@ -168,9 +168,8 @@ def _replace_trigonometry(expressions: list[sp.Expr]) -> tuple[list[sp.Expr], li
     return replaced, pairs
 
 
-def function_source(
-    name: str, arguments: tuple[str, ...], outputs: list[sp.Expr], *, prologue: tuple[str, ...] = ()
-) -> str:
+def function_source(name: str, arguments: tuple[str, ...], outputs: list[sp.Expr], *,
+                    prologue: tuple[str, ...] = ()) -> str:
     """Source of ``@njit(inline="always") def name(*arguments): return outputs`` (CSE applied).
 
     ``prologue`` lines run first (e.g. angle wrapping that rebinds an argument).
@@ -185,8 +184,7 @@ def function_source(
     ]
     lines += [f"    {sine}, {cosine} = _sincos({printer.doprint(argument)})" for sine, cosine, argument in pairs]
     lines += [f"    {symbol} = {printer.doprint(value)}" for symbol, value in assignments]
-    results = ", ".join(printer.doprint(value) for value in reduced)
-    lines.append(f"    return {results}")
+    lines.append(f"    return {', '.join(printer.doprint(value) for value in reduced)}")
     return "\n".join(lines) + "\n"
 
 
@@ -249,13 +247,8 @@ def split_parameter_subexpressions(
     return reduced, [(symbol, expression) for expression, symbol in found.items()]
 
 
-def lane_function_sources(
-    name: str,
-    groups: tuple[tuple[str, tuple[str, ...]], ...],
-    outputs: list[sp.Expr],
-    *,
-    prologue: tuple[str, ...] = (),
-) -> tuple[str, int]:
+def lane_function_sources(name: str, groups: tuple[tuple[str, tuple[str, ...]], ...], outputs: list[sp.Expr], *,
+                          prologue: tuple[str, ...] = ()) -> tuple[str, int]:
     """``name(B, <bases>, derived_base, j, x1, x2, x3, x4)`` and ``<name>_precompute(B, <bases>, derived_base, j)``.
 
     ``groups`` pairs a base name with its parameter names: parameter i of a group, lane j, is
@@ -288,12 +281,6 @@ def lane_function_sources(
 # -- the expressions --------------------------------------------------------------------------------
 
 
-def _plant_symbols():
-    from qtoolkit.model import derivation
-
-    return derivation.PHYSICAL_PARAMETERS
-
-
 def plant_terms() -> list[sp.Expr]:
     """[f3, f4, g3, g4] of the derived plant (damping included), in x1…x4 and the physical parameters."""
     from qtoolkit.model import derivation
@@ -320,7 +307,7 @@ def spong_law() -> sp.Expr:
     from qtoolkit.model import derivation
 
     names = {name: sp.Symbol(name, real=True) for name in SPONG_PARAMETER_NAMES}
-    design = {symbol: sp.Symbol(f"{symbol.name}_design", positive=True) for symbol in _plant_symbols()}
+    design = {symbol: sp.Symbol(f"{symbol.name}_design", positive=True) for symbol in derivation.PHYSICAL_PARAMETERS}
     model = derivation.derive_physical()
     x1, x2, x3, x4 = notation.STATE
     two_pi = 2 * sp.pi
@@ -328,9 +315,7 @@ def spong_law() -> sp.Expr:
     wrapped_theta1 = theta1 - two_pi * sp.floor(theta1 / two_pi)
     wrapped_theta2 = x2 - two_pi * sp.floor((x2 + sp.pi) / two_pi)
     deviation = [wrapped_theta1 - sp.pi, wrapped_theta2, x3, x4]
-    cost = sum(
-        deviation[i] * names[f"S{i + 1}{j + 1}"] * deviation[j] for i in range(4) for j in range(4)
-    )
+    cost = sum(deviation[i] * names[f"S{i + 1}{j + 1}"] * deviation[j] for i in range(4) for j in range(4))
     lqr = -sum(names[f"K{i + 1}"] * deviation[i] for i in range(4))
 
     mass = model.mass_matrix.xreplace(design)
@@ -343,17 +328,9 @@ def spong_law() -> sp.Expr:
     energy = (model.kinetic_energy + model.potential_energy).xreplace(design)
     upright_energy = energy.subs({x1: 0, x2: 0, x3: 0, x4: 0})
     pumping = -names["k_e"] * (energy - upright_energy) * x4
-    unsaturated = sp.Piecewise(
-        (lqr, cost < names["balancing_threshold"]), (feedback_linearisation + pumping, True)
-    )
+    unsaturated = sp.Piecewise((lqr, cost < names["balancing_threshold"]), (feedback_linearisation + pumping, True))
     bound = names["torque_bound"]
     return sp.Piecewise((bound, unsaturated > bound), (-bound, unsaturated < -bound), (unsaturated, True))
-
-
-def _controller_expression(family: str) -> sp.Expr:
-    if family == "spong":
-        return spong_law()
-    return quotient_law(family.removeprefix("quotient_"))
 
 
 # -- the module -------------------------------------------------------------------------------------
@@ -398,45 +375,27 @@ def _exact_constants_source() -> str:
             text = f"({coefficient!r} + {variable}*{text})"
         return text
 
-    return "\n".join(
-        [
-            f"_HALF_PI_HIGH = {high!r}",
-            f"_HALF_PI_MIDDLE = {middle!r}",
-            f"_HALF_PI_LOW = {low!r}",
-            f"_TWO_OVER_PI = {two_over_pi!r}",
-            f"_HALF_PI = {pi_over_2!r}",
-            "",
-            '@njit(inline="always", error_model="numpy", fastmath={"contract"})',
-            "def _sine_series(r, r2):",
-            f"    # Σ (−1)ⁿ r²ⁿ⁺¹/(2n+1)!, {sine_terms} terms",
-            f"    return r*{horner('r2', sine)}",
-            "",
-            '@njit(inline="always", error_model="numpy", fastmath={"contract"})',
-            "def _cosine_series(r2):",
-            f"    # Σ (−1)ⁿ r²ⁿ/(2n)!, {cosine_terms} terms",
-            f"    return {horner('r2', cosine)}",
-            "",
-            '@njit(inline="always", error_model="numpy", fastmath={"contract"})',
-            "def _arctangent_series(a, a2):",
-            f"    # Σ (−1)ⁿ a²ⁿ⁺¹/(2n+1), {atan_terms} terms (|a| ≤ tan(π/16))",
-            f"    return a*{horner('a2', arctangent)}",
-            "",
-        ]
-    )
+    lines = [f"_HALF_PI_HIGH = {high!r}", f"_HALF_PI_MIDDLE = {middle!r}", f"_HALF_PI_LOW = {low!r}",
+             f"_TWO_OVER_PI = {two_over_pi!r}", f"_HALF_PI = {pi_over_2!r}", ""]
+    for signature, comment, body in (
+        ("_sine_series(r, r2)", f"Σ (−1)ⁿ r²ⁿ⁺¹/(2n+1)!, {sine_terms} terms", f"r*{horner('r2', sine)}"),
+        ("_cosine_series(r2)", f"Σ (−1)ⁿ r²ⁿ/(2n)!, {cosine_terms} terms", horner("r2", cosine)),
+        ("_arctangent_series(a, a2)", f"Σ (−1)ⁿ a²ⁿ⁺¹/(2n+1), {atan_terms} terms (|a| ≤ tan(π/16))",
+         f"a*{horner('a2', arctangent)}"),
+    ):
+        lines += ['@njit(inline="always", error_model="numpy", fastmath={"contract"})', f"def {signature}:",
+                  f"    # {comment}", f"    return {body}", ""]
+    return "\n".join(lines)
 
 
 def generate_module_source(family: str) -> str:
     """The complete source of a family's module: constants, generated functions, the kernel."""
     check_family(family)
-    controller_names = controller_parameter_names(family)
-    plant_names = PLANT_PARAMETER_NAMES
-    controller = _controller_expression(family)
+    controller_names, plant_names = controller_parameter_names(family), PLANT_PARAMETER_NAMES
+    controller = spong_law() if family == "spong" else quotient_law(family.removeprefix("quotient_"))
     plant = plant_terms()
-    prologue: tuple[str, ...] = ()
-    if family == "quotient_wrapped":
-        prologue = ("x1 = _wrap_angle(x1)", "x2 = _wrap_angle(x2)")
-    controller_group = (("controller_base", controller_names),)
-    plant_group = (("plant_base", plant_names),)
+    prologue = ("x1 = _wrap_angle(x1)", "x2 = _wrap_angle(x2)") if family == "quotient_wrapped" else ()
+    controller_group, plant_group = (("controller_base", controller_names),), (("plant_base", plant_names),)
     controller_source, controller_derived = lane_function_sources(
         "controller_torque_lane", controller_group, [controller], prologue=prologue)
     plant_source, plant_derived = lane_function_sources("plant_terms_lane", plant_group, plant)
@@ -464,16 +423,8 @@ def generate_module_source(family: str) -> str:
         f"PLANT_PARAMETER_NAMES = {plant_names!r}",
         "",
     ]
-    pieces = [
-        "\n".join(header),
-        _exact_constants_source(),
-        _read_template_part("helpers"),
-        controller_source,
-        plant_source,
-        fused_source,
-        _read_template_part("kernel"),
-    ]
-    return "\n\n".join(pieces)
+    return "\n\n".join(["\n".join(header), _exact_constants_source(), _read_template_part("helpers"), controller_source,
+                        plant_source, fused_source, _read_template_part("kernel")])
 
 
 def _read_template_part(part: str) -> str:

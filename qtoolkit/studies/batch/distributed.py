@@ -86,15 +86,8 @@ def _dask_chunks(problem: BatchProblem, bounds, bar, client) -> list[BatchResult
         client.cancel(futures)
 
 
-def run_batch(
-    problem: BatchProblem,
-    *,
-    scheduler: str | None = None,
-    client=None,
-    chunk_size: int | None = None,
-    progress: bool = False,
-    description: str = "runs",
-) -> BatchResult:
+def run_batch(problem: BatchProblem, *, scheduler: str | None = None, client=None, chunk_size: int | None = None,
+              progress: bool = False, description: str = "runs") -> BatchResult:
     """Simulate ``problem`` locally (``scheduler=None``) or on a Dask cluster; results in problem order.
 
     Parameters

@@ -10,12 +10,11 @@ fraction that swings up under the criterion of
 
 Where failed runs end: the end states of failed runs that are at rest seed a root finder
 (``scipy.optimize.root``) on the closed-loop vector field F(x) = f(x) + g(x) u(x), evaluated
-with the toolkit's numpy implementations (:func:`qtoolkit.control.registry.closed_loop_field`
-of the choice's controller on :class:`qtoolkit.model.dynamics.AcrobotModel`), independent of the
-batch kernel. Each root is classified (:func:`qtoolkit.model.stability.classify_stability`) by
-the eigenvalues of the central-difference Jacobian of F (relative step :data:`JACOBIAN_STEP`,
-error O(step²)). In the unwrapped treatment the law is not 2π-periodic in x1, x2 (ζ's continuous
-branch gains a constant per turn), so an end state *is* its unwrapped value.
+with the toolkit's numpy implementations (:func:`qtoolkit.control.registry.closed_loop_field`),
+independent of the batch kernel, and each root is classified by the eigenvalues of the
+central-difference Jacobian of F (:data:`JACOBIAN_STEP`). In the unwrapped treatment the law is
+not 2π-periodic in x1, x2 (ζ's continuous branch gains a constant per turn), so an end state
+*is* its unwrapped value.
 
 :func:`step_halving_study` checks the step: how many verdicts change when it is halved, and, as
 a diagnostic of chaos, when instead x1(0) moves by :data:`SENSITIVITY_OFFSET`.
@@ -39,22 +38,11 @@ from qtoolkit.core.params import AcrobotParams
 from qtoolkit.model.stability import CENTRAL_DIFFERENCE_JACOBIAN_TOLERANCE, classify_stability
 from qtoolkit.studies.batch.distributed import Runner
 from qtoolkit.studies.batch.simulator import (
-    STATUS_CONVERGED,
-    STATUS_DIVERGED,
-    STATUS_NON_FINITE,
-    STATUS_NOT_CONVERGED,
-    BatchResult,
-    IntegrationSettings,
+    STATUS_CONVERGED, STATUS_DIVERGED, STATUS_NON_FINITE, STATUS_NOT_CONVERGED, BatchResult, IntegrationSettings,
     choice_problem,
 )
 from qtoolkit.studies.batch.study import (
-    STUDIED_CONTROLLERS,
-    Progress,
-    announce,
-    check_grid_size,
-    check_range,
-    default_settings,
-    study_runner,
+    STUDIED_CONTROLLERS, Progress, announce, check_grid_size, check_range, default_settings, study_runner,
 )
 
 __all__ = [
@@ -129,10 +117,8 @@ class StateSlice:
         fixed = tuple(float(value) for value in self.fixed)
         if len(fixed) != 4 or not all(math.isfinite(value) for value in fixed):
             raise InputError(f"the fixed state must be 4 finite numbers, got {self.fixed}")
-        object.__setattr__(self, "axes", axes)
-        object.__setattr__(self, "ranges", ranges)
-        object.__setattr__(self, "sizes", sizes)
-        object.__setattr__(self, "fixed", fixed)
+        for name, value in (("axes", axes), ("ranges", ranges), ("sizes", sizes), ("fixed", fixed)):
+            object.__setattr__(self, name, value)
 
     @classmethod
     def angles(cls, size: int, *, velocities=(0.0, 0.0)) -> "StateSlice":
@@ -141,10 +127,9 @@ class StateSlice:
 
     def axis_values(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Cell-centre values along each axis."""
-        values = []
-        for (low, high), size in zip(self.ranges, self.sizes):
-            values.append(low + (np.arange(size) + 0.5) * (high - low) / size)
-        return values[0], values[1]
+        first, second = (low + (np.arange(size) + 0.5) * (high - low) / size
+                         for (low, high), size in zip(self.ranges, self.sizes))
+        return first, second
 
     def states(self) -> NDArray[np.float64]:
         """All grid states, shape (n_a · n_b, 4), the first axis varying slowest."""
@@ -157,15 +142,12 @@ class StateSlice:
 
     def label(self, index: int) -> str:
         """Axis label with units, e.g. ``x1 [rad]``."""
-        axis = self.axes[index]
-        return f"{STATE_NAMES[axis]} [{STATE_UNITS[axis]}]"
+        return f"{STATE_NAMES[self.axes[index]]} [{STATE_UNITS[self.axes[index]]}]"
 
     def describe(self) -> str:
         """One line: the box, the grid and the fixed components."""
-        parts = [
-            f"{STATE_NAMES[axis]} ∈ [{low:.4g}, {high:.4g}] {STATE_UNITS[axis]} ({size} points)"
-            for axis, (low, high), size in zip(self.axes, self.ranges, self.sizes)
-        ]
+        parts = [f"{STATE_NAMES[axis]} ∈ [{low:.4g}, {high:.4g}] {STATE_UNITS[axis]} ({size} points)"
+                 for axis, (low, high), size in zip(self.axes, self.ranges, self.sizes)]
         others = [f"{STATE_NAMES[i]} = {self.fixed[i]:g}" for i in range(4) if i not in self.axes]
         return ", ".join(parts) + "; " + ", ".join(others)
 
@@ -201,15 +183,11 @@ class SpuriousEquilibrium:
 
     def as_dict(self) -> dict:
         """JSON-ready."""
-        return {
-            "state": [float(value) for value in self.state],
-            "state_wrapped": [float(value) for value in self.state_wrapped],
-            "residual": float(self.residual),
-            "torque": float(self.torque),
-            "eigenvalues": [[float(value.real), float(value.imag)] for value in self.eigenvalues],
-            "classification": self.classification,
-            "runs": int(self.runs),
-        }
+        return {"state": [float(value) for value in self.state],
+                "state_wrapped": [float(value) for value in self.state_wrapped], "residual": float(self.residual),
+                "torque": float(self.torque),
+                "eigenvalues": [[float(value.real), float(value.imag)] for value in self.eigenvalues],
+                "classification": self.classification, "runs": int(self.runs)}
 
 
 def find_spurious_equilibria(
@@ -262,17 +240,13 @@ def find_spurious_equilibria(
         candidate = roots[index]
         jacobian = central_difference_jacobian(field_function, candidate, step=JACOBIAN_STEP, relative=True)
         eigenvalues = np.linalg.eigvals(jacobian)
-        equilibria.append(
-            SpuriousEquilibrium(
-                state=candidate,
-                state_wrapped=wrap_paper_angles(candidate),
-                residual=float(np.linalg.norm(field_function(candidate))),
-                torque=float(law.torque_paper(candidate)),
-                eigenvalues=np.sort_complex(eigenvalues),
-                classification=classify_stability(eigenvalues, tolerance=CENTRAL_DIFFERENCE_JACOBIAN_TOLERANCE),
-                runs=int(counts[index]),
-            )
-        )
+        equilibria.append(SpuriousEquilibrium(
+            state=candidate, state_wrapped=wrap_paper_angles(candidate),
+            residual=float(np.linalg.norm(field_function(candidate))), torque=float(law.torque_paper(candidate)),
+            eigenvalues=np.sort_complex(eigenvalues),
+            classification=classify_stability(eigenvalues, tolerance=CENTRAL_DIFFERENCE_JACOBIAN_TOLERANCE),
+            runs=int(counts[index]),
+        ))
     return equilibria, labels
 
 
@@ -311,8 +285,7 @@ class DoaMap:
     @property
     def failed_runs(self) -> int:
         """Runs that did not converge, whatever the reason."""
-        counts = self.result.counts()
-        return counts["not_converged"] + counts["diverged"] + counts["non_finite"]
+        return self.result.size - self.result.counts()["converged"]
 
     def category_grid(self) -> NDArray[np.int64]:
         """0 converged, 1 ended at a spurious equilibrium, 2 other failure, 3 diverged, 4 non-finite."""
@@ -328,44 +301,26 @@ class DoaMap:
         """npz content: the grid, the per-run outcomes, the equilibria."""
         first, second = self.slice.axis_values()
         arrays = {f"run_{name}": values for name, values in self.result.arrays().items()}
-        arrays.update(
-            axes=np.array(self.slice.axes),
-            axis_values_a=first,
-            axis_values_b=second,
-            fixed_state=np.array(self.slice.fixed),
-            success=self.success_grid,
-            category=self.category_grid(),
-            ended_at=self.ended_at,
-            equilibria_states=np.array([e.state for e in self.equilibria]).reshape(-1, 4),
-            equilibria_eigenvalues=np.array([e.eigenvalues for e in self.equilibria]).reshape(-1, 4),
-            fraction=np.array(self.fraction),
-        )
+        arrays.update(axes=np.array(self.slice.axes), axis_values_a=first, axis_values_b=second,
+                      fixed_state=np.array(self.slice.fixed), success=self.success_grid, category=self.category_grid(),
+                      ended_at=self.ended_at,
+                      equilibria_states=np.array([e.state for e in self.equilibria]).reshape(-1, 4),
+                      equilibria_eigenvalues=np.array([e.eigenvalues for e in self.equilibria]).reshape(-1, 4),
+                      fraction=np.array(self.fraction))
         return arrays
 
     def as_dict(self) -> dict:
         """JSON-ready summary."""
-        return {
-            "controller": self.controller.long_label,
-            "family": self.controller.family,
-            "slice": self.slice.describe(),
-            "runs": self.result.size,
-            "fraction": self.fraction,
-            "counts": self.result.counts(),
-            "criterion": self.criterion,
-            "equilibria": [equilibrium.as_dict() for equilibrium in self.equilibria],
-            "wall_seconds": self.wall_seconds,
-            "state_steps": self.result.state_steps,
-        }
+        return {"controller": self.controller.long_label, "family": self.controller.family,
+                "slice": self.slice.describe(), "runs": self.result.size, "fraction": self.fraction,
+                "counts": self.result.counts(), "criterion": self.criterion,
+                "equilibria": [equilibrium.as_dict() for equilibrium in self.equilibria],
+                "wall_seconds": self.wall_seconds, "state_steps": self.result.state_steps}
 
 
 def doa_map(
-    *,
-    controller: ControllerChoice,
-    state_slice: StateSlice,
-    params: AcrobotParams | None = None,
-    settings: IntegrationSettings | None = None,
-    runner: Runner | None = None,
-    find_equilibria: bool = True,
+    *, controller: ControllerChoice, state_slice: StateSlice, params: AcrobotParams | None = None,
+    settings: IntegrationSettings | None = None, runner: Runner | None = None, find_equilibria: bool = True,
     description: str = "",
 ) -> DoaMap:
     """Simulate every point of the slice with ``controller`` designed on and simulating ``params``."""
@@ -382,21 +337,17 @@ def doa_map(
     if find_equilibria and failed.any():
         equilibria, labels = find_spurious_equilibria(controller, params, result.final_states[failed])
         ended_at[failed] = labels
-    return DoaMap(
-        controller=controller, slice=state_slice, params=params, result=result, equilibria=tuple(equilibria),
-        ended_at=ended_at, wall_seconds=wall, where=runner.where,
-    )
+    return DoaMap(controller=controller, slice=state_slice, params=params, result=result, equilibria=tuple(equilibria),
+                  ended_at=ended_at, wall_seconds=wall, where=runner.where)
 
 
 @dataclass(frozen=True)
 class StepHalving:
     """Verdicts at step h and h/2 on the same runs, and the chaos diagnostic.
 
-    ``changed`` counts runs whose verdict (converged or not) differs between h and h/2;
-    ``changed_by_perturbation`` those whose verdict at h differs when x1(0) is moved by
-    :data:`SENSITIVITY_OFFSET`. When the second is of the order of the first, the changes are the
-    closed loop's sensitivity to its initial state (chaos), not the integration error, and a finer
-    step cannot remove them.
+    ``changed`` counts runs whose verdict differs between h and h/2; ``changed_by_perturbation``
+    those whose verdict at h differs when x1(0) moves by :data:`SENSITIVITY_OFFSET`. When the
+    second is of the order of the first (:attr:`chaotic`), a finer step cannot remove the changes.
     """
 
     controller: ControllerChoice
@@ -417,28 +368,16 @@ class StepHalving:
         return self.changed / self.runs if self.runs else float("nan")
 
     def as_dict(self) -> dict:
-        return {
-            "controller": self.controller.long_label,
-            "step": self.step,
-            "half_step": self.step / 2,
-            "runs": self.runs,
-            "changed": self.changed,
-            "changed_fraction": self.changed_fraction,
-            "fraction_at_step": self.fraction_coarse,
-            "fraction_at_half_step": self.fraction_fine,
-            "changed_by_initial_perturbation": self.changed_by_perturbation,
-            "initial_perturbation_rad": SENSITIVITY_OFFSET,
-            "chaotic": self.chaotic,
-        }
+        return {"controller": self.controller.long_label, "step": self.step, "half_step": self.step / 2,
+                "runs": self.runs, "changed": self.changed, "changed_fraction": self.changed_fraction,
+                "fraction_at_step": self.fraction_coarse, "fraction_at_half_step": self.fraction_fine,
+                "changed_by_initial_perturbation": self.changed_by_perturbation,
+                "initial_perturbation_rad": SENSITIVITY_OFFSET, "chaotic": self.chaotic}
 
 
 def step_halving_study(
-    *,
-    controller: ControllerChoice,
-    state_slice: StateSlice,
-    params: AcrobotParams | None = None,
-    settings: IntegrationSettings | None = None,
-    runner: Runner | None = None,
+    *, controller: ControllerChoice, state_slice: StateSlice, params: AcrobotParams | None = None,
+    settings: IntegrationSettings | None = None, runner: Runner | None = None,
 ) -> StepHalving:
     """How many verdicts change when the step of ``settings`` is halved (same runs, same criterion),
     and when instead x1(0) moves by :data:`SENSITIVITY_OFFSET` at the same step."""
@@ -448,20 +387,15 @@ def step_halving_study(
     fine = doa_map(controller=controller, state_slice=state_slice, params=params,
                    settings=replace(settings, step=settings.step / 2), runner=runner, find_equilibria=False,
                    description=f"h = {settings.step / 2:g} s")
-    perturbed = _perturbed_run(controller, state_slice, params or AcrobotParams.table1(), settings, runner or Runner())
-    changed = int(np.sum(coarse.result.converged != fine.result.converged))
-    return StepHalving(
-        controller=controller, step=settings.step, runs=coarse.result.size, changed=changed,
-        fraction_coarse=coarse.fraction, fraction_fine=fine.fraction,
-        changed_by_perturbation=int(np.sum(coarse.result.converged != perturbed.converged)),
-    )
-
-
-def _perturbed_run(controller, state_slice, params, settings, runner) -> BatchResult:
     states = state_slice.states()
     states[:, 0] += SENSITIVITY_OFFSET
-    problem = choice_problem(controller, design=params, initial_states=states, settings=settings)
-    return runner.run(problem, description=f"x1(0) + {SENSITIVITY_OFFSET:g}")
+    problem = choice_problem(controller, design=params or AcrobotParams.table1(), initial_states=states,
+                             settings=settings)
+    perturbed = (runner or Runner()).run(problem, description=f"x1(0) + {SENSITIVITY_OFFSET:g}")
+    changed = int(np.sum(coarse.result.converged != fine.result.converged))
+    return StepHalving(controller=controller, step=settings.step, runs=coarse.result.size, changed=changed,
+                       fraction_coarse=coarse.fraction, fraction_fine=fine.fraction,
+                       changed_by_perturbation=int(np.sum(coarse.result.converged != perturbed.converged)))
 
 
 @dataclass(frozen=True)
@@ -500,23 +434,14 @@ class DoaStudy:
 
     def as_dict(self) -> dict:
         """JSON-ready (the claims are judged separately: :func:`qtoolkit.studies.batch.claims.doa_claims`)."""
-        return {
-            "criterion": self.settings.criterion(),
-            "maps": [item.as_dict() for item in self.maps],
-            "step_halving": [h.as_dict() for h in self.halving],
-            "hanging": [run.as_dict() for run in self.hanging],
-        }
+        return {"criterion": self.settings.criterion(), "maps": [item.as_dict() for item in self.maps],
+                "step_halving": [h.as_dict() for h in self.halving], "hanging": [run.as_dict() for run in self.hanging]}
 
 
 def run_doa_study(
-    *,
-    grid: int,
-    halving_grid: int,
-    params: AcrobotParams | None = None,
-    controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS,
-    settings: IntegrationSettings | None = None,
-    runner: Runner | None = None,
-    progress: Progress = False,
+    *, grid: int, halving_grid: int, params: AcrobotParams | None = None,
+    controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS, settings: IntegrationSettings | None = None,
+    runner: Runner | None = None, progress: Progress = False,
 ) -> DoaStudy:
     """Maps over (x1, x2) at rest for each controller, the hanging runs and the step-halving check."""
     params = params or AcrobotParams.table1()

@@ -36,26 +36,21 @@ def doa_map_figure(item: DoaMap):
     figure = Figure(figsize=(10.0 if show_ends else 5.6, 4.6))
     axes = figure.subplots(1, 2 if show_ends else 1, squeeze=False)[0]
     (low_a, high_a), (low_b, high_b) = item.slice.ranges
-    axes[0].imshow(
-        item.category_grid().T, origin="lower", extent=(low_a, high_a, low_b, high_b), aspect="auto",
-        cmap=ListedColormap(colours), vmin=-0.5, vmax=4.5, interpolation="nearest",
-    )
-    axes[0].set_xlabel(item.slice.label(0))
-    axes[0].set_ylabel(item.slice.label(1))
+    axes[0].imshow(item.category_grid().T, origin="lower", extent=(low_a, high_a, low_b, high_b), aspect="auto",
+                   cmap=ListedColormap(colours), vmin=-0.5, vmax=4.5, interpolation="nearest")
+    axes[0].set(xlabel=item.slice.label(0), ylabel=item.slice.label(1))
     axes[0].set_title(f"{item.controller.long_label}\nswings up: {100 * item.fraction:.1f} % of the box", fontsize=9)
     present = sorted(set(np.unique(item.category_grid()).tolist()))
     axes[0].legend(handles=[Patch(color=colours[i], label=names[i]) for i in present], fontsize=7,
                    loc="upper right", framealpha=0.85)
     if show_ends:
-        failed = item.ended_at >= 0
-        ends = item.result.final_states[failed]
+        ends = item.result.final_states[item.ended_at >= 0]
         axes[1].scatter(ends[:, 0], ends[:, 1], s=6, color="#ef6c00", alpha=0.4, label="end states of failed runs")
         for number, equilibrium in enumerate(item.equilibria, start=1):
             axes[1].plot(*equilibrium.state[:2], marker="x", color="black", markersize=8)
             axes[1].annotate(f"E{number} ({equilibrium.runs})", equilibrium.state[:2], textcoords="offset points",
                              xytext=(6, 4), fontsize=7)
-        axes[1].set_xlabel("x1 at the end [rad] (unwrapped)")
-        axes[1].set_ylabel("x2 at the end [rad] (unwrapped)")
+        axes[1].set(xlabel="x1 at the end [rad] (unwrapped)", ylabel="x2 at the end [rad] (unwrapped)")
         axes[1].set_title("where the failed runs end (E: closed-loop equilibria, runs)", fontsize=9)
         axes[1].legend(fontsize=7, loc="best")
         axes[1].grid(True, linewidth=0.3)
@@ -74,12 +69,11 @@ def gain_search_figure(search: GainSearch):
 
     figure = Figure(figsize=(6.6, 4.8))
     axes = figure.subplots()
+    axes.set(xlabel=OBJECTIVE_LABELS["peak_torque"], ylabel=OBJECTIVE_LABELS["peak_velocity"])
     feasible = search.feasible
     if not feasible.any():
         axes.text(0.5, 0.5, f"none of the {len(search.gains)} gain sets swings up from (π, 0, 0, 0)",
                   ha="center", va="center", transform=axes.transAxes)
-        axes.set_xlabel(OBJECTIVE_LABELS["peak_torque"])
-        axes.set_ylabel(OBJECTIVE_LABELS["peak_velocity"])
         return figure
     scatter = axes.scatter(search.peak_torque[feasible], search.peak_velocity[feasible],
                            c=search.time_to_upright[feasible], s=14, cmap="viridis", label="stable, swings up")
@@ -90,13 +84,9 @@ def gain_search_figure(search: GainSearch):
                   color="black", markersize=9 if chosen.name == "paper" else 5)
         axes.annotate(chosen.name, (chosen.peak_torque, chosen.peak_velocity), textcoords="offset points",
                       xytext=(5, 4), fontsize=7)
-    axes.set_xscale("log")
-    axes.set_yscale("log")
-    axes.set_xlabel(OBJECTIVE_LABELS["peak_torque"])
-    axes.set_ylabel(OBJECTIVE_LABELS["peak_velocity"])
+    axes.set(xscale="log", yscale="log")
     axes.set_title(f"gain search from (π, 0, 0, 0), {search.angles} treatment", fontsize=9)
-    colourbar = figure.colorbar(scatter, ax=axes)
-    colourbar.set_label(OBJECTIVE_LABELS["time_to_upright"])
+    figure.colorbar(scatter, ax=axes).set_label(OBJECTIVE_LABELS["time_to_upright"])
     axes.legend(fontsize=7, loc="upper left")
     axes.grid(True, which="both", linewidth=0.3)
     figure.tight_layout()
@@ -115,8 +105,7 @@ def chosen_doa_figure(search: GainSearch):
     axes.bar(names, values, color=colours)
     for index, value in enumerate(values):
         axes.text(index, value, f"{value:.1f}", ha="center", va="bottom", fontsize=7)
-    axes.set_ylabel(f"swings up [% of (x1, x2) box, {search.doa_grid}²]")
-    axes.set_ylim(0, 105)
+    axes.set(ylabel=f"swings up [% of (x1, x2) box, {search.doa_grid}²]", ylim=(0, 105))
     axes.tick_params(axis="x", labelsize=7, rotation=15)
     axes.set_title(f"domain of attraction at rest, {search.angles} treatment", fontsize=9)
     figure.tight_layout()
@@ -142,10 +131,8 @@ def saturation_figure(saturation: SaturationStudy):
                          edgecolors="#c62828", s=22)
             labels.append(f"{controller.long_label.split(' (')[0]} {controller.angles or ''} — {name}")
             row += 1
-    axes.set_yticks(range(row))
-    axes.set_yticklabels(labels, fontsize=6)
-    axes.set_xscale("log")
-    axes.set_xlabel("torque limit [N·m] (rightmost column: no limit)")
+    axes.set_yticks(range(row), labels, fontsize=6)
+    axes.set(xscale="log", xlabel="torque limit [N·m] (rightmost column: no limit)")
     axes.set_title("swing-up under a torque limit (filled: succeeds, open: fails)", fontsize=9)
     axes.grid(True, axis="x", which="both", linewidth=0.3)
     figure.tight_layout()
@@ -162,8 +149,7 @@ def robustness_figure(study: RobustnessStudy):
     """Success rate against level, one panel per perturbation, one line per controller."""
     from matplotlib.figure import Figure
 
-    count = len(study.perturbations)
-    columns = 4
+    count, columns = len(study.perturbations), 4
     rows = int(np.ceil(count / columns))
     figure = Figure(figsize=(10.0, 2.3 * rows))
     axes = figure.subplots(rows, columns, squeeze=False).ravel()

@@ -40,13 +40,7 @@ from qtoolkit.paper.section4 import GAINS_AS_PRINTED
 from qtoolkit.studies.batch.distributed import Runner
 from qtoolkit.studies.batch.simulator import IntegrationSettings, choice_problem, plant_parameter_row
 from qtoolkit.studies.batch.study import (
-    DEFAULT_DURATION,
-    DEFAULT_STEP,
-    STUDIED_CONTROLLERS,
-    Progress,
-    announce,
-    check_grid_size,
-    study_runner,
+    DEFAULT_DURATION, DEFAULT_STEP, STUDIED_CONTROLLERS, Progress, announce, check_grid_size, study_runner,
 )
 from qtoolkit.studies.batch.tune import upright_eigenvalues
 
@@ -99,46 +93,39 @@ class Perturbation:
 
 def default_perturbations(*, quick: bool = False) -> tuple[Perturbation, ...]:
     """The study's perturbations (quick: the nominal level and one perturbed level each)."""
-    scales = (1.0, 0.9) if quick else DEFAULT_SCALES
-    families = [Perturbation(name, "scale", scales, "× nominal", 1.0) for name in MODEL_PARAMETERS]
-    families += [
-        Perturbation("damping b1 = b2", "damping", (0.0, 0.1) if quick else (0.0, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0),
-                     "N·m·s/rad", 0.0),
-        Perturbation("position noise", "position_noise", (0.0, 0.01) if quick else (0.0, 0.001, 0.003, 0.01, 0.03, 0.1),
-                     "rad", 0.0),
-        Perturbation("velocity noise", "velocity_noise", (0.0, 0.1) if quick else (0.0, 0.01, 0.03, 0.1, 0.3, 1.0),
-                     "rad/s", 0.0),
-        Perturbation("torque noise", "torque_noise", (0.0, 1.0) if quick else (0.0, 0.1, 0.3, 1.0, 3.0, 10.0),
-                     "N·m", 0.0),
-        Perturbation("control delay", "delay", (0.0, 0.01) if quick else (0.0, 0.002, 0.004, 0.01, 0.02, 0.05, 0.1),
-                     "s", 0.0),
-        Perturbation("torque limit", "torque_limit",
-                     (np.inf, 20.0) if quick else (np.inf, 1e4, 3e3, 1e3, 300.0, 100.0, 50.0, 20.0, 10.0),
-                     "N·m", np.inf),
-    ]
-    return tuple(families)
+
+    def family(name: str, kind: str, unit: str, quick_levels, levels, nominal: float = 0.0) -> Perturbation:
+        return Perturbation(name, kind, quick_levels if quick else levels, unit, nominal)
+
+    return (
+        *(family(name, "scale", "× nominal", (1.0, 0.9), DEFAULT_SCALES, 1.0) for name in MODEL_PARAMETERS),
+        family("damping b1 = b2", "damping", "N·m·s/rad", (0.0, 0.1), (0.0, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0)),
+        family("position noise", "position_noise", "rad", (0.0, 0.01), (0.0, 0.001, 0.003, 0.01, 0.03, 0.1)),
+        family("velocity noise", "velocity_noise", "rad/s", (0.0, 0.1), (0.0, 0.01, 0.03, 0.1, 0.3, 1.0)),
+        family("torque noise", "torque_noise", "N·m", (0.0, 1.0), (0.0, 0.1, 0.3, 1.0, 3.0, 10.0)),
+        family("control delay", "delay", "s", (0.0, 0.01), (0.0, 0.002, 0.004, 0.01, 0.02, 0.05, 0.1)),
+        family("torque limit", "torque_limit", "N·m", (np.inf, 20.0),
+               (np.inf, 1e4, 3e3, 1e3, 300.0, 100.0, 50.0, 20.0, 10.0), np.inf),
+    )
 
 
 def initial_states(repeats: int, *, seed: int) -> NDArray[np.float64]:
     """The hanging state and ``repeats − 1`` seeded offsets around it, shape (repeats, 4)."""
     repeats = check_grid_size("repeats", repeats)
     rng = np.random.default_rng([seed, INITIAL_STATE_STREAM])
-    offsets = rng.normal(0.0, INITIAL_OFFSET_STD, size=(repeats - 1, 4))
-    return np.vstack([PAPER_HANGING, PAPER_HANGING + offsets])
+    return np.vstack([PAPER_HANGING, PAPER_HANGING + rng.normal(0.0, INITIAL_OFFSET_STD, size=(repeats - 1, 4))])
 
 
-@dataclass(frozen=True)
-class _RunRows:
-    plant: NDArray[np.float64]
-    limit: NDArray[np.float64]
-    measurement: NDArray[np.float64]
-    torque_noise: NDArray[np.float64]
-    delay: NDArray[np.float64]
+def _inputs(plant: AcrobotParams, limit=np.inf, measurement=(0.0,) * 4, torque_noise=0.0, delay=0.0) -> dict:
+    """One level's per-run inputs, keyed as :func:`~qtoolkit.studies.batch.simulator.make_problem`'s arguments."""
+    return {"plant_parameters": plant_parameter_row(plant), "torque_limits": np.array(limit),
+            "measurement_std": np.array(measurement, dtype=float), "torque_std": np.array(torque_noise),
+            "delays": np.array(delay)}
 
 
-def _rows_for(perturbation: Perturbation, level: float, nominal: AcrobotParams) -> _RunRows:
+def _rows_for(perturbation: Perturbation, level: float, nominal: AcrobotParams) -> dict:
     plant = nominal
-    limit, measurement, torque_noise, delay = np.inf, np.zeros(4), 0.0, 0.0
+    limit, measurement, torque_noise, delay = np.inf, (0.0,) * 4, 0.0, 0.0
     if perturbation.kind == "scale":
         if level <= 0:
             raise InputError(f"{perturbation.name}: scale factors must be positive, got {level:g}")
@@ -149,9 +136,9 @@ def _rows_for(perturbation: Perturbation, level: float, nominal: AcrobotParams) 
     elif perturbation.kind == "damping":
         plant = nominal.replace(b1=level, b2=level)
     elif perturbation.kind == "position_noise":
-        measurement = np.array([level, level, 0.0, 0.0])
+        measurement = (level, level, 0.0, 0.0)
     elif perturbation.kind == "velocity_noise":
-        measurement = np.array([0.0, 0.0, level, level])
+        measurement = (0.0, 0.0, level, level)
     elif perturbation.kind == "torque_noise":
         torque_noise = level
     elif perturbation.kind == "delay":
@@ -164,7 +151,7 @@ def _rows_for(perturbation: Perturbation, level: float, nominal: AcrobotParams) 
         raise InputError(f"{perturbation.name}: levels must be non-negative, got {level:g}")
     if perturbation.kind == "torque_limit" and level <= 0:
         raise InputError(f"{perturbation.name}: limits must be positive, got {level:g}")
-    return _RunRows(plant_parameter_row(plant), np.array(limit), measurement, np.array(torque_noise), np.array(delay))
+    return _inputs(plant, limit, measurement, torque_noise, delay)
 
 
 @dataclass(frozen=True)
@@ -207,10 +194,8 @@ class RobustnessStudy:
     def as_dict(self) -> dict:
         """JSON-ready (the claims are judged separately: :func:`qtoolkit.studies.batch.claims.robustness_claims`)."""
         return {
-            "controllers": [controller.long_label for controller in self.controllers],
-            "repeats": self.repeats,
-            "seed": self.seed,
-            "criterion": self.settings.criterion(),
+            "controllers": [controller.long_label for controller in self.controllers], "repeats": self.repeats,
+            "seed": self.seed, "criterion": self.settings.criterion(),
             "score": dict(zip((controller.long_label for controller in self.controllers), self.score().tolist())),
             "score_definition": "mean success rate over the levels that change the closed loop",
             "perturbations": [
@@ -224,15 +209,9 @@ class RobustnessStudy:
 
 
 def run_robustness_study(
-    *,
-    repeats: int,
-    seed: int,
-    perturbations: tuple[Perturbation, ...] | None = None,
-    controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS,
-    params: AcrobotParams | None = None,
-    step: float = DEFAULT_STEP,
-    duration: float = DEFAULT_DURATION,
-    runner: Runner | None = None,
+    *, repeats: int, seed: int, perturbations: tuple[Perturbation, ...] | None = None,
+    controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS, params: AcrobotParams | None = None,
+    step: float = DEFAULT_STEP, duration: float = DEFAULT_DURATION, runner: Runner | None = None,
     progress: Progress = False,
 ) -> RobustnessStudy:
     """Every (perturbation, level, repeat) for each controller, one batch per controller."""
@@ -242,19 +221,13 @@ def run_robustness_study(
     starts = initial_states(repeats, seed=seed)
     levels = [(p, l, _rows_for(perturbation, level, nominal))
               for p, perturbation in enumerate(perturbations) for l, level in enumerate(perturbation.levels)]
-    unperturbed = _RunRows(plant_parameter_row(nominal), np.array(np.inf), np.zeros(4), np.array(0.0), np.array(0.0))
+    unperturbed = _inputs(nominal)
     changes = [np.zeros(len(perturbation.levels), bool) for perturbation in perturbations]
     for p, l, rows in levels:
-        changes[p][l] = not all(np.array_equal(getattr(rows, name), getattr(unperturbed, name))
-                                for name in ("plant", "limit", "measurement", "torque_noise", "delay"))
+        changes[p][l] = not all(np.array_equal(rows[name], unperturbed[name]) for name in unperturbed)
     count = len(levels) * repeats
-
-    def stack(name: str) -> NDArray[np.float64]:
-        return np.repeat(np.array([getattr(rows, name) for _, _, rows in levels]), repeats, axis=0)
-
-    inputs = dict(initial_states=np.tile(starts, (len(levels), 1)), plant_parameters=stack("plant"),
-                  torque_limits=stack("limit"), measurement_std=stack("measurement"), torque_std=stack("torque_noise"),
-                  delays=stack("delay"))
+    inputs = {name: np.repeat(np.array([rows[name] for _, _, rows in levels]), repeats, axis=0) for name in unperturbed}
+    inputs["initial_states"] = np.tile(starts, (len(levels), 1))
     rates = []
     with study_runner(runner, progress) as batch_runner:
         for controller in controllers:

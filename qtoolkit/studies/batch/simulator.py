@@ -18,12 +18,9 @@ study of :func:`qtoolkit.studies.batch.doa.step_halving_study`). Control is expl
     delayed by a whole number of steps, Gaussian torque noise is added, the sum is saturated, and
     that torque is held over the step — a digital controller at the integration rate.
 
-Success criterion (the one of :func:`qtoolkit.sim.metrics.summarize_run`, stated by
-:meth:`IntegrationSettings.criterion`): with x1, x2 wrapped to (−π, π], ‖x‖₂ ≤ ``ball`` for the
-last ``hold`` seconds of the horizon. A run stops early when its state becomes non-finite
-(failure, counted), when max |x_i| exceeds ``divergence_bound`` (failure), or — clearly
-converged — when its wrapped norm falls below ``settle_ball``; it is then taken to stay inside
-the ball until the horizon (checked against full-length runs in ``tests/test_batch_sim.py``).
+Success criterion: that of :func:`qtoolkit.sim.metrics.summarize_run`, in words with its numbers
+in :meth:`IntegrationSettings.criterion`. A run that falls below ``settle_ball`` stops early, taken to
+stay inside the ball until the horizon (checked against full-length runs in ``tests/test_batch_sim.py``).
 
 Noise is reproducible per run whatever the chunking: each run's generator key comes from
 ``numpy.random.SeedSequence([seed, run_index])`` and every draw from (key, step, channel).
@@ -33,7 +30,7 @@ from __future__ import annotations
 
 import math
 import threading
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from typing import Literal
 
 import numpy as np
@@ -44,10 +41,7 @@ from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.sim.metrics import UPRIGHT_BALL, UPRIGHT_HOLD
 from qtoolkit.studies.batch.codegen import (
-    PLANT_PARAMETER_NAMES,
-    check_family,
-    controller_parameter_names,
-    kernel_module,
+    PLANT_PARAMETER_NAMES, check_family, controller_parameter_names, kernel_module,
 )
 
 __all__ = [
@@ -111,14 +105,12 @@ class IntegrationSettings:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("step", "duration", "ball", "divergence_bound"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise InputError(f"{name} must be a positive finite number, got {value!r}")
-        for name in ("hold", "settle_ball"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
-                raise InputError(f"{name} must be a non-negative finite number, got {value!r}")
+        for name in ("step", "duration", "ball", "divergence_bound", "hold", "settle_ball"):
+            value, zero_allowed = getattr(self, name), name in ("hold", "settle_ball")
+            if not (isinstance(value, (int, float)) and math.isfinite(value)
+                    and (value >= 0 if zero_allowed else value > 0)):
+                kind = "non-negative" if zero_allowed else "positive"
+                raise InputError(f"{name} must be a {kind} finite number, got {value!r}")
         if self.settle_ball >= self.ball:
             raise InputError(f"settle_ball ({self.settle_ball:g}) must be smaller than ball ({self.ball:g})")
         if self.control not in CONTROL_MODES:
@@ -205,28 +197,20 @@ class BatchProblem:
 
     @property
     def size(self) -> int:
-        """Number of runs."""
         return int(self.initial_states.shape[0])
 
     def subset(self, start: int, stop: int) -> "BatchProblem":
         """Runs start … stop − 1 (their run indices kept, so their noise streams are unchanged)."""
-        take = slice(start, stop)
-        return replace(
-            self,
-            initial_states=self.initial_states[take],
-            plant_parameters=self.plant_parameters[take],
-            controller_parameters=self.controller_parameters[take],
-            torque_limits=self.torque_limits[take],
-            measurement_std=self.measurement_std[take],
-            torque_std=self.torque_std[take],
-            delay_steps=self.delay_steps[take],
-            run_indices=self.run_indices[take],
-        )
+        return replace(self, **{name: getattr(self, name)[start:stop] for name in _per_run_fields(self)})
 
     @property
     def has_noise(self) -> bool:
-        """Whether any run draws noise."""
         return bool(np.any(self.measurement_std > 0) or np.any(self.torque_std > 0))
+
+
+def _per_run_fields(instance) -> list[str]:
+    """The per-run array fields of a :class:`BatchProblem` or :class:`BatchResult`, in order."""
+    return [item.name for item in fields(instance) if item.name not in ("family", "settings")]
 
 
 def plant_parameter_row(params: AcrobotParams) -> NDArray[np.float64]:
@@ -262,16 +246,10 @@ def spong_controller_parameters(design: AcrobotParams, controller_parameters=Non
 
     if controller_parameters is None:
         controller_parameters = SpongControllerParameters.drake_default()
-    lqr = balancing_lqr(design, controller_parameters)
-    row = np.concatenate(
-        [
-            [controller_parameters.k_e, controller_parameters.k_p, controller_parameters.k_d,
-             controller_parameters.balancing_threshold, controller_parameters.torque_bound],
-            np.asarray(lqr.K, dtype=float).reshape(4),
-            np.asarray(lqr.S, dtype=float).reshape(16),
-            plant_parameter_row(design),
-        ]
-    )
+    lqr, chosen = balancing_lqr(design, controller_parameters), controller_parameters
+    row = np.concatenate([[chosen.k_e, chosen.k_p, chosen.k_d, chosen.balancing_threshold, chosen.torque_bound],
+                          np.asarray(lqr.K, dtype=float).reshape(4), np.asarray(lqr.S, dtype=float).reshape(16),
+                          plant_parameter_row(design)])
     return row[None, :]
 
 
@@ -286,17 +264,9 @@ def controller_parameter_row(choice: ControllerChoice, design: AcrobotParams) ->
 
 
 def make_problem(
-    *,
-    family: str,
-    initial_states: ArrayLike,
-    plant_parameters: ArrayLike,
-    controller_parameters: ArrayLike,
-    settings: IntegrationSettings,
-    torque_limits: ArrayLike = np.inf,
-    measurement_std: ArrayLike = 0.0,
-    torque_std: ArrayLike = 0.0,
-    delays: ArrayLike = 0.0,
-    run_indices: ArrayLike | None = None,
+    *, family: str, initial_states: ArrayLike, plant_parameters: ArrayLike, controller_parameters: ArrayLike,
+    settings: IntegrationSettings, torque_limits: ArrayLike = np.inf, measurement_std: ArrayLike = 0.0,
+    torque_std: ArrayLike = 0.0, delays: ArrayLike = 0.0, run_indices: ArrayLike | None = None,
 ) -> BatchProblem:
     """Broadcast per-run inputs to n rows and validate them.
 
@@ -325,12 +295,9 @@ def make_problem(
     if len(lengths) > 1:
         raise InputError(f"per-run inputs have inconsistent numbers of rows: {sorted(lengths)}")
     count = lengths.pop() if lengths else 1
-
-    def rows(array: NDArray) -> NDArray:
-        return np.ascontiguousarray(np.broadcast_to(array, (count, *array.shape[1:])))
-
-    states, plants, controllers, noise = rows(states), rows(plants), rows(controllers), rows(noise)
-    limits, torque_noise, delay_seconds = rows(limits), rows(torque_noise), rows(delay_seconds)
+    states, plants, controllers, noise, limits, torque_noise, delay_seconds = (
+        np.ascontiguousarray(np.broadcast_to(array, (count, *array.shape[1:])))
+        for array in (states, plants, controllers, noise, limits, torque_noise, delay_seconds))
     if not np.all(np.isfinite(states)):
         raise InputError("initial states must be finite")
     if not np.all(np.isfinite(plants)) or not np.all(np.isfinite(controllers)):
@@ -354,29 +321,13 @@ def make_problem(
         indices = np.asarray(run_indices, dtype=np.int64).reshape(-1)
         if len(indices) != count or np.any(indices < 0):
             raise InputError(f"run_indices must be {count} non-negative integers")
-    return BatchProblem(
-        family=family,
-        initial_states=states,
-        plant_parameters=plants,
-        controller_parameters=controllers,
-        torque_limits=limits,
-        measurement_std=noise,
-        torque_std=torque_noise,
-        delay_steps=delay_steps.astype(np.int64),
-        run_indices=indices,
-        settings=settings,
-    )
+    return BatchProblem(family=family, initial_states=states, plant_parameters=plants, controller_parameters=controllers,
+                        torque_limits=limits, measurement_std=noise, torque_std=torque_noise,
+                        delay_steps=delay_steps.astype(np.int64), run_indices=indices, settings=settings)
 
 
-def choice_problem(
-    choice: ControllerChoice,
-    *,
-    design: AcrobotParams,
-    initial_states: ArrayLike,
-    settings: IntegrationSettings,
-    plant_parameters: ArrayLike | None = None,
-    **options,
-) -> BatchProblem:
+def choice_problem(choice: ControllerChoice, *, design: AcrobotParams, initial_states: ArrayLike,
+                   settings: IntegrationSettings, plant_parameters: ArrayLike | None = None, **options) -> BatchProblem:
     """:func:`make_problem` for a controller choice designed on ``design``.
 
     The plant is ``design`` itself unless ``plant_parameters`` (rows) are given; a torque limit
@@ -387,14 +338,9 @@ def choice_problem(
         if "torque_limits" in options:
             raise InputError("give the torque limit either in the controller choice or per run, not both")
         options["torque_limits"] = choice.torque_limit
-    return make_problem(
-        family=choice.family,
-        initial_states=initial_states,
-        plant_parameters=plant_parameter_row(design) if plant_parameters is None else plant_parameters,
-        controller_parameters=controller_parameter_row(choice, design),
-        settings=settings,
-        **options,
-    )
+    return make_problem(family=choice.family, initial_states=initial_states,
+                        plant_parameters=plant_parameter_row(design) if plant_parameters is None else plant_parameters,
+                        controller_parameters=controller_parameter_row(choice, design), settings=settings, **options)
 
 
 @dataclass(frozen=True)
@@ -415,9 +361,8 @@ class BatchResult:
         max |u| over the step starts [N·m]; max |x3|, |x4| over the steps [rad/s].
     torque_squared_integral : (n,)
         Σ u(t_k)² h [N²·m²·s] (left Riemann sum over the steps taken).
-    run_indices : (n,)
-    family : str
-    settings : IntegrationSettings
+
+    ``run_indices``, ``family`` and ``settings`` are the problem's.
     """
 
     status: NDArray[np.int8]
@@ -434,17 +379,14 @@ class BatchResult:
 
     @property
     def size(self) -> int:
-        """Number of runs."""
         return int(len(self.status))
 
     @property
     def converged(self) -> NDArray[np.bool_]:
-        """Whether each run meets the success criterion."""
         return self.status == STATUS_CONVERGED
 
     @property
     def success_fraction(self) -> float:
-        """Fraction of runs that converged."""
         return float(np.mean(self.converged)) if self.size else float("nan")
 
     @property
@@ -463,22 +405,12 @@ class BatchResult:
         return int(np.sum(self.steps_taken))
 
     def counts(self) -> dict[str, int]:
-        """How many runs ended with each status."""
+        """Runs per status name."""
         return {name: int(np.sum(self.status == code)) for code, name in enumerate(STATUS_NAMES)}
 
     def arrays(self) -> dict[str, NDArray]:
         """The per-run arrays by name (for npz files and comparisons)."""
-        return {
-            "status": self.status,
-            "final_states": self.final_states,
-            "steps_taken": self.steps_taken,
-            "entry_steps": self.entry_steps,
-            "peak_torque": self.peak_torque,
-            "peak_x3": self.peak_x3,
-            "peak_x4": self.peak_x4,
-            "torque_squared_integral": self.torque_squared_integral,
-            "run_indices": self.run_indices,
-        }
+        return {name: getattr(self, name) for name in _per_run_fields(self)}
 
     @classmethod
     def concatenate(cls, parts: list["BatchResult"]) -> "BatchResult":
@@ -560,16 +492,9 @@ def simulate(problem: BatchProblem, *, threads: int | None = None) -> BatchResul
     scalars = (float(settings.step), int(settings.step_count), settings.control == "zero_order_hold",
                float(settings.ball), int(settings.hold_steps), float(settings.settle_ball),
                float(settings.divergence_bound))
-    outputs = {
-        "status": np.zeros(count, np.int8),
-        "final_states": np.zeros((count, 4)),
-        "steps_taken": np.zeros(count, np.int64),
-        "entry_steps": np.zeros(count, np.int64),
-        "peak_torque": np.zeros(count),
-        "peak_x3": np.zeros(count),
-        "peak_x4": np.zeros(count),
-        "torque_squared_integral": np.zeros(count),
-    }
+    outputs = {"status": np.zeros(count, np.int8), "final_states": np.zeros((count, 4)),
+               "steps_taken": np.zeros(count, np.int64), "entry_steps": np.zeros(count, np.int64),
+               **{name: np.zeros(count) for name in ("peak_torque", "peak_x3", "peak_x4", "torque_squared_integral")}}
 
     def run(start: int, stop: int) -> None:
         # Slices along the first axis stay C-contiguous views: the kernel writes into the outputs.
@@ -591,11 +516,7 @@ def simulate(problem: BatchProblem, *, threads: int | None = None) -> BatchResul
 
 
 def closed_loop_rates(
-    family: str,
-    states: ArrayLike,
-    *,
-    plant_parameters: ArrayLike,
-    controller_parameters: ArrayLike,
+    family: str, states: ArrayLike, *, plant_parameters: ArrayLike, controller_parameters: ArrayLike,
     torque_limits: ArrayLike = np.inf,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """(ẋ, u) of the continuous closed loop at paper states (n, 4), through the kernel's lane code.
@@ -604,12 +525,9 @@ def closed_loop_rates(
     """
     states = _as_rows(states, 4, "states")
     settings = IntegrationSettings(step=1.0, duration=1.0, hold=0.0, settle_ball=0.0)
-    problem = make_problem(
-        family=family, initial_states=np.zeros_like(states), plant_parameters=plant_parameters,
-        controller_parameters=controller_parameters, torque_limits=torque_limits, settings=settings,
-    )
-    module = kernel_module(family)
-    return module.closed_loop_rates_many(
+    problem = make_problem(family=family, initial_states=np.zeros_like(states), plant_parameters=plant_parameters,
+                           controller_parameters=controller_parameters, torque_limits=torque_limits, settings=settings)
+    return kernel_module(family).closed_loop_rates_many(
         *(_kernel_array(values, float) for values in (
             states, problem.plant_parameters, problem.controller_parameters, problem.torque_limits))
     )

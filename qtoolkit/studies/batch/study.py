@@ -17,25 +17,22 @@ import numpy as np
 
 from qtoolkit.control.registry import ControllerChoice
 from qtoolkit.core.errors import InputError
-from qtoolkit.core.files import atomic_output_path, write_atomically
-from qtoolkit.core.files import write_figure as save_figure
+from qtoolkit.core.files import atomic_output_path, write_atomically, write_figure
 from qtoolkit.core.jsonable import json_ready
 from qtoolkit.paper.section4 import SIMULATION_DURATION
 from qtoolkit.studies.batch.distributed import Runner
 from qtoolkit.studies.batch.simulator import IntegrationSettings
 
 __all__ = [
-    "DEFAULT_DURATION", "DEFAULT_STEP", "STUDIED_CONTROLLERS", "Progress", "announce", "bars_enabled",
-    "check_grid_size", "check_range", "default_settings", "study_runner", "write_figure", "write_json",
-    "write_npz", "write_outputs"
+    "DEFAULT_DURATION", "DEFAULT_STEP", "STUDIED_CONTROLLERS", "Progress", "announce", "check_grid_size",
+    "check_range", "default_settings", "study_runner", "write_json", "write_outputs"
 ]
 
-#: The RK4 step [s] of every study, justified by
-#: :func:`qtoolkit.studies.batch.doa.step_halving_study`, which the report runs: halving it
-#: changes fewer than 1 % of the quotient law's verdicts in either treatment (at twice the step,
-#: some runs diverge). Spong's 30-s
-#: verdicts change under *any* perturbation (chaos; see
-#: :class:`~qtoolkit.studies.batch.doa.StepHalving`), so no step can make them reproducible run by run.
+#: The RK4 step [s] of every study, justified by :func:`qtoolkit.studies.batch.doa.step_halving_study`,
+#: which the report runs: halving it changes fewer than 1 % of the quotient law's verdicts in either
+#: treatment (at twice the step, some runs diverge). Spong's 30-s verdicts change under *any*
+#: perturbation (chaos; see :class:`~qtoolkit.studies.batch.doa.StepHalving`), so no step can make
+#: them reproducible run by run.
 DEFAULT_STEP = 2e-3
 #: Horizon of every study [s]: the paper's Figs. 2 and 3.
 DEFAULT_DURATION = SIMULATION_DURATION
@@ -53,11 +50,6 @@ def default_settings(*, step: float = DEFAULT_STEP, duration: float = DEFAULT_DU
     return IntegrationSettings(step=step, duration=duration, control="continuous", **options)
 
 
-def bars_enabled(progress: Progress) -> bool:
-    """Whether to show tqdm bars (``progress is True``)."""
-    return progress is True
-
-
 def announce(progress: Progress, line: str) -> None:
     """Send one line to a callable progress sink (bars need no lines)."""
     if callable(progress):
@@ -70,7 +62,7 @@ def study_runner(runner: Runner | None, progress: Progress) -> Iterator[Runner]:
     if runner is not None:
         yield runner
         return
-    with Runner(progress=bars_enabled(progress)) as own:
+    with Runner(progress=progress is True) as own:  # tqdm bars only for progress=True
         yield own
 
 
@@ -91,19 +83,6 @@ def check_range(name: str, low: float, high: float) -> tuple[float, float]:
     return low, high
 
 
-def write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
-    """``numpy.savez_compressed``, atomically (:mod:`qtoolkit.core.files`); creates the folder."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    with atomic_output_path(Path(path)) as temporary:
-        np.savez_compressed(temporary, **arrays)
-
-
-def write_figure(path: Path, figure) -> None:
-    """Save a matplotlib figure atomically (format from the suffix); creates the folder."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    save_figure(path, figure, bbox_inches="tight")
-
-
 def write_json(path: Path, data) -> None:
     """JSON (indented, UTF-8, non-finite numbers as null) atomically; creates the folder."""
     Path(path).parent.mkdir(parents=True, exist_ok=True)
@@ -112,19 +91,19 @@ def write_json(path: Path, data) -> None:
 
 def write_outputs(out_dir: Path, *, arrays: dict[str, np.ndarray], figures: dict[str, object], stem: str,
                   figure_format: str = "pdf") -> list[Path]:
-    """Write ``<stem>.npz`` and ``<stem>_<name>.<format>`` for each figure; returns the paths.
+    """Write ``<stem>.npz`` and ``<stem>_<name>.<format>`` for each figure, atomically
+    (:mod:`qtoolkit.core.files`), creating the folder; returns the paths.
 
     Everything is computed before this is called, so an interrupt can only leave whole files.
     """
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(f"--out {out_dir} exists and is not a directory")
-    written = []
-    npz = out_dir / f"{stem}.npz"
-    write_npz(npz, arrays)
-    written.append(npz)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = [out_dir / f"{stem}.npz"]
+    with atomic_output_path(written[0]) as temporary:
+        np.savez_compressed(temporary, **arrays)
     for name, figure in figures.items():
-        target = out_dir / f"{stem}_{name}.{figure_format}"
-        write_figure(target, figure)
-        written.append(target)
+        written.append(out_dir / f"{stem}_{name}.{figure_format}")
+        write_figure(written[-1], figure, bbox_inches="tight")
     return written

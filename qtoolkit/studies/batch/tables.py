@@ -43,7 +43,7 @@ def claim_rows(claims: tuple[ClaimCheck, ...]) -> list[tuple[str, ...]]:
 
 
 def level_text(level: float) -> str:
-    """A perturbation level or a torque limit; ``none`` when infinite (no limit)."""
+    """A perturbation level or a torque limit; ``none`` when infinite (no limit) or NaN (no sufficient limit)."""
     return "none" if not np.isfinite(level) else f"{level:g}"
 
 
@@ -57,7 +57,6 @@ def _gains_text(gains) -> str:
 def map_rows(item: DoaMap) -> list[tuple[str, str]]:
     """(quantity, value) rows of one map (under :data:`QUANTITY_HEADER`)."""
     counts = item.result.counts()
-    ended = int(np.sum(item.ended_at >= 0))
     return [
         ("controller", item.controller.long_label),
         ("slice", item.slice.describe()),
@@ -65,7 +64,7 @@ def map_rows(item: DoaMap) -> list[tuple[str, str]]:
         ("fraction that swings up", f"{item.fraction:.4f}"),
         ("not converged / diverged / non-finite",
          f"{counts['not_converged']} / {counts['diverged']} / {counts['non_finite']}"),
-        ("failed runs ending at a spurious equilibrium", f"{ended}"),
+        ("failed runs ending at a spurious equilibrium", f"{int(np.sum(item.ended_at >= 0))}"),
         ("spurious equilibria found", f"{len(item.equilibria)}"),
         ("criterion", item.criterion),
         ("wall time", f"{item.wall_seconds:.1f} s ({item.where})"),
@@ -88,12 +87,8 @@ DOA_SUMMARY_HEADER = ("controller", "slice", "fraction that swings up", "failed 
 
 def doa_summary_rows(study: DoaStudy, *, wall_time: bool = True) -> list[tuple[str, ...]]:
     """One row per map: controller, fraction, failures, spurious equilibria (and wall time)."""
-    rows = []
-    for item in study.maps:
-        row = (item.controller.long_label, item.slice.describe(), f"{item.fraction:.4f}", f"{item.failed_runs}",
-               f"{len(item.equilibria)}")
-        rows.append(row + ((f"{item.wall_seconds:.1f} s",) if wall_time else ()))
-    return rows
+    return [(item.controller.long_label, item.slice.describe(), f"{item.fraction:.4f}", f"{item.failed_runs}",
+             f"{len(item.equilibria)}", *((f"{item.wall_seconds:.1f} s",) if wall_time else ())) for item in study.maps]
 
 
 EQUILIBRIUM_HEADER = ("controller", "equilibrium", "x* (unwrapped)", "(x1, x2) wrapped", "u* [N·m]",
@@ -179,13 +174,10 @@ def saturation_header(saturation: SaturationStudy) -> tuple[str, ...]:
 def saturation_rows(saturation: SaturationStudy) -> list[tuple[str, ...]]:
     """One row per (controller, initial state): yes/no per limit, then the smallest sufficient limit."""
     smallest = saturation.smallest_limit()
-    rows = []
-    for c, controller in enumerate(saturation.controllers):
-        for s, (name, _) in enumerate(saturation.initial_states):
-            marks = ["yes" if value else "no" for value in saturation.success[c, s]]
-            limit = smallest[c, s]
-            rows.append((controller.long_label, name, *marks, "none" if np.isnan(limit) else level_text(limit)))
-    return rows
+    return [(controller.long_label, name, *("yes" if value else "no" for value in saturation.success[c, s]),
+             level_text(smallest[c, s]))
+            for c, controller in enumerate(saturation.controllers)
+            for s, (name, _) in enumerate(saturation.initial_states)]
 
 
 SATURATION_COMPACT_HEADER = ("controller", "initial state", "torque limits [N·m] that swing up", "smallest sufficient")
@@ -200,9 +192,7 @@ def saturation_compact_rows(saturation: SaturationStudy) -> list[tuple[str, ...]
         for s, (name, _) in enumerate(saturation.initial_states):
             good = [level_text(limit) for limit, ok in zip(saturation.limits[order], saturation.success[c, s, order])
                     if ok]
-            limit = smallest[c, s]
-            rows.append((controller.long_label, name, ", ".join(good) if good else "none",
-                         "none" if np.isnan(limit) else level_text(limit)))
+            rows.append((controller.long_label, name, ", ".join(good) if good else "none", level_text(smallest[c, s])))
     return rows
 
 

@@ -10,11 +10,9 @@ with the set of largest domain of attraction among sampled feasible sets, compar
 paper's gains on the (x1, x2) map at rest.
 
 Linearised eigenvalues: the Jacobian of F(x) = f(x) + g(x) u(x) at x = 0 by complex-step
-differentiation (J e_j = Im F(i h e_j)/h with h = :data:`COMPLEX_STEP`: no subtraction, exact to
-rounding) of the symbolic law (:func:`qtoolkit.method.backward.raw_law`, which numpy evaluates on
-complex numbers) and plant (:func:`qtoolkit.model.derivation.derive_physical`), vectorised over
-the gain sets. Four eigenvalues near −1 form a nearly defective cluster, so they are known only
-to ~√ε; stability needs only their sign, which is far from in doubt for the sets kept.
+differentiation (:func:`upright_jacobian`), vectorised over the gain sets. Four eigenvalues near
+−1 form a nearly defective cluster, so they are known only to ~√ε; stability needs only their
+sign, which is far from in doubt for the sets kept.
 
 The saturation study (:func:`run_saturation_study`) runs the paper's three initial states
 (:data:`qtoolkit.paper.section4.INITIAL_STATES_AS_PRINTED`) against a list of torque limits for
@@ -24,7 +22,7 @@ clips whatever the controller asks (Spong's own ±20 N·m bound stays part of it
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -38,20 +36,10 @@ from qtoolkit.paper.section4 import GAINS_AS_PRINTED, INITIAL_STATES_AS_PRINTED
 from qtoolkit.studies.batch.distributed import Runner
 from qtoolkit.studies.batch.doa import StateSlice, doa_map
 from qtoolkit.studies.batch.simulator import (
-    IntegrationSettings,
-    choice_problem,
-    make_problem,
-    plant_parameter_row,
-    quotient_controller_parameters,
+    IntegrationSettings, choice_problem, make_problem, plant_parameter_row, quotient_controller_parameters,
 )
 from qtoolkit.studies.batch.study import (
-    STUDIED_CONTROLLERS,
-    Progress,
-    announce,
-    check_grid_size,
-    check_range,
-    default_settings,
-    study_runner,
+    STUDIED_CONTROLLERS, Progress, announce, check_grid_size, check_range, default_settings, study_runner,
 )
 
 __all__ = [
@@ -92,10 +80,12 @@ def _complex_fields():
     return raw_law("unwrapped"), plant
 
 
-def upright_jacobian(
-    params: AcrobotParams, gains: NDArray[np.float64], *, plant: AcrobotParams | None = None
-) -> NDArray[np.float64]:
-    """∂F/∂x at the upright for gain sets (m, 4), shape (m, 4, 4), by complex-step differentiation.
+def upright_jacobian(params: AcrobotParams, gains: NDArray[np.float64], *,
+                     plant: AcrobotParams | None = None) -> NDArray[np.float64]:
+    """∂F/∂x at the upright for gain sets (m, 4), shape (m, 4, 4), by complex-step differentiation:
+    J e_j = Im F(i h e_j)/h with h = :data:`COMPLEX_STEP` (no subtraction, exact to rounding), of
+    the symbolic law (:func:`qtoolkit.method.backward.raw_law`, which numpy evaluates on complex
+    numbers) and plant (:func:`qtoolkit.model.derivation.derive_physical`).
 
     The law is designed on ``params``; the plant is ``plant`` (default the same model). The exact
     route of :func:`qtoolkit.checks.eigenvalues.analytic_jacobian` (rational arithmetic) is orders
@@ -105,8 +95,7 @@ def upright_jacobian(
 
     gains = np.asarray(gains, dtype=float).reshape(-1, 4)
     law, plant_field = _complex_fields()
-    count = len(gains)
-    constants = params.lumped_constants()
+    count, constants = len(gains), params.lumped_constants()
     physical = [getattr(plant or params, str(symbol)) for symbol in derivation.PHYSICAL_PARAMETERS]
     jacobian = np.zeros((count, 4, 4))
     for column in range(4):
@@ -119,9 +108,8 @@ def upright_jacobian(
     return jacobian
 
 
-def upright_eigenvalues(
-    params: AcrobotParams, gains: NDArray[np.float64], *, plant: AcrobotParams | None = None
-) -> NDArray[np.complex128]:
+def upright_eigenvalues(params: AcrobotParams, gains: NDArray[np.float64], *,
+                        plant: AcrobotParams | None = None) -> NDArray[np.complex128]:
     """Eigenvalues of :func:`upright_jacobian`, shape (m, 4).
 
     Both angle treatments have the same linearisation (the ζ branches agree near x2 = 0).
@@ -137,10 +125,8 @@ def sample_gains(count: int, *, seed: int, ranges=DEFAULT_GAIN_RANGES) -> NDArra
     bounds = [check_range(f"range of k{index + 1}", *pair) for index, pair in enumerate(ranges)]
     if any(low <= 0 for low, _ in bounds):
         raise InputError("gain ranges must be positive (the gains are sampled log-uniformly)")
-    rng = np.random.default_rng(seed)
-    low = np.log([pair[0] for pair in bounds])
-    high = np.log([pair[1] for pair in bounds])
-    draws = np.exp(rng.uniform(low, high, size=(count - 1, 4)))
+    low, high = np.log([pair[0] for pair in bounds]), np.log([pair[1] for pair in bounds])
+    draws = np.exp(np.random.default_rng(seed).uniform(low, high, size=(count - 1, 4)))
     return np.vstack([np.asarray(GAINS_AS_PRINTED)[None, :], draws])
 
 
@@ -167,9 +153,7 @@ class ChosenGains:
     doa_fraction: float = float("nan")
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "gains": list(self.gains), "reason": self.reason, "peak_torque": self.peak_torque,
-                "peak_velocity": self.peak_velocity, "time_to_upright": self.time_to_upright,
-                "doa_fraction": self.doa_fraction}
+        return {**asdict(self), "gains": list(self.gains)}
 
 
 @dataclass(frozen=True)
@@ -217,17 +201,14 @@ class GainSearch:
 
     def as_dict(self) -> dict:
         return {
-            "angles": self.angles,
-            "samples": int(len(self.gains)),
-            "stable": int(self.stable.sum()),
+            "angles": self.angles, "samples": int(len(self.gains)), "stable": int(self.stable.sum()),
             "feasible": int(self.feasible.sum()),
             "pareto": [
                 {"gains": self.gains[i].tolist(), "peak_torque": float(self.peak_torque[i]),
                  "peak_velocity": float(self.peak_velocity[i]), "time_to_upright": float(self.time_to_upright[i])}
                 for i in np.flatnonzero(self.pareto)
             ],
-            "chosen": [c.as_dict() for c in self.chosen],
-            "criterion": self.criterion,
+            "chosen": [c.as_dict() for c in self.chosen], "criterion": self.criterion,
         }
 
 
@@ -247,28 +228,15 @@ def _choose(pareto: NDArray[np.bool_], objectives: NDArray[np.float64]) -> list[
     normalised = (logs - logs.min(axis=0)) / np.where(span > 0, span, 1.0)
     best = front[np.argmin(normalised.sum(axis=1))]
     chosen.append(("balanced", int(best), "smallest sum of normalised log-objectives on the front"))
-    unique, seen = [], set()
-    for name, index, reason in chosen:
-        if index in seen and name != "paper":
-            continue
-        seen.add(index)
-        unique.append((name, index, reason))
-    return unique
+    # A set chosen twice keeps its first name (the paper's gains stay "paper").
+    return [pick for number, pick in enumerate(chosen) if pick[1] not in {index for _, index, _ in chosen[:number]}]
 
 
 def run_gain_search(
-    *,
-    samples: int,
-    seed: int,
-    angles: str = "unwrapped",
-    ranges=DEFAULT_GAIN_RANGES,
-    params: AcrobotParams | None = None,
-    settings: IntegrationSettings | None = None,
-    doa_grid: int = DEFAULT_DOA_GRID,
-    doa_candidates: int = DEFAULT_DOA_CANDIDATES,
-    doa_screen_grid: int = DEFAULT_DOA_SCREEN_GRID,
-    runner: Runner | None = None,
-    progress: Progress = False,
+    *, samples: int, seed: int, angles: str = "unwrapped", ranges=DEFAULT_GAIN_RANGES,
+    params: AcrobotParams | None = None, settings: IntegrationSettings | None = None,
+    doa_grid: int = DEFAULT_DOA_GRID, doa_candidates: int = DEFAULT_DOA_CANDIDATES,
+    doa_screen_grid: int = DEFAULT_DOA_SCREEN_GRID, runner: Runner | None = None, progress: Progress = False,
 ) -> GainSearch:
     """Sample gains, filter by linear stability, simulate from hanging, find the front, compare DoAs.
 
@@ -282,14 +250,18 @@ def run_gain_search(
     check_grid_size("DoA screening grid", doa_screen_grid)
     check_grid_size("DoA candidates", doa_candidates)
     gains = sample_gains(samples, seed=seed, ranges=ranges)
+
+    def doa_fraction(index: int, grid: int, description: str) -> float:
+        return doa_map(controller=ControllerChoice.quotient(angles, gains[index]), state_slice=StateSlice.angles(grid),
+                       params=params, settings=settings, runner=batch_runner, find_equilibria=False,
+                       description=description).fraction
+
     with study_runner(runner, progress) as batch_runner:
         announce(progress, f"gain search: eigenvalues of {len(gains)} gain sets")
         eigenvalues = upright_eigenvalues(params, gains)
         stable = np.all(eigenvalues.real < 0, axis=1)
         count = len(gains)
-        peak_torque = np.full(count, np.nan)
-        peak_velocity = np.full(count, np.nan)
-        time_to_upright = np.full(count, np.nan)
+        peak_torque, peak_velocity, time_to_upright = (np.full(count, np.nan) for _ in range(3))
         swung_up = np.zeros(count, bool)
         indices = np.flatnonzero(stable)
         if len(indices):
@@ -301,8 +273,7 @@ def run_gain_search(
                 controller_parameters=quotient_controller_parameters(params, gains[indices]), settings=settings,
             )
             result = batch_runner.run(problem, description="gain sets")
-            swung_up[indices] = result.converged
-            converged = result.converged
+            swung_up[indices] = converged = result.converged
             peak_torque[indices] = np.where(converged, result.peak_torque, np.nan)
             peak_velocity[indices] = np.where(converged, result.peak_velocity, np.nan)
             time_to_upright[indices] = result.time_to_upright
@@ -316,12 +287,8 @@ def run_gain_search(
         picked = {index for _, index, _ in picks}
         order = np.random.default_rng(seed + SCREENING_SEED_OFFSET).permutation(np.flatnonzero(feasible))
         others = [int(i) for i in order if i not in picked]
-        screened = {}
-        for index in others[:doa_candidates]:
-            controller = ControllerChoice.quotient(angles, gains[index])
-            screened[index] = doa_map(controller=controller, state_slice=StateSlice.angles(doa_screen_grid),
-                                      params=params, settings=settings, runner=batch_runner, find_equilibria=False,
-                                      description=f"DoA screen {index}").fraction
+        screened = {index: doa_fraction(index, doa_screen_grid, f"DoA screen {index}")
+                    for index in others[:doa_candidates]}
         if screened:
             widest = max(screened, key=lambda index: (screened[index], -index))
             picks.append(("wide DoA", widest,
@@ -329,14 +296,11 @@ def run_gain_search(
         chosen = []
         for name, index, reason in picks:
             announce(progress, f"gain search: DoA of the {name!r} set on a {doa_grid}×{doa_grid} map")
-            controller = ControllerChoice.quotient(angles, gains[index])
-            fraction = doa_map(controller=controller, state_slice=StateSlice.angles(doa_grid), params=params,
-                               settings=settings, runner=batch_runner, find_equilibria=False,
-                               description=f"DoA {name}").fraction
             chosen.append(ChosenGains(
                 name=name, gains=tuple(float(k) for k in gains[index]), reason=reason,
                 peak_torque=float(peak_torque[index]), peak_velocity=float(peak_velocity[index]),
-                time_to_upright=float(time_to_upright[index]), doa_fraction=fraction,
+                time_to_upright=float(time_to_upright[index]),
+                doa_fraction=doa_fraction(index, doa_grid, f"DoA {name}"),
             ))
     return GainSearch(
         angles=angles, gains=gains, eigenvalues=eigenvalues, stable=stable, swung_up=swung_up,
@@ -364,12 +328,11 @@ class SaturationStudy:
         """Per (controller, state): the smallest limit from which every larger one succeeds (NaN: none)."""
         out = np.full(self.success.shape[:2], np.nan)
         order = np.argsort(self.limits)
-        for c in range(self.success.shape[0]):
-            for s in range(self.success.shape[1]):
-                ok = self.success[c, s, order]
-                if ok[-1]:
-                    last_failure = np.flatnonzero(~ok)
-                    out[c, s] = self.limits[order][last_failure[-1] + 1] if len(last_failure) else self.limits[order][0]
+        for c, s in np.ndindex(*out.shape):
+            ok = self.success[c, s, order]
+            if ok[-1]:
+                last_failure = np.flatnonzero(~ok)
+                out[c, s] = self.limits[order][last_failure[-1] + 1] if len(last_failure) else self.limits[order][0]
         return out
 
     def arrays(self) -> dict[str, NDArray]:
@@ -384,20 +347,15 @@ class SaturationStudy:
             "rows": [
                 {"controller": controller.long_label, "initial_state": name,
                  "success": self.success[c, s].tolist(),
-                 "smallest_sufficient_limit": None if np.isnan(smallest[c, s]) else
-                 (None if not np.isfinite(smallest[c, s]) else float(smallest[c, s]))}
+                 "smallest_sufficient_limit": float(smallest[c, s]) if np.isfinite(smallest[c, s]) else None}
                 for c, controller in enumerate(self.controllers) for s, (name, _) in enumerate(self.initial_states)
             ],
         }
 
 
 def run_saturation_study(
-    *,
-    limits=DEFAULT_TORQUE_LIMITS,
-    controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS,
-    params: AcrobotParams | None = None,
-    settings: IntegrationSettings | None = None,
-    runner: Runner | None = None,
+    *, limits=DEFAULT_TORQUE_LIMITS, controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS,
+    params: AcrobotParams | None = None, settings: IntegrationSettings | None = None, runner: Runner | None = None,
     progress: Progress = False,
 ) -> SaturationStudy:
     """The paper's three initial states × ``limits`` for each controller (one batch per controller)."""

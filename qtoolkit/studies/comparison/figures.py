@@ -77,12 +77,10 @@ def effort_figure(result):
     positions = np.arange(len(groups))
     for index, label in enumerate(labels):
         offsets = positions - 0.4 + (index + 0.5) * width
-        peaks = [rows[(plant, state, label)].summary.peak_abs_u if (plant, state, label) in rows else np.nan
-                 for plant, state in groups]
-        times = []
-        for plant, state in groups:
-            row = rows.get((plant, state, label))
-            times.append(np.nan if row is None or row.summary.time_to_upright is None else row.summary.time_to_upright)
+        found = [rows.get((plant, state, label)) for plant, state in groups]
+        peaks = [np.nan if row is None else row.summary.peak_abs_u for row in found]
+        times = [np.nan if row is None or row.summary.time_to_upright is None else row.summary.time_to_upright
+                 for row in found]
         peak_axis.bar(offsets, peaks, width=width, label=label)
         time_axis.bar(offsets, times, width=width, label=label)
     peak_axis.set_yscale("log")

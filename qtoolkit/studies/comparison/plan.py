@@ -66,7 +66,5 @@ def default_controllers(*, torque_limits: Sequence[float] = QUOTIENT_TORQUE_LIMI
 
 def comparison_initial_states() -> dict[str, NDArray[np.float64]]:
     """Name → initial paper state: the paper's three, then Drake's (converted from θ)."""
-    states = {name: np.asarray(x, dtype=float) for name, x in INITIAL_STATES_AS_PRINTED.items()}
-    for name, theta in DRAKE_TEST_STATES_THETA.items():
-        states[name] = drake_theta_to_paper(theta)
-    return states
+    paper = {name: np.asarray(x, dtype=float) for name, x in INITIAL_STATES_AS_PRINTED.items()}
+    return paper | {name: drake_theta_to_paper(theta) for name, theta in DRAKE_TEST_STATES_THETA.items()}

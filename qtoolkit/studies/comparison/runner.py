@@ -14,6 +14,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -27,16 +28,9 @@ from qtoolkit.robots.registry import named_plant
 from qtoolkit.sim.metrics import UPRIGHT_BALL, UPRIGHT_HOLD, convergence_criterion, summarize_run
 from qtoolkit.sim.reference import SEPARATION_THRESHOLD, cross_validate, reference_for
 from qtoolkit.sim.simulation import simulate_closed_loop
-from qtoolkit.studies.comparison.plan import (
-    COMPARISON_ACCURACY,
-    COMPARISON_INTEGRATOR,
-    COMPARISON_MAX_STEP,
-    COMPARISON_PLANTS,
-    DEFAULT_DURATION,
-    LIMITED_PLANTS,
-    comparison_initial_states,
-    default_controllers,
-)
+from qtoolkit.studies.comparison.plan import (COMPARISON_ACCURACY, COMPARISON_INTEGRATOR, COMPARISON_MAX_STEP,
+                                              COMPARISON_PLANTS, DEFAULT_DURATION, LIMITED_PLANTS,
+                                              comparison_initial_states, default_controllers)
 from qtoolkit.studies.comparison.start import StartAnalysis, analyse_start, departure_time
 from qtoolkit.studies.comparison.text import progress_line
 
@@ -74,31 +68,20 @@ class ComparisonRow:
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready values (one row object of ``qtoolkit compare --json``)."""
         summary = self.summary
+        described = ("controller", "kind", "angles", "design", "torque_limit", "status", "message")
+        measured = ("time_to_upright", "peak_abs_u", "integral_u_squared", "peak_abs_x3", "peak_abs_x4")
         return {
-            "plant": self.plant,
-            "initial_state": self.initial_state,
+            "plant": self.plant, "initial_state": self.initial_state,
             "x0": [float(value) for value in self.x0],
-            "controller": self.controller,
-            "kind": self.kind,
-            "angles": self.angles,
-            "design": self.design,
-            "torque_limit": self.torque_limit,
-            "status": self.status,
-            "message": self.message,
+            **{name: getattr(self, name) for name in described},
             "converged": bool(summary.converged),
-            "time_to_upright": finite_or_none(summary.time_to_upright),
-            "peak_abs_u": finite_or_none(summary.peak_abs_u),
-            "integral_u_squared": finite_or_none(summary.integral_u_squared),
-            "peak_abs_x3": finite_or_none(summary.peak_abs_x3),
-            "peak_abs_x4": finite_or_none(summary.peak_abs_x4),
+            **{name: finite_or_none(getattr(summary, name)) for name in measured},
             "wrap_crossings": int(summary.wrap_crossings),
-            "final_state": [finite_or_none(value) for value in summary.final_state],
-            "final_state_wrapped": [finite_or_none(value) for value in summary.final_state_wrapped],
+            **{name: [finite_or_none(value) for value in getattr(summary, name)]
+               for name in ("final_state", "final_state_wrapped")},
             "cross_validation": self.cross_validation.as_dict() if self.cross_validation is not None else None,
-            "start": self.start.as_dict(),
-            "departure_time": finite_or_none(self.departure_time),
-            "integrator": self.integrator,
-            "wall_time_s": float(self.wall_time),
+            "start": self.start.as_dict(), "departure_time": finite_or_none(self.departure_time),
+            "integrator": self.integrator, "wall_time_s": float(self.wall_time),
         }
 
 
@@ -127,78 +110,54 @@ class ComparisonResult:
         """For Drake's default plant (where both Spong controllers have the same design model):
         state → (max ‖x_mine − x_drake‖ over the log, first time it exceeds
         :data:`qtoolkit.sim.reference.SEPARATION_THRESHOLD` or None)."""
-        pairs: dict[str, dict[str, tuple[float, float | None]]] = {}
-        for plant in self.plants:
-            if plant != "drake":
+        if "drake" not in self.plants:
+            return {}
+        pairs: dict[str, tuple[float, float | None]] = {}
+        for state in self.initial_states:
+            mine = self.runs.get(("drake", state, ControllerChoice.spong().label))
+            drakes = self.runs.get(("drake", state, ControllerChoice.drake_spong().label))
+            if mine is None or drakes is None:
                 continue
-            pairs[plant] = {}
-            for state in self.initial_states:
-                mine = self.runs.get((plant, state, ControllerChoice.spong().label))
-                drakes = self.runs.get((plant, state, ControllerChoice.drake_spong().label))
-                if mine is None or drakes is None:
-                    continue
-                count = min(len(mine.t), len(drakes.t))
-                deviation = np.linalg.norm(mine.x[:count] - drakes.x[:count], axis=1)
-                separated = np.flatnonzero(deviation > SEPARATION_THRESHOLD)
-                separation = float(mine.t[separated[0]]) if len(separated) else None
-                pairs[plant][state] = (float(np.max(deviation)), separation)
-        return pairs
+            count = min(len(mine.t), len(drakes.t))
+            deviation = np.linalg.norm(mine.x[:count] - drakes.x[:count], axis=1)
+            separated = np.flatnonzero(deviation > SEPARATION_THRESHOLD)
+            pairs[state] = (float(np.max(deviation)), float(mine.t[separated[0]]) if len(separated) else None)
+        return {"drake": pairs}
 
 
-@dataclass(frozen=True)
-class _Case:
-    plant: str
-    state_name: str
-    x0: tuple[float, float, float, float]
-    choice: ControllerChoice
-    duration: float
-    integrator: str
-    accuracy: float
-    max_step: float
-    cross_validate: bool
-
-
-def _run_case(case: _Case) -> tuple[ComparisonRow, Any]:
+def _run_case(plant_name: str, state_name: str, x0: tuple[float, ...], choice: ControllerChoice, *,
+              duration: float, integrator: str, accuracy: float, max_step: float,
+              check_with_solve_ivp: bool) -> tuple[ComparisonRow, Any]:
     """Simulate, summarise and cross-validate one case (module level: picklable for processes)."""
     started = time.perf_counter()
-    plant = named_plant(case.plant)
-    choice = case.choice
-    x0 = np.array(case.x0, dtype=float)
+    plant = named_plant(plant_name)
+    x0 = np.array(x0, dtype=float)
     controller = make_controller(choice, plant.params)
     start = analyse_start(controller, plant.params, x0, torque_limit=choice.torque_limit)
     run = simulate_closed_loop(
-        plant=plant, controller=controller, x0_paper=x0, duration=case.duration, integrator=case.integrator,
-        accuracy=case.accuracy, max_step=case.max_step, torque_limit=choice.torque_limit,
+        plant=plant, controller=controller, x0_paper=x0, duration=duration, integrator=integrator,
+        accuracy=accuracy, max_step=max_step, torque_limit=choice.torque_limit,
     )
-    summary = summarize_run(run)
     check = None
-    if case.cross_validate:
-        reference = reference_for(run, plant=plant, controller=controller)
-        check = cross_validate(run, reference)
+    if check_with_solve_ivp:
+        check = cross_validate(run, reference_for(run, plant=plant, controller=controller))
     row = ComparisonRow(
-        plant=plant.name, initial_state=case.state_name, x0=x0, controller=choice.label, kind=choice.name,
+        plant=plant.name, initial_state=state_name, x0=x0, controller=choice.label, kind=choice.name,
         angles=choice.angles, design=choice.design_description(plant.name), torque_limit=choice.torque_limit,
-        status=run.status, message=run.message, summary=summary, cross_validation=check, start=start,
-        wall_time=time.perf_counter() - started, integrator=run.integrator,
+        status=run.status, message=run.message, summary=summarize_run(run), cross_validation=check,
+        start=start, wall_time=time.perf_counter() - started, integrator=run.integrator,
         departure_time=departure_time(run, start),
     )
     return row, run
 
 
-def run_comparison(
-    *,
-    duration: float = DEFAULT_DURATION,
-    plants: Sequence[str] = COMPARISON_PLANTS,
-    initial_states: dict[str, ArrayLike] | None = None,
-    controllers: Sequence[ControllerChoice] | None = None,
-    integrator: str = COMPARISON_INTEGRATOR,
-    accuracy: float = COMPARISON_ACCURACY,
-    max_step: float = COMPARISON_MAX_STEP,
-    cross_validate: bool = True,
-    limited_plants: Sequence[str] = LIMITED_PLANTS,
-    workers: int = 1,
-    progress: Callable[[str], None] | None = None,
-) -> ComparisonResult:
+def run_comparison(*, duration: float = DEFAULT_DURATION, plants: Sequence[str] = COMPARISON_PLANTS,
+                   initial_states: dict[str, ArrayLike] | None = None,
+                   controllers: Sequence[ControllerChoice] | None = None,
+                   integrator: str = COMPARISON_INTEGRATOR, accuracy: float = COMPARISON_ACCURACY,
+                   max_step: float = COMPARISON_MAX_STEP, cross_validate: bool = True,
+                   limited_plants: Sequence[str] = LIMITED_PLANTS, workers: int = 1,
+                   progress: Callable[[str], None] | None = None) -> ComparisonResult:
     """Run every (plant, initial state, controller) of the comparison.
 
     Parameters
@@ -238,13 +197,11 @@ def run_comparison(
     if not choices:
         raise InputError("no controllers to compare")
 
-    cases = [
-        _Case(plant=plant.name, state_name=state_name, x0=tuple(float(value) for value in x0), choice=choice,
-              duration=float(duration), integrator=integrator, accuracy=float(accuracy), max_step=float(max_step),
-              cross_validate=cross_validate)
-        for plant in plant_specs for state_name, x0 in states.items() for choice in choices
-        if choice.torque_limit is None or plant.name in limited_plants
-    ]
+    run_case = partial(_run_case, duration=float(duration), integrator=integrator, accuracy=float(accuracy),
+                       max_step=float(max_step), check_with_solve_ivp=cross_validate)
+    cases = [(plant.name, state_name, tuple(float(value) for value in x0), choice)
+             for plant in plant_specs for state_name, x0 in states.items() for choice in choices
+             if choice.torque_limit is None or plant.name in limited_plants]
     if not cases:
         raise InputError("nothing to compare: every chosen controller is torque-limited and no chosen plant is "
                          f"among the limited plants {tuple(limited_plants)}")
@@ -260,7 +217,7 @@ def run_comparison(
 
     if workers == 1:
         for index, case in enumerate(cases):
-            record(index, _run_case(case))
+            record(index, run_case(*case))
     else:
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -268,7 +225,7 @@ def run_comparison(
         # spawn, not fork: the parent holds Drake and compiled-law state that a fork would copy
         # half-initialised into the children.
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {pool.submit(_run_case, case): index for index, case in enumerate(cases)}
+            futures = {pool.submit(run_case, *case): index for index, case in enumerate(cases)}
             for future in as_completed(futures):
                 record(futures[future], future.result())
     rows = [outcome[0] for outcome in results]

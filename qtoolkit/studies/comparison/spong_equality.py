@@ -8,7 +8,7 @@ designed on other parameters, as "Drake's Spong controller" on the paper's acrob
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -83,18 +83,7 @@ class SpongEquality:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready values."""
-        return {
-            "states": self.states,
-            "seed": self.seed,
-            "max_abs_du": self.max_abs_du,
-            "max_relative_du": self.max_relative_du,
-            "branch_counts": dict(self.branch_counts),
-            "trajectory_theta0": [float(value) for value in self.trajectory_theta0],
-            "horizon": self.horizon,
-            "max_trajectory_deviation": self.max_trajectory_deviation,
-            "final_deviation": self.final_deviation,
-            "integrator": self.integrator,
-        }
+        return {**asdict(self), "trajectory_theta0": [float(value) for value in self.trajectory_theta0]}
 
 
 def equality_sample_states_theta(count: int, seed: int) -> NDArray[np.float64]:
@@ -127,11 +116,8 @@ def spong_equality_study(*, states: int = EQUALITY_STATES, seed: int = EQUALITY_
     scale = 1.0 + np.abs(partial_feedback_linearisation) + np.abs(energy_pumping)
     balancing = mine.law.balancing_theta(theta)
     saturated = np.abs(mine.torque_theta(theta)) >= mine.controller_parameters.torque_bound
-    counts = {
-        "balancing": int(np.sum(balancing)),
-        "swing_up": int(np.sum(~balancing)),
-        "saturated": int(np.sum(saturated)),
-    }
+    counts = {"balancing": int(np.sum(balancing)), "swing_up": int(np.sum(~balancing)),
+              "saturated": int(np.sum(saturated))}
     theta0 = np.array(DRAKE_TEST_STATES_THETA["Drake run_swing_up test"], dtype=float)
     plant = named_plant("drake")
     runs = [

@@ -3,15 +3,15 @@
 In exact arithmetic a closed loop cannot leave an equilibrium, nor an invariant set. Two such
 obstacles occur in the comparison: the exact hanging state is an equilibrium of the Spong
 closed loop (u = 0 there), and when the design model is the plant the set x2 = x4 = 0 (elbow
-straight and at rest) is invariant under Spong's swing-up branch. In floating point a run
-still leaves an *unstable* one, on a path decided by rounding; :func:`analyse_start` says how
-fast, and :func:`departure_time` when a logged run actually did.
+straight and at rest) is invariant under Spong's swing-up branch (its PD term and energy pumping
+vanish there). In floating point a run still leaves an *unstable* one, on a path decided by
+rounding; :func:`analyse_start` says how fast, and :func:`departure_time` when a logged run did.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -93,30 +93,15 @@ class StartAnalysis:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready values."""
-        return {
-            "torque": finite_or_none(self.torque),
-            "rate_norm": finite_or_none(self.rate_norm),
-            "equilibrium": self.equilibrium,
-            "on_elbow_rest_set": self.on_elbow_rest_set,
-            "elbow_rest_set_invariant": self.elbow_rest_set_invariant,
-            "transverse_growth_rate": finite_or_none(self.transverse_growth_rate),
-            "escape_time": finite_or_none(self.escape_time),
-            "can_start": self.can_start,
-            "verdict": self.verdict,
-        }
+        measured = ("torque", "rate_norm", "transverse_growth_rate", "escape_time")
+        return {name: finite_or_none(value) if name in measured else value
+                for name, value in asdict(self).items()}
 
 
-def analyse_start(
-    controller,
-    plant_params: AcrobotParams,
-    x0_paper: ArrayLike,
-    *,
-    torque_limit: float | None = None,
-    seed: int = START_SAMPLE_SEED,
-    neighbourhood: float = START_NEIGHBOURHOOD,
-    samples: int = START_SAMPLES,
-    step: float = JACOBIAN_STEP,
-) -> StartAnalysis:
+def analyse_start(controller, plant_params: AcrobotParams, x0_paper: ArrayLike, *,
+                  torque_limit: float | None = None, seed: int = START_SAMPLE_SEED,
+                  neighbourhood: float = START_NEIGHBOURHOOD, samples: int = START_SAMPLES,
+                  step: float = JACOBIAN_STEP) -> StartAnalysis:
     """Can ``controller`` move the plant away from ``x0_paper``? Computed on the derived model.
 
     1. u(x0) finite? (else the law is undefined there);
@@ -179,17 +164,13 @@ def _restricted(field, x0: NDArray[np.float64], components: list[int]):
 
 def _start_verdict(torque, rate_norm, equilibrium, on_set, invariant, growth, escape) -> str:
     if equilibrium:
-        parts = [
-            f"x0 is an equilibrium of the closed loop (u(x0) = {torque:.1e} N·m, ‖ẋ(x0)‖ = {rate_norm:.1e}): "
-            "in exact arithmetic the controller cannot start"
-        ]
+        parts = [f"x0 is an equilibrium of the closed loop (u(x0) = {torque:.1e} N·m, "
+                 f"‖ẋ(x0)‖ = {rate_norm:.1e}): in exact arithmetic the controller cannot start"]
         where = "the equilibrium"
     elif on_set and invariant:
-        parts = [
-            f"u(x0) = {torque:.4g} N·m, but the set x2 = x4 = 0 is invariant around x0 (ẍ2 = 0 on it: the "
-            "elbow never moves and the energy pumping ∝ x4 stays off), so in exact arithmetic the "
-            "controller cannot swing up from x0"
-        ]
+        parts = [f"u(x0) = {torque:.4g} N·m, but the set x2 = x4 = 0 is invariant around x0 (ẍ2 = 0 on it: "
+                 "the elbow never moves and the energy pumping ∝ x4 stays off), so in exact arithmetic the "
+                 "controller cannot swing up from x0"]
         where = "the set (transversally)"
     else:
         text = f"u(x0) = {torque:.4g} N·m moves the arm (‖ẋ(x0)‖ = {rate_norm:.3g})"

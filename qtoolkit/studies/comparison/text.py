@@ -28,33 +28,23 @@ def progress_line(index: int, total: int, row) -> str:
 def _outcome_text(row) -> str:
     if row.summary.converged:
         return f"upright at {row.summary.time_to_upright:.2f} s"
-    if row.status != "ok":
-        return row.status
-    return "not upright"
+    return row.status if row.status != "ok" else "not upright"
 
 
 def table_cells(row) -> tuple[str, ...]:
     """The row as strings, in :data:`TABLE_COLUMNS` order."""
     summary = row.summary
-    outcome = "upright" if summary.converged else (row.status if row.status != "ok" else "not upright")
+    outcome = "upright"
     if not summary.converged:
         ended = ", ".join(f"{value:.2f}" for value in summary.final_state_wrapped)
-        outcome += f" (ends at ({ended}) wrapped)"
-    check = "—" if row.cross_validation is None else cross_validation_text(row.cross_validation)
-    start = "ok" if row.start.can_start else "cannot start (exact)"
+        outcome = f"{_outcome_text(row)} (ends at ({ended}) wrapped)"
+    efforts = (summary.peak_abs_u, summary.integral_u_squared, summary.peak_abs_x3, summary.peak_abs_x4)
     return (
-        row.plant,
-        row.initial_state,
-        row.controller,
-        row.design,
-        outcome,
+        row.plant, row.initial_state, row.controller, row.design, outcome,
         "—" if summary.time_to_upright is None else f"{summary.time_to_upright:.2f}",
-        f"{summary.peak_abs_u:.4g}",
-        f"{summary.integral_u_squared:.4g}",
-        f"{summary.peak_abs_x3:.4g}",
-        f"{summary.peak_abs_x4:.4g}",
-        check,
-        start,
+        *(f"{value:.4g}" for value in efforts),
+        "—" if row.cross_validation is None else cross_validation_text(row.cross_validation),
+        "ok" if row.start.can_start else "cannot start (exact)",
     )
 
 
@@ -89,9 +79,7 @@ def comparison_notes(result) -> list[str]:
         )
         rates = "; ".join(
             f"{row.plant}: {row.start.transverse_growth_rate:.4g} 1/s, {row.start.escape_time:.2g} s"
-            if row.start.escape_time is not None
-            else f"{row.plant}: not unstable"
-            for row in rows
+            if row.start.escape_time is not None else f"{row.plant}: not unstable" for row in rows
         )
         observed = "; ".join(
             f"{row.plant}: {'never' if row.departure_time is None else f'{row.departure_time:.3g} s'}"

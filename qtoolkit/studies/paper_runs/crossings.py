@@ -9,7 +9,7 @@ evaluates the law's one-sided limits.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -55,11 +55,7 @@ class WrapCrossing:
         return self.u_after - self.u_before
 
     def as_dict(self) -> dict:
-        return {
-            "time": self.time, "angle": self.angle, "level": self.level, "direction": self.direction,
-            "state": [float(v) for v in self.state], "u_before": self.u_before, "u_after": self.u_after,
-            "jump": self.jump,
-        }
+        return {**asdict(self), "state": [float(v) for v in self.state], "jump": self.jump}
 
 
 def locate_wrap_crossings(
@@ -87,16 +83,15 @@ def locate_wrap_crossings(
             direction = 1 if end > start else -1
             for sheet in range(start, end, direction):
                 level = (2 * sheet + direction) * math.pi
-                time_at, state = _refine_crossing(t[index], t[index + 1], x[index], angle_index, level, params, controller, run.torque_limit)
+                time_at, state = _refine_crossing(t[index], t[index + 1], x[index], angle_index, level,
+                                                  params, controller, run.torque_limit)
                 before, after = state.copy(), state.copy()
                 before[angle_index] = level - direction * LIMIT_OFFSET
                 after[angle_index] = level + direction * LIMIT_OFFSET
-                crossings.append(
-                    WrapCrossing(
-                        time=time_at, angle=f"x{angle_index + 1}", level=level, direction=direction, state=state,
-                        u_before=float(law.torque(before)), u_after=float(law.torque(after)),
-                    )
-                )
+                crossings.append(WrapCrossing(
+                    time=time_at, angle=f"x{angle_index + 1}", level=level, direction=direction, state=state,
+                    u_before=float(law.torque(before)), u_after=float(law.torque(after)),
+                ))
     return tuple(sorted(crossings, key=lambda crossing: crossing.time))
 
 

@@ -10,7 +10,8 @@ made precise here against physical scales of the acrobot (:func:`passive_rate_sc
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
+from itertools import combinations
 
 import numpy as np
 
@@ -55,10 +56,7 @@ class ObservationVerdict:
     values: dict = field(default_factory=dict)
 
     def as_dict(self) -> dict:
-        return {
-            "key": self.key, "printed": self.printed, "criterion": self.criterion, "holds": self.holds,
-            "detail": self.detail, "values": self.values,
-        }
+        return asdict(self)
 
 
 def passive_rate_scale(params: AcrobotParams) -> float:
@@ -126,10 +124,7 @@ def judge_observations(runs: list, params: AcrobotParams) -> tuple[ObservationVe
     """
     if not runs:
         return ()
-    pairs = []
-    for i in range(len(runs)):
-        for j in range(i + 1, len(runs)):
-            pairs.append(_pair_closeness(runs[i].run, runs[j].run, (runs[i].label, runs[j].label)))
+    pairs = [_pair_closeness(a.run, b.run, (a.label, b.label)) for a, b in combinations(runs, 2)]
     holds = all(pair["path_together_seconds"] >= TOGETHER_MIN_SECONDS for pair in pairs)
     converged_times = [run.summary.time_to_upright for run in runs if run.summary.converged]
 
@@ -145,8 +140,7 @@ def judge_observations(runs: list, params: AcrobotParams) -> tuple[ObservationVe
         )
 
     observation_1 = ObservationVerdict(
-        key="observation_1",
-        printed=OBSERVATIONS_AS_PRINTED["observation_1"],
+        key="observation_1", printed=OBSERVATIONS_AS_PRINTED["observation_1"],
         criterion=(
             f"two runs are together when one is within {TOGETHER_RATIO:g} × its distance from the upright of the "
             f"other's path (angles mod 2π, time shifts allowed), while at least {TOGETHER_MIN_DISTANCE:g} from the "
@@ -161,8 +155,7 @@ def judge_observations(runs: list, params: AcrobotParams) -> tuple[ObservationVe
     scale = passive_rate_scale(params)
     peaks = [(run.summary.peak_abs_x3, run.summary.peak_abs_x4) for run in runs]
     observation_2 = ObservationVerdict(
-        key="observation_2",
-        printed=OBSERVATIONS_AS_PRINTED["observation_2"],
+        key="observation_2", printed=OBSERVATIONS_AS_PRINTED["observation_2"],
         criterion=(
             f"'very large' = peak |x3| and |x4| above {LARGE_RATE_FACTOR:g} × the passive scale "
             f"√(2ΔV/M11(0)) = {scale:.3g} rad/s (the rate of the straight arm falling from upright) in every run"
@@ -174,8 +167,7 @@ def judge_observations(runs: list, params: AcrobotParams) -> tuple[ObservationVe
     torque_scale = static_torque_scale(params)
     torque_peaks = [run.summary.peak_abs_u for run in runs]
     observation_3 = ObservationVerdict(
-        key="observation_3",
-        printed=OBSERVATIONS_AS_PRINTED["observation_3"],
+        key="observation_3", printed=OBSERVATIONS_AS_PRINTED["observation_3"],
         criterion=(
             f"'large torques' = peak |u| above {LARGE_TORQUE_FACTOR:g} × g·c5 = {torque_scale:.3g} N·m "
             f"(the elbow torque holding link 2 horizontal) in every run"

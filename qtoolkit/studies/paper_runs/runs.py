@@ -25,6 +25,7 @@ from qtoolkit.studies.paper_runs.text import run_line
 
 __all__ = ["PaperRun", "PaperSimulations", "reproduce_paper_simulations", "reproduce_run"]
 
+
 @dataclass(frozen=True)
 class PaperRun:
     """One reproduced run with its summary, cross-validation and wrap crossings."""
@@ -44,18 +45,14 @@ class PaperRun:
         return max((abs(crossing.jump) for crossing in self.crossings), default=0.0)
 
     def as_dict(self) -> dict:
+        run = self.run
         return {
-            "label": self.label,
-            "x0": list(self.x0),
-            "angles": self.angles,
-            "status": self.run.status,
-            "message": self.run.message,
-            "integrator": self.run.integrator,
-            "summary": self.summary.as_dict(),
-            "cross_validation": self.cross_validation.as_dict(),
+            "label": self.label, "x0": list(self.x0), "angles": self.angles,
+            "status": run.status, "message": run.message, "integrator": run.integrator,
+            "summary": self.summary.as_dict(), "cross_validation": self.cross_validation.as_dict(),
             "wrap_crossings": [crossing.as_dict() for crossing in self.crossings],
             "largest_jump": self.largest_jump,
-            "wall_time_s": self.run.extras.get("wall_time_s"),
+            "wall_time_s": run.extras.get("wall_time_s"),
             "reference_wall_time_s": self.reference.extras.get("wall_time_s"),
         }
 
@@ -75,54 +72,33 @@ class PaperSimulations:
 
     def as_dict(self) -> dict:
         return {
-            "params": self.params.as_dict(),
-            "gains": list(self.gains),
-            "duration": self.duration,
+            "params": self.params.as_dict(), "gains": list(self.gains), "duration": self.duration,
             "runs": [run.as_dict() for run in self.runs],
-            "observations": {angles: [verdict.as_dict() for verdict in verdicts] for angles, verdicts in self.observations.items()},
+            "observations": {angles: [verdict.as_dict() for verdict in verdicts]
+                             for angles, verdicts in self.observations.items()},
         }
 
 
-def reproduce_run(
-    label: str,
-    x0,
-    *,
-    angles: AngleTreatment,
-    params: AcrobotParams,
-    gains,
-    duration: float,
-    plant: PlantSpec | None = None,
-    integrator: str = DEFAULT_INTEGRATOR,
-    accuracy: float = DEFAULT_ACCURACY,
-) -> PaperRun:
+def reproduce_run(label: str, x0, *, angles: AngleTreatment, params: AcrobotParams, gains, duration: float,
+                  plant: PlantSpec | None = None, integrator: str = DEFAULT_INTEGRATOR,
+                  accuracy: float = DEFAULT_ACCURACY) -> PaperRun:
     """One initial state in one treatment: Drake run, reference run, comparison, crossings."""
     plant = plant or plant_from_params(params, name="table1")
     controller = make_controller(ControllerChoice.quotient(angles, gains), params)
-    run = simulate_closed_loop(plant=plant, controller=controller, x0_paper=x0, duration=duration, integrator=integrator, accuracy=accuracy)
+    run = simulate_closed_loop(plant=plant, controller=controller, x0_paper=x0, duration=duration,
+                               integrator=integrator, accuracy=accuracy)
     reference = reference_for(run, plant=plant, controller=controller)
-    return PaperRun(
-        label=label,
-        x0=tuple(float(v) for v in x0),
-        angles=angles,
-        run=run,
-        reference=reference,
-        summary=summarize_run(run),
-        cross_validation=cross_validate(run, reference),
-        crossings=locate_wrap_crossings(run, params=plant.params, controller=controller),
-    )
+    return PaperRun(label=label, x0=tuple(float(v) for v in x0), angles=angles, run=run, reference=reference,
+                    summary=summarize_run(run), cross_validation=cross_validate(run, reference),
+                    crossings=locate_wrap_crossings(run, params=plant.params, controller=controller))
 
 
-def reproduce_paper_simulations(
-    *,
-    params: AcrobotParams | None = None,
-    gains=GAINS_AS_PRINTED,
-    duration: float = SIMULATION_DURATION,
-    treatments: tuple[str, ...] = ANGLE_TREATMENTS,
-    initial_states: dict[str, tuple[float, ...]] | None = None,
-    integrator: str = DEFAULT_INTEGRATOR,
-    accuracy: float = DEFAULT_ACCURACY,
-    progress=None,
-) -> PaperSimulations:
+def reproduce_paper_simulations(*, params: AcrobotParams | None = None, gains=GAINS_AS_PRINTED,
+                                duration: float = SIMULATION_DURATION,
+                                treatments: tuple[str, ...] = ANGLE_TREATMENTS,
+                                initial_states: dict[str, tuple[float, ...]] | None = None,
+                                integrator: str = DEFAULT_INTEGRATOR, accuracy: float = DEFAULT_ACCURACY,
+                                progress=None) -> PaperSimulations:
     """All runs of Section IV (three states × the treatments), with the observations judged.
 
     ``progress``, when given, is called with a line of text after each run.
@@ -135,14 +111,12 @@ def reproduce_paper_simulations(
     runs = []
     for angles in treatments:
         for label, x0 in initial_states.items():
-            reproduced = reproduce_run(
-                label, x0, angles=angles, params=params, gains=gains, duration=duration,
-                integrator=integrator, accuracy=accuracy,
-            )
+            reproduced = reproduce_run(label, x0, angles=angles, params=params, gains=gains,
+                                       duration=duration, integrator=integrator, accuracy=accuracy)
             runs.append(reproduced)
             if progress is not None:
                 progress(run_line(reproduced))
-    observations = {angles: judge_observations([run for run in runs if run.angles == angles], params) for angles in treatments}
-    return PaperSimulations(
-        params=params, gains=tuple(float(k) for k in gains), duration=float(duration), runs=tuple(runs), observations=observations
-    )
+    observations = {angles: judge_observations([run for run in runs if run.angles == angles], params)
+                    for angles in treatments}
+    return PaperSimulations(params=params, gains=tuple(float(k) for k in gains), duration=float(duration),
+                            runs=tuple(runs), observations=observations)
