@@ -133,3 +133,27 @@ def test_a_figure_saved_in_the_background_is_byte_identical_to_one_saved_in_plac
         assert all(not process.is_alive() for process in workers)
         assert FigurePrinter(background=False).pdf(figure) == in_place
     assert background.startswith(b"%PDF") and background == in_place
+
+
+def test_an_interrupt_swallowed_inside_a_section_still_stops_the_build(tmp_path: Path) -> None:
+    """Ctrl-C that lands in code which catches KeyboardInterrupt (as a Python callback run from
+    compiled code can) still ends the build at the section's end, and nothing is written."""
+    import os
+    import signal
+    import time
+
+    def swallowing(_context) -> SectionOutput:
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(1.0)
+        except KeyboardInterrupt:
+            pass
+        return SectionOutput(blocks=[Heading("Swallowing")])
+
+    out = tmp_path / "report.pdf"
+    previous = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt):
+        build_report(out, sections=[Section("swallow", "Swallowing", swallowing), _section("after")],
+                     progress=_quiet, date=DATE)
+    assert not out.exists()
+    assert signal.getsignal(signal.SIGINT) is previous

@@ -7,8 +7,11 @@ and an existing report at the output path is replaced only at the very end, atom
 
 from __future__ import annotations
 
+import contextlib
 import datetime
+import signal
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -73,7 +76,7 @@ def build_report(
         seed=seed, quick=quick, params=AcrobotParams.table1(), date=date or datetime.date.today(), progress=progress
     )
     # Figures are saved in a second process while later sections compute (see figure_pdf).
-    with figure_style(), FigurePrinter() as figures:
+    with _interrupts_remembered() as interrupted, figure_style(), FigurePrinter() as figures:
         started = time.perf_counter()
         outputs: list[tuple[Section, SectionOutput]] = []
         seconds: dict[str, float] = {}
@@ -89,6 +92,7 @@ def build_report(
                 raise ComputationFailed(
                     f"report section '{section.title}' failed: {type(error).__name__}: {error}"
                 ) from error
+            interrupted.check()
             seconds[section.key] = time.perf_counter() - section_start
             progress(f"[{number:2d}/{len(sections)}] {section.title:<52s} {seconds[section.key]:7.1f} s")
             outputs.append((section, output))
@@ -103,6 +107,7 @@ def build_report(
             summary=lambda page_layout: front_matter.summary_of_claims(claims, page_layout.pages),
             sections=[(section.title, output.blocks) for section, output in outputs],
         )
+        interrupted.check()
         seconds["typesetting"] = time.perf_counter() - typeset_start
         progress(f"[ ✓] typeset {layout.page_count} pages{'':<37s} {seconds['typesetting']:7.1f} s")
     write_atomically(out, pdf)
@@ -111,6 +116,37 @@ def build_report(
     return ReportResult(
         path=out, page_count=layout.page_count, claims=claims, section_seconds=seconds, total_seconds=total
     )
+
+
+class _Interrupts:
+    """Whether Ctrl-C was pressed during the build; :meth:`check` raises KeyboardInterrupt if so."""
+
+    def __init__(self) -> None:
+        self.pressed = False
+
+    def handle(self, _signal_number, _frame) -> None:
+        self.pressed = True
+        raise KeyboardInterrupt
+
+    def check(self) -> None:
+        if self.pressed:
+            raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _interrupts_remembered():
+    """Ctrl-C raises KeyboardInterrupt as usual and is also remembered, so that the build stops
+    at the next section even when the interrupt lands inside a library that catches it (a Python
+    callback run from compiled code can lose it); the previous handler is restored afterwards."""
+    interrupts = _Interrupts()
+    if threading.current_thread() is not threading.main_thread():
+        yield interrupts
+        return
+    previous = signal.signal(signal.SIGINT, interrupts.handle)
+    try:
+        yield interrupts
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _check_claims(claims: tuple[Claim, ...], outputs) -> None:
