@@ -22,7 +22,7 @@ from qtoolkit.core.conventions import (
     wrap_paper_angles_any_scalar,
 )
 from qtoolkit.control.quotient import QuotientController, QuotientController_, QuotientControllerSpec
-from qtoolkit.control.registry import controller_from_name
+from qtoolkit.control.registry import choice_from_name, make_controller
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 
@@ -99,12 +99,12 @@ def test_bad_controller_input(params, gains, angles):
         QuotientControllerSpec(params, gains, angles=angles)
 
 
-def test_controller_from_name(params):
-    assert controller_from_name("quotient", params).angles == "unwrapped"
+def test_controller_by_name(params):
+    assert make_controller(choice_from_name("quotient"), params).angles == "unwrapped"
     with pytest.raises(InputError):
-        controller_from_name("lqr", params)
+        choice_from_name("lqr")
     with pytest.raises(InputError):
-        controller_from_name("spong", params, gains=GAINS)
+        choice_from_name("spong", gains=GAINS)
 
 
 # -- the conversions added to qtoolkit.core.conventions -------------------------------------------------

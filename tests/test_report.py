@@ -115,5 +115,8 @@ def test_the_text_equals_the_golden_report(two_quick_reports) -> None:
     if golden_machine == f"machine: {capture.machine()}":
         assert text == golden
     else:
+        import warnings
+
+        warnings.warn(f"golden report made on {golden_machine}, this is {capture.machine()}: comparing words only")
         number = re.compile(r"[-−+]?\d+(?:\.\d+)?(?:e[-+]?\d+)?")
         assert number.sub("N", text) == number.sub("N", golden), f"words differ (golden made on {golden_machine})"

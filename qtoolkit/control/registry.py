@@ -38,14 +38,14 @@ from qtoolkit.paper.section4 import GAINS_AS_PRINTED
 
 __all__ = [
     "CONTROLLER_NAMES", "PLANT_DESIGNED_CONTROLLERS", "KERNEL_FAMILIES", "ControllerName", "ControllerChoice",
-    "make_controller", "choice_from_name", "controller_from_name", "closed_loop_field"
+    "make_controller", "choice_from_name", "closed_loop_field"
 ]
 
 ControllerName = Literal["quotient", "spong", "drake_spong"]
 #: Every controller a :class:`ControllerChoice` can name.
 CONTROLLER_NAMES: tuple[ControllerName, ...] = ("quotient", "spong", "drake_spong")
 #: The controllers designed on the simulated plant's own parameters, which a command given one
-#: plant can build by name (:func:`controller_from_name`); ``drake_spong`` always uses Drake's
+#: plant can build by name (:func:`choice_from_name`); ``drake_spong`` always uses Drake's
 #: default acrobot, so it is chosen only where plants are compared.
 PLANT_DESIGNED_CONTROLLERS: tuple[ControllerName, ...] = ("quotient", "spong")
 #: The batch kernels' controller families, one per quotient angle treatment and one for Spong.
@@ -206,12 +206,6 @@ def choice_from_name(name: str, *, gains: ArrayLike | None = None,
     if gains is not None or angles is not None:
         raise InputError("--gains and --angles belong to the quotient controller, not to spong")
     return ControllerChoice("spong")
-
-
-def controller_from_name(name: str, params: AcrobotParams, *, gains: ArrayLike | None = None,
-                         angles: AngleTreatment | None = None):
-    """:func:`make_controller` of :func:`choice_from_name`: a ControllerSpec designed on ``params``."""
-    return make_controller(choice_from_name(name, gains=gains, angles=angles), params)
 
 
 def closed_loop_field(controller, plant: AcrobotParams, *,

@@ -17,15 +17,9 @@ from numpy.typing import NDArray
 
 from qtoolkit.core.errors import InputError
 
-__all__ = ["IDENTIFICATION_SEED", "RateDistribution", "check_sample_request", "sample_paper_states"]
+__all__ = ["RateDistribution", "check_sample_request", "sample_paper_states"]
 
 RateDistribution = Literal["normal", "uniform"]
-
-#: The seed of the states on which an identified model is checked against its engine (Pinocchio
-#: identification and MultibodyPlant parameter identification); fixed so that identification is
-#: repeatable and independent of any user seed.
-IDENTIFICATION_SEED = 20240611
-
 
 def check_sample_request(samples: object, seed: object) -> None:
     """Refuse a sample count that is not a positive integer or a seed that is not a non-negative one."""

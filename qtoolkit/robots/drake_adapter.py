@@ -35,7 +35,7 @@ __all__ = [
 
 #: The states on which :func:`check_multibody_matches_model` compares a MultibodyPlant with the
 #: paper's model: fixed, so that loading a plant is repeatable and independent of any user seed,
-#: and other than :data:`qtoolkit.core.sampling.IDENTIFICATION_SEED`'s, so that the parameters
+#: and other than :data:`qtoolkit.robots.identification.IDENTIFICATION_SEED`'s, so that the parameters
 #: are checked on states their identification did not see. Angles uniform in [−π, π) rad,
 #: rates uniform in ±:data:`MULTIBODY_CHECK_RATE_SCALE` rad/s, then elbow torques uniform in
 #: ±:data:`MULTIBODY_CHECK_TORQUE` N·m from the same generator.

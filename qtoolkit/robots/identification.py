@@ -24,11 +24,11 @@ from numpy.typing import NDArray
 from qtoolkit.core.conventions import JointAngleMap, wrap_angle
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams, LumpedConstants
-from qtoolkit.core.sampling import IDENTIFICATION_SEED, sample_paper_states
+from qtoolkit.core.sampling import sample_paper_states
 from qtoolkit.robots.pinocchio_adapter import PinocchioAdapter
 
 __all__ = [
-    "COINCIDENT_AXES_DISTANCE", "IDENTIFICATION_RATE_SCALE", "IDENTIFICATION_SAMPLES",
+    "COINCIDENT_AXES_DISTANCE", "IDENTIFICATION_RATE_SCALE", "IDENTIFICATION_SAMPLES", "IDENTIFICATION_SEED",
     "MODEL_CLASS_TOLERANCE", "NON_ROTATING_AXIS_NORM", "LumpedFit", "ModelClassVerdict", "PlanarGeometry",
     "fit_lumped_constants", "identification_states", "identify_planar_geometry", "model_class_verdict",
     "params_from_geometry"
@@ -47,8 +47,10 @@ NON_ROTATING_AXIS_NORM = 1e-12
 #: In-plane shoulder–elbow distance [m] below which the two joint axes coincide (l1 = 0): the
 #: rounding of placements of metre size.
 COINCIDENT_AXES_DISTANCE = 1e-12
-#: Samples on which c1–c5 are identified when a model is loaded (drawn with
-#: :data:`qtoolkit.core.sampling.IDENTIFICATION_SEED`).
+#: The seed of the states on which c1–c5 are identified: fixed, so that identification is
+#: repeatable and independent of any user seed.
+IDENTIFICATION_SEED = 20240611
+#: Samples on which c1–c5 are identified when a model is loaded.
 IDENTIFICATION_SAMPLES = 64
 #: Standard deviation [rad/s] of the identification states' rates (normal, mean 0).
 IDENTIFICATION_RATE_SCALE = 3.0

@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     import json
     import sys
 
-    from qtoolkit.control.registry import controller_from_name
+    from qtoolkit.control.registry import choice_from_name, make_controller
     from qtoolkit.core.errors import ComputationFailed, InputError
     from qtoolkit.robots.registry import named_plant, plant_from_urdf
     from qtoolkit.sim.reference import cross_validate, reference_for
@@ -76,7 +76,8 @@ def run(args: argparse.Namespace) -> int:
     if args.html is not None and not args.html.parent.is_dir():
         raise InputError(f"folder for the HTML does not exist: {args.html.parent}")
     plant = plant_from_urdf(args.urdf) if args.urdf is not None else named_plant(args.plant)
-    controller = controller_from_name(args.controller, plant.params, gains=args.gains, angles=args.angles)
+    choice = choice_from_name(args.controller, gains=args.gains, angles=args.angles)
+    controller = make_controller(choice, plant.params)
     run_ = simulate_closed_loop(
         plant=plant, controller=controller, x0_paper=args.x0, duration=args.duration,
         integrator=args.integrator, accuracy=args.accuracy, max_step=args.max_step, torque_limit=args.torque_limit,
