@@ -15,7 +15,7 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "qtoolkit"
 
 #: The pipeline, bottom first (the README's "Layout" section is the same list).
-STAGES = ("core", "paper", "model", "robots", "method", "lie", "control", "sim", "checks", "studies", "report", "cli")
+STAGES = ("core", "derivations", "paper", "model", "robots", "method", "lie", "control", "sim", "checks", "studies", "report", "cli")
 
 #: A library module longer than this is doing more than one thing (blank lines and docstrings count).
 MAX_MODULE_LINES = 1000

@@ -43,7 +43,7 @@ def build_parser() -> argparse.ArgumentParser:
     from qtoolkit import __version__
 
     parser = _OneLineParser(
-        prog="qtoolkit", description="Check the quotient-method acrobot paper against Pinocchio and Drake."
+        prog="qtoolkit", description="Check the quotient-method acrobot paper, and derivation files of your own, against Pinocchio, Drake and MuJoCo."
     )
     parser.add_argument("--version", action="version", version=f"qtoolkit {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_OneLineParser)
@@ -63,8 +63,9 @@ def attach_negative_values(argv: Sequence[str]) -> list[str]:
 
     argparse takes a token starting with "-" for an option unless it is a plain negative number,
     so a state or gain list with a negative first entry (``--x0 -0.5,0,0,0``) would be refused.
-    No qtoolkit command has positional arguments, so a negative-looking token after an option
-    can only be that option's value.
+    The only positional argument of any qtoolkit command is ``check``'s FILE, a path, which does
+    not look like a negative number; so a negative-looking token after an option can only be
+    that option's value.
     """
     tokens = list(argv)
     joined: list[str] = []

@@ -48,7 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 from qtoolkit.core.errors import InputError
 
 __all__ = [
-    "BUNDLED_URDF_MAP", "DRAKE_THETA_MAP", "JointAngleMap", "PAPER_HANGING", "PAPER_UPRIGHT",
+    "BUNDLED_URDF_MAP", "DRAKE_THETA_MAP", "DerivationJointMap", "JointAngleMap", "PAPER_HANGING", "PAPER_UPRIGHT",
     "as_paper_state", "drake_theta_to_paper", "drake_theta_to_paper_any_scalar",
     "joint_state_to_drake_theta_affine", "joint_state_to_paper_affine", "paper_to_drake_theta",
     "paper_to_joint_state_affine", "paper_to_q1_from_horizontal", "q1_from_horizontal_to_paper", "wrap_angle",
@@ -215,3 +215,82 @@ def wrap_paper_angles_any_scalar(x) -> NDArray:
     state[0] = wrap_angle_any_scalar(state[0])
     state[1] = wrap_angle_any_scalar(state[1])
     return state
+
+
+# -- a derivation file's own coordinates -----------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class DerivationJointMap:
+    """Affine map from a derivation file's coordinates q to a robot's joint coordinates.
+
+    ``q_joint = matrix @ q + offset`` and ``v_joint = matrix @ v`` (the derivation's rates are the
+    time derivatives of its coordinates). ``matrix`` (n, n) is constant and invertible: a sign per
+    joint, or for example absolute link angles against relative joint angles. Generalized forces
+    map by the transpose, τ_q = matrixᵀ τ_joint, so that power is the same in both coordinates.
+    This is the only place where a derivation's coordinates and a robot's are converted.
+    """
+
+    matrix: tuple[tuple[float, ...], ...]
+    offset: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        matrix = np.asarray(self.matrix, dtype=float)
+        n = len(self.offset)
+        if matrix.shape != (n, n) or not np.all(np.isfinite(matrix)) or not np.all(np.isfinite(self.offset)):
+            raise InputError(f"a joint map needs a finite {n}×{n} matrix and {n} offsets, got {self.matrix}, {self.offset}")
+        if abs(np.linalg.det(matrix)) < 1e-12:
+            raise InputError(f"the joint map's matrix {self.matrix} is singular: the coordinates do not determine the joints")
+
+    @classmethod
+    def diagonal(cls, signs, offsets) -> "DerivationJointMap":
+        """``q_joint_i = sign_i q_i + offset_i``."""
+        n = len(signs)
+        return cls(tuple(tuple(float(signs[i]) if i == j else 0.0 for j in range(n)) for i in range(n)),
+                   tuple(float(offset) for offset in offsets))
+
+    @property
+    def a(self) -> NDArray[np.float64]:
+        return np.asarray(self.matrix, dtype=float)
+
+    @property
+    def inverse(self) -> NDArray[np.float64]:
+        return np.linalg.inv(self.a)
+
+    def joint_to_derivation(self, q_joint: ArrayLike, v_joint: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(q, v) of the derivation, each (..., n), from joint coordinates and rates."""
+        inverse = self.inverse
+        q = (np.asarray(q_joint, dtype=float) - np.asarray(self.offset)) @ inverse.T
+        return q, np.asarray(v_joint, dtype=float) @ inverse.T
+
+    def derivation_to_joint(self, q: ArrayLike, v: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Joint coordinates and rates, each (..., n), from the derivation's (q, v)."""
+        a = self.a
+        return np.asarray(q, dtype=float) @ a.T + np.asarray(self.offset), np.asarray(v, dtype=float) @ a.T
+
+    def describe(self, coordinates: tuple[str, ...], joints: tuple[str, ...]) -> list[str]:
+        """One readable equation per joint, e.g. ``shoulder = -theta1 + pi/2``."""
+        lines = []
+        for row, joint in zip(self.a, joints):
+            terms = []
+            for coefficient, name in zip(row, coordinates):
+                if coefficient == 0.0:
+                    continue
+                magnitude = "" if abs(coefficient) == 1.0 else f"{abs(coefficient):g}*"
+                terms.append(("-" if coefficient < 0 else "+") + f" {magnitude}{name}")
+            offset = self.offset[len(lines)]
+            if offset != 0.0:
+                terms.append(("-" if offset < 0 else "+") + f" {_angle_text(abs(offset))}")
+            text = " ".join(terms).removeprefix("+ ")
+            lines.append(f"{joint} = {text.replace('- ', '-', 1) if text.startswith('- ') else text}")
+        return lines
+
+
+def _angle_text(value: float) -> str:
+    """π multiples by name (π, π/2, 3π/2 …), other values as numbers."""
+    for numerator in range(1, 9):
+        for denominator in (1, 2, 4):
+            if abs(value - numerator * np.pi / denominator) < 1e-12:
+                head = "pi" if numerator == 1 else f"{numerator}*pi"
+                return head if denominator == 1 else f"{head}/{denominator}"
+    return f"{value:.12g}"

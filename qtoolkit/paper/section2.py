@@ -1,9 +1,12 @@
 """Section II, "Acrobot dynamics", as printed: c1–c5, γ, f3, f4, g3, g4, the equilibria.
 
-Each expression is a sympy transcription in the symbols of :mod:`qtoolkit.core.notation`
-(x1…x4, c1…c5, g, and m1, m2, l1, lc1, lc2, I1, I2 for the constants), typed term by term in
-the order printed. The numerators of f3 and f4 are also kept as lists of their printed additive
-terms, so that a cross-check can say which printed term is off.
+The equations are typed in once, term by term in the order printed, in the bundled derivation
+file ``qtoolkit/derivations/bundled/quotient_paper_section2.toml`` (which ``qtoolkit check``
+reads too); this module reads that file and offers its expressions in the symbols of
+:mod:`qtoolkit.core.notation` (x1…x4, c1…c5, g, and m1, m2, l1, lc1, lc2, I1, I2 for the
+constants). The numerators of f3 and f4 are also kept as lists of their printed additive terms
+(the file's written order), so that a cross-check can say which printed term is off. The
+equilibria and the feedback-linearizability statement are claims, kept here.
 """
 
 from __future__ import annotations
@@ -12,10 +15,12 @@ import numpy as np
 import sympy as sp
 
 from qtoolkit.core.notation import I1, I2, c1, c2, c3, c4, c5, g, l1, lc1, lc2, m1, m2, x1, x2, x3, x4
+from qtoolkit.core import notation
 from qtoolkit.core.params import AcrobotParams, LumpedConstants
+from qtoolkit.derivations.document import Entry, load_bundled_derivation
 
 __all__ = [
-    "SOURCE", "LUMPED_CONSTANTS_AS_PRINTED", "GAMMA_AS_PRINTED", "F3_NUMERATOR_TERMS_AS_PRINTED",
+    "DERIVATION_FILE", "SOURCE", "LUMPED_CONSTANTS_AS_PRINTED", "GAMMA_AS_PRINTED", "F3_NUMERATOR_TERMS_AS_PRINTED",
     "F4_NUMERATOR_TERMS_AS_PRINTED", "F3_AS_PRINTED", "F4_AS_PRINTED", "G3_AS_PRINTED", "G4_AS_PRINTED",
     "F_AS_PRINTED", "G_AS_PRINTED", "EQUILIBRIA_AS_PRINTED", "NOT_FEEDBACK_LINEARIZABLE_CLAIM",
     "TERMS_AS_PRINTED", "TERM_ARGUMENTS", "lumped_constants_as_printed"
@@ -23,45 +28,51 @@ __all__ = [
 
 SOURCE = "Section II, equation (1) and the constants below it"
 
+#: The transcription itself: the bundled derivation file, the one place the printed Section II
+#: is typed in (``qtoolkit check`` reads the same file).
+DERIVATION_FILE = "quotient_paper_section2"
+_DERIVATION = load_bundled_derivation(DERIVATION_FILE)
+#: The file's symbols renamed to :mod:`qtoolkit.core.notation`'s, by name (a renaming, not an edit).
+_RENAME = {
+    symbol: getattr(notation, name)
+    for name, symbol in {**_DERIVATION.parameter_symbols, **_DERIVATION.definition_symbols,
+                         **{str(s): s for s in (*_DERIVATION.q, *_DERIVATION.v, _DERIVATION.u)}}.items()
+    if hasattr(notation, name)
+}
+
+
+def _renamed(expression: sp.Expr) -> sp.Expr:
+    return sp.sympify(expression).xreplace(_RENAME)
+
+
+def _printed_entry(group: str, row: int) -> "Entry":
+    return _DERIVATION.groups[group][row]
+
+
 #: c1–c5 as printed below equation (1). Note the printed c2 = m1 lc2² + I2.
 LUMPED_CONSTANTS_AS_PRINTED: dict[sp.Symbol, sp.Expr] = {
-    c1: m1 * lc1**2 + m2 * l1**2 + I1,
-    c2: m1 * lc2**2 + I2,
-    c3: m2 * l1 * lc2,
-    c4: m1 * lc1 + m2 * l1,
-    c5: m2 * lc2,
+    constant: _renamed(_DERIVATION.definitions[str(constant)].expr) for constant in (c1, c2, c3, c4, c5)
 }
 
 #: γ(x2) = c1 c2 − c3² cos² x2, as printed.
-GAMMA_AS_PRINTED: sp.Expr = c1 * c2 - c3**2 * sp.cos(x2) ** 2
+GAMMA_AS_PRINTED: sp.Expr = _renamed(_DERIVATION.definitions["gamma"].expr)
+_GAMMA = {_RENAME.get(_DERIVATION.definition_symbols["gamma"], _DERIVATION.definition_symbols["gamma"]): GAMMA_AS_PRINTED}
 
 #: The printed numerator of f3, term by term: {c2 c3 (x3+x4)² sin x2 + c2 c4 sin x1
 #: + c3² x3² cos x2 sin x2 − c3 c5 g sin(x1+x2) cos x2}.
-F3_NUMERATOR_TERMS_AS_PRINTED: tuple[sp.Expr, ...] = (
-    c2 * c3 * (x3 + x4) ** 2 * sp.sin(x2),
-    c2 * c4 * sp.sin(x1),
-    c3**2 * x3**2 * sp.cos(x2) * sp.sin(x2),
-    -c3 * c5 * g * sp.sin(x1 + x2) * sp.cos(x2),
-)
+F3_NUMERATOR_TERMS_AS_PRINTED: tuple[sp.Expr, ...] = tuple(_renamed(term) for term in _printed_entry("f", 2).expression.sums[0])
 
 #: The printed numerator of f4, term by term.
-F4_NUMERATOR_TERMS_AS_PRINTED: tuple[sp.Expr, ...] = (
-    -(c2 + c3 * sp.cos(x2)) * (2 * x3 * x4 + x4**2) * c3 * sp.sin(x2),
-    -c2 * c4 * g * sp.sin(x1),
-    -c3 * c4 * g * sp.cos(x2) * sp.sin(x1),
-    c1 * c5 * g * sp.sin(x1 + x2),
-    c3 * c5 * g * sp.cos(x2) * sp.sin(x1 + x2),
-    -(c1 + c2 + 2 * c3 * sp.cos(x2)) * x3**2 * c3 * sp.sin(x2),
-)
+F4_NUMERATOR_TERMS_AS_PRINTED: tuple[sp.Expr, ...] = tuple(_renamed(term) for term in _printed_entry("f", 3).expression.sums[0])
 
 #: f3 = {…}/γ(x2), as printed.
-F3_AS_PRINTED: sp.Expr = sp.Add(*F3_NUMERATOR_TERMS_AS_PRINTED) / GAMMA_AS_PRINTED
+F3_AS_PRINTED: sp.Expr = _renamed(_printed_entry("f", 2).expression.expr).xreplace(_GAMMA)
 #: f4 = {…}/γ(x2), as printed.
-F4_AS_PRINTED: sp.Expr = sp.Add(*F4_NUMERATOR_TERMS_AS_PRINTED) / GAMMA_AS_PRINTED
+F4_AS_PRINTED: sp.Expr = _renamed(_printed_entry("f", 3).expression.expr).xreplace(_GAMMA)
 #: g3 = −(c2 + c3 cos x2)/γ(x2), as printed.
-G3_AS_PRINTED: sp.Expr = -(c2 + c3 * sp.cos(x2)) / GAMMA_AS_PRINTED
+G3_AS_PRINTED: sp.Expr = _renamed(_printed_entry("g", 2).expression.expr).xreplace(_GAMMA)
 #: g4 = (c1 + c2 + 2 c3 cos x2)/γ(x2), as printed.
-G4_AS_PRINTED: sp.Expr = (c1 + c2 + 2 * c3 * sp.cos(x2)) / GAMMA_AS_PRINTED
+G4_AS_PRINTED: sp.Expr = _renamed(_printed_entry("g", 3).expression.expr).xreplace(_GAMMA)
 
 #: The printed vector fields of equation (1): f = (x3, x4, f3, f4), g = (0, 0, g3, g4).
 F_AS_PRINTED = sp.Matrix([x3, x4, F3_AS_PRINTED, F4_AS_PRINTED])

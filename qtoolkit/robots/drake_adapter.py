@@ -28,7 +28,7 @@ from qtoolkit.core.sampling import sample_paper_states
 
 __all__ = [
     "MULTIBODY_CHECK_RATE_SCALE", "MULTIBODY_CHECK_SAMPLES", "MULTIBODY_CHECK_SEED",
-    "MULTIBODY_CHECK_TOLERANCE", "MULTIBODY_CHECK_TORQUE", "DrakeAcrobotPlantEvaluator", "MultibodyAcrobot",
+    "MULTIBODY_CHECK_TOLERANCE", "MULTIBODY_CHECK_TORQUE", "DrakeAcrobotPlantEvaluator", "MultibodyAcrobot", "MultibodyChain",
     "check_multibody_matches_model", "drake_acrobot_urdf_path", "load_multibody_acrobot",
     "set_acrobot_plant_parameters", "to_drake_params"
 ]
@@ -225,20 +225,11 @@ def _first_line(error: BaseException) -> str:
     return text.splitlines()[0] if text else type(error).__name__
 
 
-def load_multibody_acrobot(path: str | Path, *, plant=None) -> MultibodyAcrobot:
-    """Parse a two-joint URDF into a finalised continuous ``MultibodyPlant``.
-
-    ``plant``, when given, is an empty ``MultibodyPlant(time_step=0.0)`` to parse into (a
-    diagram builder's own). Raises :class:`InputError` when Drake cannot parse the file or
-    the two one-degree-of-freedom joints do not form a chain shoulder → elbow.
-    """
+def _parse_into_plant(path: Path, plant, *, gravity: float | None = None):
+    """Parse a URDF into ``plant`` (welding any free root link to the world) and finalise it."""
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
-    from pydrake.multibody.plant import MultibodyPlant
-    from pydrake.multibody.tree import JointActuatorIndex
 
-    path = Path(path)
-    plant = plant if plant is not None else MultibodyPlant(time_step=0.0)
     try:
         (instance,) = Parser(plant).AddModels(str(path))
     except (RuntimeError, ValueError) as error:
@@ -247,7 +238,25 @@ def load_multibody_acrobot(path: str | Path, *, plant=None) -> MultibodyAcrobot:
     for body_index in plant.GetBodyIndices(instance):
         if body_index not in jointed:
             plant.WeldFrames(plant.world_frame(), plant.get_body(body_index).body_frame(), RigidTransform())
+    if gravity is not None:
+        plant.mutable_gravity_field().set_gravity_vector([0.0, 0.0, -float(gravity)])
     plant.Finalize()
+    return instance
+
+
+def load_multibody_acrobot(path: str | Path, *, plant=None) -> MultibodyAcrobot:
+    """Parse a two-joint URDF into a finalised continuous ``MultibodyPlant``.
+
+    ``plant``, when given, is an empty ``MultibodyPlant(time_step=0.0)`` to parse into (a
+    diagram builder's own). Raises :class:`InputError` when Drake cannot parse the file or
+    the two one-degree-of-freedom joints do not form a chain shoulder → elbow.
+    """
+    from pydrake.multibody.plant import MultibodyPlant
+    from pydrake.multibody.tree import JointActuatorIndex
+
+    path = Path(path)
+    plant = plant if plant is not None else MultibodyPlant(time_step=0.0)
+    _parse_into_plant(path, plant)
     joints = [plant.get_joint(index) for index in plant.GetJointIndices() if plant.get_joint(index).num_velocities() == 1]
     if len(joints) != 2 or plant.num_velocities() != 2:
         raise InputError(f"{path} is not a two-joint acrobot: {plant.num_velocities()} degrees of freedom")
@@ -260,6 +269,73 @@ def load_multibody_acrobot(path: str | Path, *, plant=None) -> MultibodyAcrobot:
         plant.get_joint_actuator(JointActuatorIndex(0)).joint().index() == second.index()
     )
     return MultibodyAcrobot(plant=plant, path=path, shoulder=first, elbow=second, elbow_actuated=elbow_actuated)
+
+
+class MultibodyChain:
+    """A continuous ``MultibodyPlant`` of a URDF's serial chain, evaluated in its joint coordinates.
+
+    ``joint_names`` fixes the order of every vector (the URDF's chain order). Generalized forces
+    enter through the applied-generalized-force port (the actuation port, if the URDF declares
+    actuators, is held at zero), so any joint can be driven; URDF damping is in the dynamics.
+    """
+
+    def __init__(self, path: str | Path, joint_names: tuple[str, ...], *, gravity: float) -> None:
+        from pydrake.multibody.plant import MultibodyPlant
+
+        self.path = Path(path)
+        self.plant = MultibodyPlant(time_step=0.0)
+        _parse_into_plant(self.path, self.plant, gravity=gravity)
+        plant = self.plant
+        if plant.num_velocities() != len(joint_names):
+            raise InputError(f"{self.path}: Drake finds {plant.num_velocities()} degrees of freedom, "
+                             f"the chain has {len(joint_names)}")
+        joints = [plant.GetJointByName(name) for name in joint_names]
+        self.position_indices = [joint.position_start() for joint in joints]
+        self.velocity_indices = [joint.velocity_start() for joint in joints]
+        self.damping = np.array([joint.default_damping() for joint in joints])
+        self.context = plant.CreateDefaultContext()
+        if plant.num_actuators():
+            plant.get_actuation_input_port().FixValue(self.context, np.zeros(plant.num_actuators()))
+
+    def _set(self, q: ArrayLike, v: ArrayLike) -> None:
+        positions = np.zeros(self.plant.num_positions())
+        velocities = np.zeros(self.plant.num_velocities())
+        positions[self.position_indices] = q
+        velocities[self.velocity_indices] = v
+        self.plant.SetPositions(self.context, positions)
+        self.plant.SetVelocities(self.context, velocities)
+
+    def mass_matrix(self, q: ArrayLike) -> NDArray[np.float64]:
+        self._set(q, np.zeros(len(self.velocity_indices)))
+        index = self.velocity_indices
+        return self.plant.CalcMassMatrix(self.context)[np.ix_(index, index)]
+
+    def coriolis(self, q: ArrayLike, v: ArrayLike) -> NDArray[np.float64]:
+        """C(q, v) v (``CalcBiasTerm``; no gravity, no damping)."""
+        self._set(q, v)
+        return self.plant.CalcBiasTerm(self.context)[self.velocity_indices]
+
+    def gravity_torque(self, q: ArrayLike) -> NDArray[np.float64]:
+        """+∂V/∂q (``CalcGravityGeneralizedForces`` is its negative)."""
+        self._set(q, np.zeros(len(self.velocity_indices)))
+        return -self.plant.CalcGravityGeneralizedForces(self.context)[self.velocity_indices]
+
+    def accelerations(self, q: ArrayLike, v: ArrayLike, tau: ArrayLike) -> NDArray[np.float64]:
+        """q̈ with generalized forces ``tau`` (damping included, ``EvalTimeDerivatives``)."""
+        self._set(q, v)
+        generalized = np.zeros(self.plant.num_velocities())
+        generalized[self.velocity_indices] = tau
+        self.plant.get_applied_generalized_force_input_port().FixValue(self.context, generalized)
+        derivatives = self.plant.EvalTimeDerivatives(self.context).CopyToVector()
+        return derivatives[self.plant.num_positions():][self.velocity_indices]
+
+    def kinetic_energy(self, q: ArrayLike, v: ArrayLike) -> float:
+        self._set(q, v)
+        return float(self.plant.CalcKineticEnergy(self.context))
+
+    def potential_energy(self, q: ArrayLike) -> float:
+        self._set(q, np.zeros(len(self.velocity_indices)))
+        return float(self.plant.CalcPotentialEnergy(self.context))
 
 
 def check_multibody_matches_model(multibody: MultibodyAcrobot, params: AcrobotParams, joint_map: JointAngleMap) -> None:

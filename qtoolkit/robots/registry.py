@@ -29,7 +29,7 @@ from qtoolkit.robots.drake_adapter import (
 from qtoolkit.robots.pinocchio_acrobot import PinocchioAcrobot
 
 __all__ = [
-    "BUNDLED_URDF_FILES", "PLANT_NAMES", "ROBOTS", "ROBOT_ALIASES", "URDF_DIRECTORY", "PlantKind",
+    "BUNDLED_URDF_FILES", "PLANT_NAMES", "ROBOTS", "NON_ACROBOT_ROBOTS", "ROBOT_ALIASES", "URDF_DIRECTORY", "PlantKind",
     "PlantSpec", "RobotEntry", "bundled_system_of", "bundled_urdf_path", "canonical_robot_name",
     "example_robot_data_urdf_path", "named_plant", "plant_from_params", "plant_from_urdf", "robot_names",
     "robot_urdf_path"
@@ -37,8 +37,10 @@ __all__ = [
 
 # -- bundled system URDFs ----------------------------------------------------------------------------
 
-#: The repository's URDF folder.
-URDF_DIRECTORY = Path(__file__).resolve().parents[2] / "urdf"
+#: The bundled URDF folder. ``bundled_urdf`` in this package is a symbolic link to the
+#: repository's top-level ``urdf/`` (the one source, written by :mod:`qtoolkit.robots.urdf_gen`),
+#: so a wheel carries the files themselves; resolved, it is ``urdf/`` in a clone.
+URDF_DIRECTORY = (Path(__file__).parent / "bundled_urdf").resolve()
 
 #: Bundled URDF file of each named system (:data:`qtoolkit.model.systems.SYSTEM_NAMES`).
 BUNDLED_URDF_FILES = {
@@ -102,24 +104,37 @@ ROBOTS: dict[str, RobotEntry] = {
        for name in ("double_pendulum", "double_pendulum_continuous", "double_pendulum_simple")},
 }
 ROBOT_ALIASES = {"table1": "bundled"}
+#: Robots that are not acrobots: ``qtoolkit check`` takes them (``any_robot=True``), the paper's
+#: commands do not.
+NON_ACROBOT_ROBOTS: dict[str, RobotEntry] = {
+    "pendubot": RobotEntry("the pendubot with Table I links, urdf/pendubot_table1.urdf", lambda: bundled_urdf_path("pendubot")),
+    "cartpole": RobotEntry("the cart-pole, urdf/cartpole.urdf", lambda: bundled_urdf_path("cartpole")),
+}
 
 
-def robot_names() -> tuple[str, ...]:
-    """Names accepted by :func:`robot_urdf_path` (aliases included)."""
-    return (*ROBOTS, *ROBOT_ALIASES)
+def robot_names(*, any_robot: bool = False) -> tuple[str, ...]:
+    """Names accepted by :func:`robot_urdf_path` (aliases included; the non-acrobots with ``any_robot``)."""
+    return (*ROBOTS, *ROBOT_ALIASES, *(NON_ACROBOT_ROBOTS if any_robot else ()))
 
 
-def canonical_robot_name(name: str) -> str:
-    """Resolve an alias; :class:`InputError` naming the known robots for an unknown name."""
+def canonical_robot_name(name: str, *, any_robot: bool = False) -> str:
+    """Resolve an alias; :class:`InputError` naming the known robots for an unknown name.
+
+    Without ``any_robot`` only the acrobots of :data:`ROBOTS` are accepted (the paper's
+    commands); ``qtoolkit check`` also takes :data:`NON_ACROBOT_ROBOTS`.
+    """
     name = ROBOT_ALIASES.get(name, name)
-    if name not in ROBOTS:
-        raise InputError(f"unknown robot {name!r}; known robots: {', '.join(robot_names())}")
+    if name in NON_ACROBOT_ROBOTS and not any_robot:
+        raise InputError(f"robot {name!r} is not an acrobot; check a {name} derivation with `qtoolkit check FILE`")
+    if name not in ROBOTS and name not in NON_ACROBOT_ROBOTS:
+        raise InputError(f"unknown robot {name!r}; known robots: {', '.join(robot_names(any_robot=any_robot))}")
     return name
 
 
-def robot_urdf_path(name: str) -> Path:
-    """The URDF of a named robot (see :data:`ROBOTS`)."""
-    return ROBOTS[canonical_robot_name(name)].locate()
+def robot_urdf_path(name: str, *, any_robot: bool = False) -> Path:
+    """The URDF of a named robot (see :data:`ROBOTS`, and :data:`NON_ACROBOT_ROBOTS` with ``any_robot``)."""
+    name = canonical_robot_name(name, any_robot=any_robot)
+    return (ROBOTS.get(name) or NON_ACROBOT_ROBOTS[name]).locate()
 
 
 # -- plants ---------------------------------------------------------------------------------------

@@ -51,7 +51,7 @@ from qtoolkit.robots.registry import BUNDLED_URDF_FILES, URDF_DIRECTORY
 
 __all__ = [
     "ACROBOT_AXIAL_INERTIA_FRACTION", "ACROBOT_VISUAL_RADIUS", "CARTPOLE_POLE_AXIAL_INERTIA",
-    "CART_BOX_DIMENSIONS", "CART_RAIL_LIMIT", "GENERATORS", "PENDUBOT_AXIAL_INERTIA", "acrobot_urdf_text",
+    "CART_BOX_DIMENSIONS", "CART_RAIL_LIMIT", "GENERATORS", "GENERATOR_PARAMETERS", "PENDUBOT_AXIAL_INERTIA", "acrobot_urdf_text",
     "bundled_acrobot_urdf_text", "cartpole_urdf_text", "pendubot_urdf_text", "two_link_urdf_text",
     "write_bundled_urdfs", "write_urdf"
 ]
@@ -282,6 +282,10 @@ def cartpole_urdf_text(params: CartPoleParams | None = None) -> str:
 # -- the bundled files -----------------------------------------------------------------------------------
 
 #: The generator of each bundled file of :data:`qtoolkit.robots.registry.BUNDLED_URDF_FILES`.
+#: The parameters each bundled file is generated from.
+GENERATOR_PARAMETERS: dict[str, Callable[[], object]] = {
+    "acrobot": AcrobotParams.table1, "pendubot": AcrobotParams.table1, "cartpole": CartPoleParams,
+}
 GENERATORS: dict[str, Callable[[], str]] = {
     "acrobot": bundled_acrobot_urdf_text, "pendubot": pendubot_urdf_text, "cartpole": cartpole_urdf_text,
 }

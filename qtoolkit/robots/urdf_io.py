@@ -21,8 +21,8 @@ import numpy as np
 from qtoolkit.core.errors import InputError
 
 __all__ = [
-    "INERTIA_TRIANGLE_SLACK", "MAX_URDF_BYTES", "UrdfDocument", "check_inertials", "parse_urdf_text",
-    "read_urdf", "transmission_joint_names", "with_world_link"
+    "INERTIA_TRIANGLE_SLACK", "MAX_URDF_BYTES", "ONE_DOF_JOINT_KINDS", "ChainJoint", "UrdfDocument", "check_inertials", "parse_urdf_text",
+    "read_urdf", "serial_joints", "transmission_joint_names", "with_world_link"
 ]
 
 #: Larger files are refused unread (the largest URDF this project loads is a few kB).
@@ -179,3 +179,87 @@ def check_inertials(document: UrdfDocument) -> None:
                 f"{', '.join(f'{p:.6g}' for p in principal)} kg·m² must be ≥ 0 and satisfy the "
                 "triangle inequality)"
             )
+
+
+#: URDF joint types with one degree of freedom, and what kind of coordinate each has.
+ONE_DOF_JOINT_KINDS = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
+
+
+@dataclass(frozen=True)
+class ChainJoint:
+    """One joint of a serial chain: its URDF name, ``revolute`` (angle, rad) or ``prismatic``
+    (displacement, m), and the links it connects."""
+
+    name: str
+    kind: str
+    parent: str
+    child: str
+
+
+def _link_of(joint: ElementTree.Element, end: str, where: str) -> str:
+    element = joint.find(end)
+    if element is None or element.get("link") is None:
+        raise InputError(f"{where}: joint {joint.get('name')!r} has no <{end} link=...>")
+    return element.get("link")
+
+
+def serial_joints(document: UrdfDocument) -> tuple[ChainJoint, ...]:
+    """The URDF's one-degree-of-freedom joints in order from the base; InputError unless a serial chain.
+
+    Every engine adapter that evaluates a chain joint by joint (:mod:`qtoolkit.robots.joint_space`,
+    :mod:`qtoolkit.robots.mujoco_adapter`) takes its joint order from here.
+
+    Fixed joints may hang links anywhere; the 1-DoF joints must all lie on one path from the root
+    link (a link that no joint has as child; an implicit ``world`` link counts).
+    """
+    where = str(document.path)
+    parent_joint_of_link: dict[str, ElementTree.Element] = {}
+    links = {link.get("name") for link in document.root.findall("link")}
+    movable: list[ElementTree.Element] = []
+    for joint in document.root.findall("joint"):
+        name, joint_type = joint.get("name"), joint.get("type")
+        if joint_type not in (*ONE_DOF_JOINT_KINDS, "fixed"):
+            raise InputError(
+                f"{where}: joint {name!r} is {joint_type!r}; qtoolkit takes only revolute, continuous, "
+                "prismatic and fixed joints"
+            )
+        if joint.find("mimic") is not None:
+            raise InputError(f"{where}: joint {name!r} mimics another joint; qtoolkit takes independent joints")
+        child = _link_of(joint, "child", where)
+        links.add(_link_of(joint, "parent", where))
+        if child in parent_joint_of_link:
+            raise InputError(f"{where}: link {child!r} is the child of two joints")
+        parent_joint_of_link[child] = joint
+        if joint_type != "fixed":
+            movable.append(joint)
+    roots = sorted(link for link in links if link not in parent_joint_of_link)
+    if len(roots) != 1:
+        raise InputError(f"{where}: {len(roots)} root links ({', '.join(map(repr, roots))}); a serial chain has one")
+    if not movable:
+        raise InputError(f"{where}: no revolute, continuous or prismatic joint")
+
+    def movable_ancestors(joint: ElementTree.Element) -> set[str]:
+        ancestors: set[str] = set()
+        link = joint.find("parent").get("link")
+        for _ in range(len(parent_joint_of_link) + 1):
+            above = parent_joint_of_link.get(link)
+            if above is None:
+                return ancestors
+            if above.get("type") != "fixed":
+                ancestors.add(above.get("name"))
+            link = above.find("parent").get("link")
+        raise InputError(f"{where}: the joints form a loop through link {link!r}")
+
+    ancestors = {joint.get("name"): movable_ancestors(joint) for joint in movable}
+    ordered = sorted(movable, key=lambda joint: len(ancestors[joint.get("name")]))
+    for depth, joint in enumerate(ordered):
+        if ancestors[joint.get("name")] != {above.get("name") for above in ordered[:depth]}:
+            raise InputError(
+                f"{where}: joint {joint.get('name')!r} is on another branch than joint "
+                f"{ordered[depth - 1].get('name')!r}; qtoolkit takes a serial chain"
+            )
+    return tuple(
+        ChainJoint(joint.get("name"), ONE_DOF_JOINT_KINDS[joint.get("type")], joint.find("parent").get("link"),
+                   joint.find("child").get("link"))
+        for joint in ordered
+    )
