@@ -367,3 +367,39 @@ def test_template_and_file_together_are_refused():
 def test_too_many_samples_are_refused_before_any_work():
     completed = _cli(str(BUNDLED["pendubot_textbook"]), "--samples", "10000000")
     assert completed.returncode == 2 and "exceeds the limit" in completed.stderr
+
+
+def test_a_urdf_file_of_ones_own_is_checked_through_its_path(tmp_path):
+    """The `urdf = PATH` route (relative to the file): a copy of the bundled pendubot is not the
+    bundled file, so no symbolic model or other parameter points; the engines alone judge it."""
+    import shutil
+
+    from qtoolkit.robots.registry import bundled_urdf_path
+
+    shutil.copy(bundled_urdf_path("pendubot"), tmp_path / "my_pendubot.urdf")
+    text = _edited(_text("pendubot_textbook"), 'named = "pendubot"', 'urdf = "my_pendubot.urdf"')
+    path = tmp_path / "mine.toml"
+    path.write_text(text, encoding="utf-8")
+    result = run_check(derivation_from_text(text, path=path), samples=SAMPLES)
+    assert result.robot["kind"] is None and result.references["symbolic"] is None
+    assert result.references["parameter_points"] == ["the file's parameters"]
+    assert not _disagreeing(result)
+
+
+def test_a_time_budget_keeps_an_outer_alarm(monkeypatch):
+    import signal
+
+    from qtoolkit.checks.symbolic_reference import time_budget
+
+    fired = []
+    previous = signal.signal(signal.SIGALRM, lambda *_: fired.append(True))
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 30.0)
+        with time_budget(5.0):
+            pass
+        remaining, _ = signal.getitimer(signal.ITIMER_REAL)
+        assert 25.0 < remaining <= 30.0, "the outer alarm is back with the time it had left"
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    assert not fired

@@ -59,7 +59,8 @@ ENGINE_AGREEMENT_TOLERANCE = 1e-9
 DEFAULT_SAMPLES = 200
 DEFAULT_SEED = 0
 #: Larger requests are refused before any work: each sample costs four evaluations by each of
-#: three engines (~1 ms) plus the location search; 20 000 samples take about a minute.
+#: three engines plus its share of the location search. Measured (Intel Xeon, 2 cores, with a
+#: test run beside it), the paper's file: 200 samples 2.6 s, 2 000 3.9 s, 20 000 17.7 s and 0.33 GB.
 MAX_SAMPLES = 20_000
 #: Truths larger than this many operations are not simplified against the printed entry (the
 #: acrobot's accelerations in its physical parameters have thousands; simplifying a difference

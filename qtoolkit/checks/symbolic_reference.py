@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import signal
 import threading
+import time
 from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import lru_cache
@@ -126,7 +127,12 @@ class OutOfTime(Exception):
 
 @contextmanager
 def time_budget(seconds: float):
-    """Raise :class:`OutOfTime` in the block after ``seconds`` (main thread only; elsewhere no limit)."""
+    """Raise :class:`OutOfTime` in the block after ``seconds`` (main thread only; elsewhere no limit).
+
+    An alarm already set by someone else (pytest-timeout's, for one) is put back afterwards with
+    the time it had left, and fires at once if that ran out meanwhile; a shorter one is honoured
+    (the block is not given more time than it).
+    """
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -134,13 +140,17 @@ def time_budget(seconds: float):
     def expire(_signal, _frame):
         raise OutOfTime
 
+    started = time.monotonic()
+    outer_remaining, _ = signal.getitimer(signal.ITIMER_REAL)
     previous = signal.signal(signal.SIGALRM, expire)
-    signal.setitimer(signal.ITIMER_REAL, seconds)
+    signal.setitimer(signal.ITIMER_REAL, min(seconds, outer_remaining) if outer_remaining > 0 else seconds)
     try:
         yield
     finally:
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
+        if outer_remaining > 0:
+            signal.setitimer(signal.ITIMER_REAL, max(outer_remaining - (time.monotonic() - started), 1e-3))
 
 
 def simplified_within_budget(expression: sp.Expr) -> sp.Expr | None:
