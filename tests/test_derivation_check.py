@@ -403,3 +403,9 @@ def test_a_time_budget_keeps_an_outer_alarm(monkeypatch):
         signal.setitimer(signal.ITIMER_REAL, 0)
         signal.signal(signal.SIGALRM, previous)
     assert not fired
+
+
+def test_the_same_file_and_seed_give_the_same_bits():
+    first = _check(_text("pendubot_textbook")).json_ready()
+    second = _check(_text("pendubot_textbook")).json_ready()
+    assert json.dumps(first, sort_keys=True) == json.dumps(second, sort_keys=True)

@@ -108,6 +108,7 @@ class CheckResult:
     samples: int
     seed: int
     notes: list[str] = field(default_factory=list)
+    claims: list = field(default_factory=list)
 
     @property
     def references_agree(self) -> bool:
@@ -115,8 +116,11 @@ class CheckResult:
 
     @property
     def exit_code(self) -> int:
-        """0 when the check ran (a wrong derivation is a finding), 1 when the references disagree."""
-        return 0 if self.references_agree else 1
+        """0 when the check ran (a wrong derivation, a claim that fails: findings), 1 when the
+        references disagree or a claim's run diverged."""
+        if not self.references_agree or any(getattr(claim, "diverged", False) for claim in self.claims):
+            return 1
+        return 0
 
     @property
     def summary(self) -> dict[str, int]:
@@ -127,6 +131,10 @@ class CheckResult:
             "disagree": sum(term.verdict == "disagrees" for term in entries),
             "located": sum(term.verdict == "disagrees" and bool(term.located) for term in self.terms),
             "definitions_blamed": sum(term.group == "definitions" and term.verdict == "disagrees" for term in self.terms),
+            "claims": len(self.claims),
+            "claims_hold": sum(claim.verdict == "holds" for claim in self.claims),
+            "claims_fail": sum(claim.verdict == "fails" for claim in self.claims),
+            "claims_qualified": sum(claim.verdict == "holds with qualification" for claim in self.claims),
         }
 
     def to_dict(self) -> dict[str, object]:
@@ -135,6 +143,7 @@ class CheckResult:
             "references": self.references, "samples": self.samples, "seed": self.seed, "sampling": SAMPLING,
             "tolerance": TOLERANCE, "relative_error": RELATIVE_ERROR_DEFINITION,
             "terms": [term.to_dict() for term in self.terms], "summary": self.summary, "notes": list(self.notes),
+            "claims": [claim.to_dict() for claim in self.claims],
             "exit_code": self.exit_code,
         }
 
@@ -282,23 +291,52 @@ def _parameter_points(derivation, robot, kind, engines, samples: int, seed: int,
     return points
 
 
-def run_check(derivation, *, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED) -> CheckResult:
+@dataclass(frozen=True)
+class CheckContext:
+    """What the claims of a derivation file are checked with, once its model is checked: the
+    robot (its files alive while the claims run), the joint map used, the input's sign σ, the
+    kind and its parameter values, and the symbolic reference when it agrees with the engines."""
+
+    robot: object
+    joint_map: CandidateMap
+    sigma: float
+    kind: str | None
+    kind_values: dict[str, float]
+    symbolic: object | None
+    engines_agree: bool
+
+
+def run_check(
+    derivation, *, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, claims: bool = True, allow_python: bool = False,
+) -> CheckResult:
     """Check ``derivation`` (:func:`qtoolkit.derivations.document.load_derivation`); see the module docstring.
 
-    Raises :class:`InputError` for a bad request or a robot that cannot be loaded.
+    With ``claims`` (and a file that has ``[[claims]]``), its claims are checked too
+    (:mod:`qtoolkit.checks.claims_check`); a ``python`` controller is imported only with
+    ``allow_python`` (the CLI sets it: the user named the file). Raises :class:`InputError` for a
+    bad request or a robot that cannot be loaded.
     """
-    from qtoolkit.robots.joint_space import ENGINES, create_engines, engine_versions
-
     check_sample_request(samples, seed)
     if samples > MAX_SAMPLES:
         raise InputError(f"--samples {samples} exceeds the limit of {MAX_SAMPLES} for `qtoolkit check`")
-    notes: list[str] = []
     with tempfile.TemporaryDirectory(prefix="qtoolkit-check-") as workdir:
-        robot, robot_info, kind, kind_values = _resolve_robot(derivation, Path(workdir))
-        engines = create_engines(robot)
-        perturbable = kind if _parameters_describe_robot(derivation, kind, kind_values) else None
-        points = _parameter_points(derivation, robot, perturbable, engines, samples, seed, Path(workdir))
-        evidence = collect_evidence(points, seed=seed)
+        result, context = _check_model(derivation, samples, seed, Path(workdir))
+        if claims:
+            from qtoolkit.checks.claims_check import check_claims
+
+            result.claims = check_claims(derivation, context, seed=seed, allow_python=allow_python)
+    return result
+
+
+def _check_model(derivation, samples: int, seed: int, workdir: Path) -> tuple[CheckResult, CheckContext]:
+    from qtoolkit.robots.joint_space import ENGINES, create_engines, engine_versions
+
+    notes: list[str] = []
+    robot, robot_info, kind, kind_values = _resolve_robot(derivation, workdir)
+    engines = create_engines(robot)
+    perturbable = kind if _parameters_describe_robot(derivation, kind, kind_values) else None
+    points = _parameter_points(derivation, robot, perturbable, engines, samples, seed, workdir)
+    evidence = collect_evidence(points, seed=seed)
     if robot.actuation == "assumed":
         notes.append(f"the URDF declares no actuator: the last joint ({robot.joint_names[-1]}) is taken as actuated")
     if len(points) > 1:
@@ -390,12 +428,14 @@ def run_check(derivation, *, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT
                 "entries fit, and the derivation disagrees under the one used (the best correlated with the truth): "
                 "the findings below may come from a wrong map; give [coordinates] joints"
             )
-    return CheckResult(
+    result = CheckResult(
         derivation={"title": derivation.title, "source": derivation.source,
                     "file": str(derivation.path) if derivation.path else None},
         robot=robot_info, coordinates=coordinates, references=references, terms=terms, samples=samples, seed=seed,
         notes=notes,
     )
+    context = CheckContext(robot, joint_map, float(coordinates["input_sign"]), kind, kind_values, symbolic, engines_agree)
+    return result, context
 
 
 def _departure(derivation, entries, evidence, joint_map, robot, full: Stage) -> dict[str, object] | None:

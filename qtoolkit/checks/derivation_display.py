@@ -69,8 +69,16 @@ def format_check_table(result: CheckResult) -> str:
                          f"{_number(probes['velocity_dependent'])}, input-dependent {_number(probes['input_dependent'])}")
         if not (term.located or term.suggestion):
             lines.append("    not located: no single edit makes it agree")
+    if result.claims:
+        lines.append("")
+        lines.append("Claims (judged on the robot: the engines, a Drake diagram, the exact model where there is one):")
+        width = max(len(claim.id) for claim in result.claims)
+        for claim in result.claims:
+            lines.append(f"  {claim.id:<{width}} {claim.kind:<22} {claim.verdict:<26} {claim.reason}")
     summary = result.summary
     lines.append("")
+    claims = (f" Claims: {summary['claims_hold']} hold, {summary['claims_fail']} fail, {summary['claims_qualified']} "
+              "hold with qualification." if summary["claims"] else "")
     lines.append(f"{summary['agree']} of {summary['entries']} entries agree; {summary['disagree']} disagree "
-                 f"({summary['definitions_blamed']} definition(s) blamed). Exit code {result.exit_code}.")
+                 f"({summary['definitions_blamed']} definition(s) blamed).{claims} Exit code {result.exit_code}.")
     return "\n".join(lines)

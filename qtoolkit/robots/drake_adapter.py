@@ -29,7 +29,7 @@ from qtoolkit.core.sampling import sample_paper_states
 __all__ = [
     "MULTIBODY_CHECK_RATE_SCALE", "MULTIBODY_CHECK_SAMPLES", "MULTIBODY_CHECK_SEED",
     "MULTIBODY_CHECK_TOLERANCE", "MULTIBODY_CHECK_TORQUE", "DrakeAcrobotPlantEvaluator", "MultibodyAcrobot", "MultibodyChain",
-    "check_multibody_matches_model", "drake_acrobot_urdf_path", "load_multibody_acrobot",
+    "check_multibody_matches_model", "drake_acrobot_urdf_path", "load_multibody_acrobot", "parse_into_plant",
     "set_acrobot_plant_parameters", "to_drake_params"
 ]
 
@@ -225,8 +225,12 @@ def _first_line(error: BaseException) -> str:
     return text.splitlines()[0] if text else type(error).__name__
 
 
-def _parse_into_plant(path: Path, plant, *, gravity: float | None = None):
-    """Parse a URDF into ``plant`` (welding any free root link to the world) and finalise it."""
+def parse_into_plant(path: Path, plant, *, gravity: float | None = None):
+    """Parse a URDF into ``plant`` (welding any free root link to the world) and finalise it.
+
+    ``gravity`` [m/s²] along −z replaces Drake's default when given. Returns the model instance;
+    raises :class:`InputError` with Drake's first line when the file cannot be parsed.
+    """
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
 
@@ -256,7 +260,7 @@ def load_multibody_acrobot(path: str | Path, *, plant=None) -> MultibodyAcrobot:
 
     path = Path(path)
     plant = plant if plant is not None else MultibodyPlant(time_step=0.0)
-    _parse_into_plant(path, plant)
+    parse_into_plant(path, plant)
     joints = [plant.get_joint(index) for index in plant.GetJointIndices() if plant.get_joint(index).num_velocities() == 1]
     if len(joints) != 2 or plant.num_velocities() != 2:
         raise InputError(f"{path} is not a two-joint acrobot: {plant.num_velocities()} degrees of freedom")
@@ -284,7 +288,7 @@ class MultibodyChain:
 
         self.path = Path(path)
         self.plant = MultibodyPlant(time_step=0.0)
-        _parse_into_plant(self.path, self.plant, gravity=gravity)
+        parse_into_plant(self.path, self.plant, gravity=gravity)
         plant = self.plant
         if plant.num_velocities() != len(joint_names):
             raise InputError(f"{self.path}: Drake finds {plant.num_velocities()} degrees of freedom, "

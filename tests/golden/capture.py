@@ -45,7 +45,7 @@ COMMANDS: dict[str, list[str]] = {
     "tune": ["tune", "--samples", "3", "--doa-grid", "2", "--doa-candidates", "1", "--doa-screen-grid", "2",
              "--limits", "20,inf", "--out", "{out}"],
     "robustness": ["robustness", "--quick", "--repeats", "1", "--duration", "2", "--out", "{out}"],
-    "check_paper": ["check", "qtoolkit/derivations/bundled/quotient_paper_section2.toml", "--samples", "20"],
+    "check_paper": ["check", "qtoolkit/derivations/bundled/quotient_paper_section2.toml", "--samples", "20", "--no-claims"],
     "check_cartpole": ["check", "qtoolkit/derivations/bundled/cartpole_textbook.toml", "--samples", "20"],
 }
 

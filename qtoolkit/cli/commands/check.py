@@ -1,8 +1,9 @@
 """``qtoolkit check FILE``: a derivation file's equations of motion against Pinocchio, Drake and MuJoCo.
 
 ``qtoolkit check --template KIND`` prints a commented starting file instead. Exit codes: 0 when
-the check ran (a derivation that is wrong is a finding, reported in the output), 1 when the
-engines disagree with each other (the toolkit is at fault), 2 on a bad file or bad arguments.
+the check ran (a derivation that is wrong, a claim that fails: findings, reported in the
+output), 1 when the engines disagree with each other (the toolkit is at fault) or a claim's run
+diverged (its partial figures are in the output), 2 on a bad file or bad arguments.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ TEMPLATE_KINDS = ("acrobot", "pendubot", "cartpole")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``FILE [--samples N] [--seed S] [--json]`` or ``--template KIND``."""
+    """``FILE [--samples N] [--seed S] [--no-claims] [--json]`` or ``--template KIND``."""
     from qtoolkit.checks.derivation_check import DEFAULT_SAMPLES, DEFAULT_SEED, MAX_SAMPLES
 
     parser.add_argument("file", nargs="?", metavar="FILE", help="the derivation file (TOML; see the README)")
@@ -31,6 +32,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"random states (default {DEFAULT_SAMPLES}, at most {MAX_SAMPLES})")
     parser.add_argument("--seed", type=non_negative_int, default=DEFAULT_SEED, metavar="S",
                         help=f"random seed (default {DEFAULT_SEED})")
+    parser.add_argument("--no-claims", action="store_true",
+                        help="check the equations only, not the file's [[claims]] (which may run simulations)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
 
 
@@ -53,7 +56,9 @@ def run(args: argparse.Namespace) -> int:
     from qtoolkit.checks.derivation_display import format_check_table
     from qtoolkit.derivations.document import load_derivation
 
-    result = run_check(load_derivation(args.file), samples=args.samples, seed=args.seed)
+    # The user named this file on the command line: a `python` controller in it may be imported.
+    result = run_check(load_derivation(args.file), samples=args.samples, seed=args.seed, claims=not args.no_claims,
+                       allow_python=True)
     if args.json:
         print(json.dumps(result.json_ready(), indent=2, allow_nan=False))
     else:

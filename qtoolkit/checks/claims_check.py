@@ -1,0 +1,743 @@
+r"""A derivation file's claims, checked on the robot: equilibria, eigenvalues, involutivity, runs.
+
+Claims are about the *robot* under the file's controller, so they are judged on the truth — the
+engines (Pinocchio for values and Jacobians, a Drake diagram for runs and ``Linearize``) and, for
+the kinds, the toolkit's exact symbolic model — never on the file's own equations, which the model
+check may have found wrong. Where the file's own equations would answer differently, the claim
+says so (a qualification). States are in the file's coordinates x = (q, v).
+
+``equilibrium``
+    the residual ẋ(x*, u) (u = 0 unless given) and the eigenvalues of the linearisation at x*,
+    exact (kinds) or by central differences, classified as the paper's equilibria are
+    (:func:`qtoolkit.model.stability.classify_stability`); ``stable`` is compared with the class.
+``eigenvalues``
+    of the closed loop linearised at ``at``, three ways: exact (the characteristic polynomial of
+    the symbolic Jacobian, its rational roots exactly, multiplicities and Jordan blocks), Drake
+    ``Linearize`` of the closed-loop diagram, central differences of the Pinocchio closed loop. A
+    repeated eigenvalue is compared with the tolerance its sensitivity allows (a Jordan block of
+    size m moves like ε^(1/m)). When the claim fails and the law is linear in its gains, the gains
+    that would make it true are solved for.
+``involutive`` / ``feedback_linearizable``
+    Δ_k = span{g, ad_f g, …, ad_f^k g} by the exact engine on the file's own f and g and by the
+    numeric jet engine on the robot's URDF (:mod:`qtoolkit.lie.brackets`).
+``reaches``
+    a run in a Drake diagram (:mod:`qtoolkit.sim.derivation_closed_loop`), cross-validated by
+    scipy on the Pinocchio closed loop; figures over every integrator step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import sympy as sp
+
+from qtoolkit.core.errors import InputError
+from qtoolkit.core.numerics import central_difference_jacobian, decimal_rational
+from qtoolkit.derivations.claims import claims_of, controller_of
+from qtoolkit.model.stability import CENTRAL_DIFFERENCE_JACOBIAN_TOLERANCE, EXACT_JACOBIAN_TOLERANCE, classify_stability
+
+__all__ = [
+    "EIGENVALUE_RELATIVE_TOLERANCE", "EQUILIBRIUM_TOLERANCE", "FINITE_DIFFERENCE_STEP", "ClaimResult", "check_claims",
+]
+
+#: An equilibrium's residual |ẋ| must be at most this [rad/s², m/s², or rad/s] (rounding of
+#: the engines is ~1e-13 at the states claims name).
+EQUILIBRIUM_TOLERANCE = 1e-9
+#: Step of the central differences of the closed loop, relative to max(1, |x_j|): truncation
+#: ~h² ≈ 1e-12 and rounding ~1e-16/h ≈ 1e-10, both far below the tolerances they serve.
+FINITE_DIFFERENCE_STEP = 1e-6
+#: A computed simple eigenvalue matches a claimed one within this, relative to max(1, |λ|), unless
+#: the claim gives its own ``tolerance`` (claims are typed in decimals).
+EIGENVALUE_RELATIVE_TOLERANCE = 1e-6
+#: States sampled for the numeric involutivity engine (seeded by the check's seed).
+INVOLUTIVITY_SAMPLES = 12
+
+
+@dataclass
+class ClaimResult:
+    """One claim's verdict: ``holds``, ``fails`` or ``holds with qualification``."""
+
+    id: str
+    kind: str
+    verdict: str
+    reason: str
+    evidence: dict[str, object] = field(default_factory=dict)
+    diverged: bool = False
+
+    def to_dict(self) -> dict[str, object]:
+        return {"id": self.id, "kind": self.kind, "verdict": self.verdict, "reason": self.reason,
+                "evidence": self.evidence, "diverged": self.diverged}
+
+
+# -- the closed loop, numerically and symbolically ------------------------------------------------
+
+
+class _Loop:
+    """The robot's dynamics in the file's coordinates, with the file's controller when it has one."""
+
+    def __init__(self, derivation, context) -> None:
+        from qtoolkit.robots.joint_space import create_engines
+
+        self.derivation, self.context = derivation, context
+        self.n = derivation.n
+        self.engine = create_engines(context.robot, ("pinocchio",))["pinocchio"]
+        self.map = context.joint_map.numeric
+        self.controller = controller_of(derivation)
+        self.control_expression = None if self.controller is None else self._control_expression()
+        self._control = None
+
+    def _values(self, *, gains: bool = True) -> dict[sp.Symbol, sp.Expr]:
+        derivation = self.derivation
+        values = {derivation.parameter_symbols[name]: decimal_rational(value) for name, value in derivation.parameters.items()}
+        if self.controller is not None and gains:
+            values.update({self.controller.gain_symbols[name]: decimal_rational(value)
+                           for name, value in self.controller.gains.items()})
+        return values
+
+    def _control_expression(self) -> sp.Expr | None:
+        if self.controller.form != "expression":
+            return None
+        expression = self.derivation.expanded(self.controller.expression.expr)
+        return sp.sympify(expression).xreplace(self._values())
+
+    def builtin(self):
+        """The builtin law's ControllerSpec (:func:`qtoolkit.control.registry.make_controller`),
+        designed on the file's parameters, for an acrobot whose joint angles are the paper's x."""
+        from qtoolkit.control.registry import ControllerChoice, make_controller
+        from qtoolkit.core.params import AcrobotParams
+        from qtoolkit.derivations.kinds import kind_field_values
+
+        controller = self.controller
+        if self.context.kind != "acrobot":
+            raise InputError(f"{self.derivation.label}: controller.builtin: {controller.builtin!r} is the acrobot's; "
+                             f"the robot is {self.context.kind or 'not one of the kinds'}")
+        params = AcrobotParams(**kind_field_values("acrobot", self.derivation.parameters))
+        if controller.builtin == "quotient":
+            gains = tuple(controller.gains[name] for name in ("k1", "k2", "k3", "k4")) if controller.gains else None
+            choice = (ControllerChoice.quotient(controller.options["angles"], gains) if gains
+                      else ControllerChoice.quotient(controller.options["angles"]))
+        else:
+            choice = ControllerChoice.spong()
+        return make_controller(choice, params), params, choice
+
+    def builtin_control(self):
+        """u(q, v) of the builtin law in the file's coordinates (the acrobot's joints are the paper's x)."""
+        spec, _, _ = self.builtin()
+        sigma = self.context.sigma
+
+        def control(q: np.ndarray, v: np.ndarray) -> float:
+            q_joint, v_joint = self.map.derivation_to_joint(np.asarray(q)[None, :], np.asarray(v)[None, :])
+            return sigma * float(spec.scalar_torque_paper(*q_joint[0], *v_joint[0]))
+
+        return control
+
+    def use_python_control(self, law) -> None:
+        """Evaluate u through the (imported) python law ``law(q, v)``."""
+        self._control = lambda *state: law(np.array(state[: self.n]), np.array(state[self.n:]))
+
+    def control(self, x: np.ndarray) -> float:
+        """u(x) of the file's controller (expression, builtin, or an imported python law)."""
+        if self._control is not None and self.control_expression is None:
+            return float(self._control(*np.asarray(x, dtype=float)))
+        if self.control_expression is None:
+            if self.controller is not None and self.controller.form == "builtin":
+                if self._control is None:
+                    law = self.builtin_control()
+                    self._control = lambda *state: law(np.array(state[: self.n]), np.array(state[self.n:]))
+                return float(self._control(*np.asarray(x, dtype=float)))
+            raise InputError(f"{self.derivation.label}: controller: a python law is evaluated only in runs")
+        if self._control is None:
+            from qtoolkit.model.codegen import compile_plain
+
+            self._control = compile_plain((*self.derivation.q, *self.derivation.v), self.control_expression, backend="math")
+        return float(self._control(*np.asarray(x, dtype=float)))
+
+    def rates(self, x: np.ndarray, u: float) -> np.ndarray:
+        """ẋ = (v, q̈) of the robot at x with input u, in the file's coordinates."""
+        x = np.asarray(x, dtype=float)
+        q, v = x[: self.n], x[self.n:]
+        q_joint, v_joint = self.map.derivation_to_joint(q[None, :], v[None, :])
+        tau = np.zeros((1, self.n))
+        tau[0, self.context.robot.actuated] = self.context.sigma * u
+        (row,) = self.engine.evaluate(q_joint, v_joint, tau)
+        return np.concatenate([v, self.map.inverse @ row[3]])
+
+    def closed_loop_rates(self, x: np.ndarray) -> np.ndarray:
+        return self.rates(x, self.control(x))
+
+    def symbolic_rates(self, u: sp.Expr, *, gains: bool = True) -> sp.Matrix | None:
+        """(v, q̈) of the symbolic reference with input ``u`` (exact parameters; the gains' values
+        too unless ``gains`` is false), or None."""
+        symbolic = self.context.symbolic
+        if symbolic is None:
+            return None
+        accelerations = symbolic.groups["accelerations"].xreplace({self.derivation.u: u})
+        return sp.Matrix([*self.derivation.v, *accelerations]).xreplace(self._values(gains=gains))
+
+
+def _exact_state(values) -> list[sp.Expr]:
+    """Claimed numbers as exact numbers: multiples of π recognised (3.141592653589793 → π)."""
+    return [sp.nsimplify(float(value), [sp.pi], tolerance=1e-15) for value in values]
+
+
+def _jacobian_exact(loop: _Loop, rates: sp.Matrix, at) -> np.ndarray | None:
+    states = (*loop.derivation.q, *loop.derivation.v)
+    point = dict(zip(states, _exact_state(at)))
+    matrix = rates.jacobian(sp.Matrix(states)).xreplace(point)
+    matrix = matrix.applyfunc(lambda entry: sp.nsimplify(sp.simplify(entry)) if entry.free_symbols == set() else entry)
+    if matrix.free_symbols:
+        return None
+    return matrix
+
+
+def _central_jacobian(function, at) -> np.ndarray:
+    return central_difference_jacobian(function, np.asarray(at, dtype=float), step=FINITE_DIFFERENCE_STEP, relative=True)
+
+
+# -- equilibria -------------------------------------------------------------------------------------
+
+
+def _equilibrium(loop: _Loop, claim) -> ClaimResult:
+    state = np.asarray(claim.fields["state"], dtype=float)
+    u = float(claim.fields.get("u", 0.0))
+    residual = loop.rates(state, u)
+    size = float(np.max(np.abs(residual)))
+    is_equilibrium = size <= EQUILIBRIUM_TOLERANCE
+    exact = None
+    rates = loop.symbolic_rates(sp.nsimplify(u))
+    if rates is not None:
+        exact = _jacobian_exact(loop, rates, state)
+    if exact is not None:
+        jacobian, tolerance, method = np.array(exact, dtype=float), EXACT_JACOBIAN_TOLERANCE, "exact (symbolic model)"
+    else:
+        jacobian = _central_jacobian(lambda x: loop.rates(x, u), state)
+        tolerance, method = CENTRAL_DIFFERENCE_JACOBIAN_TOLERANCE, "central differences (Pinocchio)"
+    eigenvalues = np.linalg.eigvals(jacobian)
+    hessian = None
+    if u == 0.0:
+        hessian = np.linalg.eigvalsh(_potential_hessian(loop, state))
+    stability = classify_stability(eigenvalues, tolerance=tolerance, potential_hessian_eigenvalues=hessian)
+    evidence = {"residual_max_abs": size, "residual": residual.tolist(), "u": u, "eigenvalues": _complex_list(eigenvalues),
+                "jacobian_method": method, "stability": stability, "tolerance": EQUILIBRIUM_TOLERANCE}
+    claimed_stable = claim.fields.get("stable")
+    if not is_equilibrium:
+        return ClaimResult(claim.id, claim.kind, "fails", f"not an equilibrium: |ẋ| = {size:.3g} at the state", evidence)
+    if claimed_stable is None:
+        return ClaimResult(claim.id, claim.kind, "holds", f"an equilibrium (|ẋ| = {size:.1e}); {stability}", evidence)
+    stable = stability in ("asymptotically stable", "stable (not asymptotically)")
+    if stability == "undetermined":
+        return ClaimResult(claim.id, claim.kind, "holds with qualification",
+                           "an equilibrium; its linearisation cannot decide stability (eigenvalues on the imaginary axis)",
+                           evidence)
+    if stable == bool(claimed_stable):
+        return ClaimResult(claim.id, claim.kind, "holds", f"an equilibrium, {stability}", evidence)
+    return ClaimResult(claim.id, claim.kind, "fails",
+                       f"an equilibrium, but {stability}, not {'stable' if claimed_stable else 'unstable'}", evidence)
+
+
+def _potential_hessian(loop: _Loop, state: np.ndarray) -> np.ndarray:
+    """∂²V/∂q² in the file's coordinates: central differences of the engine's ∂V/∂q."""
+    n = loop.n
+    a = loop.map.a
+
+    def gravity(q):
+        q_joint, _ = loop.map.derivation_to_joint(q[None, :], np.zeros((1, n)))
+        (row,) = loop.engine.evaluate(q_joint, np.zeros((1, n)), np.zeros((1, n)))
+        return a.T @ row[2]
+
+    return 0.5 * (lambda h: h + h.T)(_central_jacobian(gravity, state[:n]))
+
+
+def _complex_list(values) -> list[list[float]]:
+    return [[float(np.real(value)), float(np.imag(value))] for value in values]
+
+
+# -- eigenvalues -----------------------------------------------------------------------------------
+
+
+def _claimed_eigenvalues(values) -> np.ndarray:
+    out = []
+    for value in values:
+        if isinstance(value, (list, tuple)):
+            out.append(complex(float(value[0]), float(value[1])))
+        else:
+            out.append(complex(value))
+    return np.array(out, dtype=complex)
+
+
+def _exact_spectrum(matrix: sp.Matrix) -> dict[str, object]:
+    """Characteristic polynomial, its exact roots where they are rational (or of a quadratic
+    factor), multiplicities and Jordan block sizes."""
+    s = sp.Symbol("s")
+    polynomial = sp.Poly(matrix.charpoly(s).as_expr(), s)
+    roots: list[tuple[sp.Expr, int]] = []
+    leftover = []
+    for factor, power in sp.factor_list(polynomial.as_expr())[1]:
+        factor_poly = sp.Poly(factor, s)
+        if factor_poly.degree() <= 2:
+            for root in sp.roots(factor_poly, s):
+                roots.append((sp.nsimplify(root), power))
+        else:
+            leftover.append((factor_poly, power))
+    numeric = [complex(sp.N(root, 30)) for root, power in roots for _ in range(power)]
+    for factor_poly, power in leftover:
+        numeric += [complex(root) for root in factor_poly.nroots(n=30) for _ in range(power)]
+    jordan = {}
+    size = matrix.shape[0]
+    for root, power in roots:
+        geometric = size - (matrix - root * sp.eye(size)).rank()
+        jordan[sp.sstr(root)] = {"algebraic": power, "geometric": int(geometric)}
+    return {"characteristic_polynomial": sp.sstr(sp.factor(polynomial.as_expr())), "values": numeric, "jordan": jordan,
+            "exact_roots": {sp.sstr(root): power for root, power in roots}}
+
+
+def _match(computed: np.ndarray, claimed: np.ndarray, matrix: np.ndarray, perturbation: float,
+           tolerance: float = EIGENVALUE_RELATIVE_TOLERANCE) -> tuple[bool, float]:
+    """Greedy matching of two multisets: each claimed λ to the nearest unused computed one, within
+    the tolerance its multiplicity allows (a cluster of m moves like (perturbation)^(1/m))."""
+    unused = list(computed)
+    worst_excess = 0.0
+    for value in sorted(claimed, key=lambda item: (item.real, item.imag)):
+        if not unused:
+            return False, math.inf
+        distances = [abs(value - other) for other in unused]
+        index = int(np.argmin(distances))
+        multiplicity = int(np.sum(np.abs(claimed - value) <= 1e-9 * max(1.0, abs(value))))
+        scale = max(1.0, abs(value), float(np.linalg.norm(matrix, 2)))
+        allowed = tolerance * max(1.0, abs(value)) + scale * perturbation ** (1.0 / multiplicity)
+        worst_excess = max(worst_excess, distances[index] / allowed)
+        unused.pop(index)
+    return worst_excess <= 1.0, worst_excess
+
+
+def _eigenvalues(loop: _Loop, claim, spec_builder) -> ClaimResult:
+    at = np.asarray(claim.fields["at"], dtype=float)
+    claimed = _claimed_eigenvalues(claim.fields["values"])
+    evidence: dict[str, object] = {"claimed": _complex_list(claimed)}
+    methods: dict[str, tuple[np.ndarray, np.ndarray, float]] = {}
+    exact_matrix = None
+    if loop.control_expression is not None and loop.context.symbolic is not None:
+        rates = loop.symbolic_rates(loop.control_expression)
+        exact_matrix = _jacobian_exact(loop, rates, at)
+    if exact_matrix is not None:
+        spectrum = _exact_spectrum(exact_matrix)
+        evidence["exact"] = {key: value if key != "values" else _complex_list(value) for key, value in spectrum.items()}
+        matrix = np.array(exact_matrix, dtype=float)
+        methods["exact"] = (np.array(spectrum["values"]), matrix, 1e-14)
+    builtin = loop.controller is not None and loop.controller.form == "builtin"
+    if builtin and loop.controller.builtin == "quotient" and _is_identity(loop.map) and not np.any(at):
+        # The paper's own closed loop at the upright, in the paper's coordinates: its exact and
+        # Drake Jacobians (qtoolkit.checks.eigenvalues, as `qtoolkit eig` computes them).
+        from qtoolkit.checks.eigenvalues import drake_jacobian, exact_eigenvalues, exact_jacobian
+
+        _, params, choice = loop.builtin()
+        exact = exact_eigenvalues(params, choice.gains)
+        values = np.array([item.value for item in exact for _ in range(item.algebraic_multiplicity)])
+        evidence["exact"] = {"values": _complex_list(values), "jordan": {
+            item.exact: {"algebraic": item.algebraic_multiplicity, "geometric": item.geometric_multiplicity} for item in exact}}
+        methods["exact"] = (values, np.array(exact_jacobian(params, choice.gains).evalf(20).tolist(), dtype=float), 1e-14)
+        drake = drake_jacobian(params, choice.gains, angles=choice.angles)
+        methods["drake_linearize"] = (np.linalg.eigvals(drake), drake, 1e-10)
+    if builtin:
+        difference = _central_jacobian(loop.closed_loop_rates, at)
+        methods["central_differences"] = (np.linalg.eigvals(difference), difference, 1e-8)
+    python = loop.controller is not None and loop.controller.form == "python"
+    if loop.control_expression is not None or python:
+        spec = spec_builder()
+        if python:
+            # Drake cannot differentiate the user's Python: linearize_closed_loop takes the open
+            # loop's A, B and central differences of u for it; ours differences the whole loop.
+            loop.use_python_control(spec.python_control)
+        difference = _central_jacobian(loop.closed_loop_rates, at)
+        methods["central_differences"] = (np.linalg.eigvals(difference), difference, 1e-8)
+        if spec is not None:
+            from qtoolkit.sim.derivation_closed_loop import linearize_closed_loop
+
+            drake = linearize_closed_loop(spec, at)
+            methods["drake_linearize"] = (np.linalg.eigvals(drake), drake, 1e-10)
+    if not methods:
+        return ClaimResult(claim.id, claim.kind, "holds with qualification", "not checked: no controller to linearise",
+                           evidence)
+    matches = {}
+    tolerance = float(claim.fields.get("tolerance") or EIGENVALUE_RELATIVE_TOLERANCE)
+    evidence["tolerance"] = tolerance
+    for name, (values, matrix, perturbation) in methods.items():
+        ok, excess = _match(values, claimed, matrix, perturbation, tolerance)
+        matches[name] = ok
+        evidence.setdefault("computed", {})[name] = _complex_list(values)
+        evidence.setdefault("match_excess", {})[name] = excess
+    decisive = "exact" if "exact" in methods else next(iter(methods))
+    agree = len(set(matches.values())) == 1
+    computed = ", ".join(_format_complex(value) for value in sorted(methods[decisive][0], key=lambda z: (z.real, z.imag)))
+    if matches[decisive]:
+        verdict = "holds" if agree else "holds with qualification"
+        reason = f"the closed loop's eigenvalues at the state are {computed} ({decisive})"
+        if not agree:
+            reason += "; " + ", ".join(name for name, ok in matches.items() if not ok) + " disagree"
+        return ClaimResult(claim.id, claim.kind, verdict, reason, evidence)
+    placed = _gains_for(loop, at, claimed)
+    if placed is None and builtin and loop.controller.builtin == "quotient" and "exact" in methods:
+        from qtoolkit.checks.linearization import place_gains
+
+        _, params, _ = loop.builtin()
+        try:
+            placed = dict(zip(("k1", "k2", "k3", "k4"), place_gains(claimed.real, params)))
+        except InputError:
+            placed = None
+    if placed is not None:
+        evidence["gains_that_would_hold"] = placed
+    reason = f"the closed loop's eigenvalues at the state are {computed} ({decisive}), not the claimed ones"
+    if placed:
+        reason += "; gains " + ", ".join(f"{name} = {value:.6g}" for name, value in placed.items()) + " would give them"
+    return ClaimResult(claim.id, claim.kind, "fails", reason, evidence)
+
+
+def _is_identity(joint_map) -> bool:
+    return bool(np.array_equal(joint_map.a, np.eye(len(joint_map.offset))) and not np.any(joint_map.offset))
+
+
+def _format_complex(value: complex) -> str:
+    if abs(value.imag) <= 1e-12 * max(1.0, abs(value)):
+        return f"{value.real:.6g}"
+    return f"{value.real:.6g}{value.imag:+.6g}j"
+
+
+def _gains_for(loop: _Loop, at, claimed: np.ndarray) -> dict[str, float] | None:
+    """Gains that give the claimed characteristic polynomial, when the law is linear in its gains
+    and the symbolic model is at hand (single input: the coefficients are affine in the gains)."""
+    controller = loop.controller
+    if controller is None or controller.form != "expression" or loop.context.symbolic is None or not controller.gains:
+        return None
+    derivation = loop.derivation
+    gains = list(controller.gain_symbols.values())
+    expression = derivation.expanded(controller.expression.expr)
+    values = {derivation.parameter_symbols[name]: decimal_rational(value) for name, value in derivation.parameters.items()}
+    law = sp.sympify(expression).xreplace(values)
+    if any(sp.degree(sp.expand(law), gain) > 1 for gain in gains if law.has(gain)):
+        return None
+    rates = loop.symbolic_rates(law, gains=False)
+    states = (*derivation.q, *derivation.v)
+    point = dict(zip(states, _exact_state(at)))
+    matrix = rates.jacobian(sp.Matrix(states)).xreplace(point).applyfunc(sp.simplify)
+    if matrix.free_symbols - set(gains):
+        return None
+    s = sp.Symbol("s")
+    polynomial = sp.Poly(sp.expand(matrix.charpoly(s).as_expr()), s)
+    target = np.poly(claimed)
+    leading = polynomial.all_coeffs()[0]
+    equations = [sp.expand(coefficient - sp.nsimplify(float(np.real(wanted))) * leading)
+                 for coefficient, wanted in zip(polynomial.all_coeffs()[1:], target[1:])]
+    try:
+        solution = sp.solve(equations, gains, dict=True)
+    except (NotImplementedError, ValueError):
+        return None
+    if len(solution) != 1 or set(solution[0]) != set(gains):
+        return None
+    try:
+        return {str(gain): float(solution[0][gain]) for gain in gains}
+    except TypeError:
+        return None
+
+
+# -- involutivity and feedback linearizability ----------------------------------------------------------
+
+
+def _own_fields(loop: _Loop) -> tuple[sp.Matrix, sp.Matrix] | None:
+    """f and g of the file's own equations (f, g given; or from q̈(u); or from M, bias, gravity
+    with the input column of the robot), exact parameters substituted."""
+    derivation = loop.derivation
+    groups = derivation.groups
+    values = loop._values()
+    n = derivation.n
+
+    def column(group: str) -> sp.Matrix:
+        return sp.Matrix([derivation.expanded(entry.expression.expr) for entry in groups[group]]).xreplace(values)
+
+    if "f" in groups and "g" in groups:
+        return column("f"), column("g")
+    if "accelerations" in groups:
+        accelerations = column("accelerations")
+        drift = accelerations.xreplace({derivation.u: 0})
+        return sp.Matrix([*derivation.v, *drift]), sp.Matrix([*([0] * n), *accelerations.diff(derivation.u)])
+    if {"M", "bias", "gravity"} <= set(groups):
+        entries = [derivation.expanded(entry.expression.expr) for entry in groups["M"]]
+        mass = sp.Matrix(n, n, entries).xreplace(values)
+        row = loop.map.a[loop.context.robot.actuated] * loop.context.sigma
+        input_column = sp.Matrix([sp.nsimplify(value) for value in row])
+        inverse = mass.inv()
+        drift = inverse * (-column("bias") - column("gravity"))
+        return sp.Matrix([*derivation.v, *drift]), sp.Matrix([*([0] * n), *(inverse * input_column)])
+    return None
+
+
+def _angle_coordinates(loop: _Loop) -> tuple[sp.Symbol, ...]:
+    """The file's coordinates that move only revolute joints (angles, for the exact engine)."""
+    kinds = loop.context.robot.joint_kinds
+    a = loop.map.a
+    return tuple(symbol for column, symbol in enumerate(loop.derivation.q)
+                 if all(kinds[row] == "revolute" for row in range(len(kinds)) if a[row, column] != 0.0))
+
+
+def _distributions(loop: _Loop, depth: int, *, seed: int) -> dict[str, dict[int, tuple[int, bool | None]]]:
+    """{engine: {k: (rank, involutive)}} for k ≤ depth, from the file's f, g (exact) and the URDF (jets)."""
+    from qtoolkit.lie import brackets as lie
+    from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
+
+    out: dict[str, dict[int, tuple[int, bool | None]]] = {}
+    fields = _own_fields(loop)
+    if fields is not None:
+        engine = lie.SymbolicLieEngine(*fields, (*loop.derivation.q, *loop.derivation.v),
+                                       angle_states=_angle_coordinates(loop))
+        out["the file's f, g (exact)"] = {}
+        for k in range(depth + 2):
+            exact = engine.exact_distribution(k, involutivity=k <= depth)
+            out["the file's f, g (exact)"][k] = (exact.rank, exact.involutive if k <= depth else None)
+    body = RigidBodyInputAffineSystem(loop.context.robot.path, include_damping=True)
+    states = lie.sample_states(body.state_kinds, INVOLUTIVITY_SAMPLES, seed=seed)
+    values = lie.NumericLieEngine(body.taylor_jets).values(states, depth=depth + 1, involutivity_depth=depth)
+    out["the robot's URDF (jets)"] = {}
+    for k in range(depth + 2):
+        assessment = lie.assess_distribution(values, k, involutivity=k <= depth)
+        out["the robot's URDF (jets)"][k] = (int(assessment.rank), assessment.involutive if k <= depth else None)
+    return out
+
+
+def _involutive(loop: _Loop, claim, *, seed: int) -> ClaimResult:
+    order, claimed = int(claim.fields["order"]), bool(claim.fields["holds"])
+    found = _distributions(loop, order, seed=seed)
+    evidence = {engine: {f"Delta{k}": {"rank": rank, "involutive": involutive} for k, (rank, involutive) in rows.items()}
+                for engine, rows in found.items()}
+    truth = found["the robot's URDF (jets)"][order][1]
+    own = found.get("the file's f, g (exact)", {}).get(order, (None, None))[1]
+    return _lie_verdict(claim, f"Δ{order} is {'' if truth else 'not '}involutive", truth, own, claimed, evidence)
+
+
+def _feedback_linearizable(loop: _Loop, claim, *, seed: int) -> ClaimResult:
+    from qtoolkit.lie.brackets import feedback_linearizable
+
+    n = 2 * loop.n
+    found = _distributions(loop, n - 2, seed=seed)
+    evidence, decisions = {}, {}
+    for engine, rows in found.items():
+        ranks = {k: rank for k, (rank, _) in rows.items()}
+        involutive = {k: value for k, (_, value) in rows.items()}
+        decisions[engine] = feedback_linearizable(n, ranks, involutive)
+        evidence[engine] = {"rank_Delta%d" % (n - 1): ranks.get(n - 1), "Delta%d_involutive" % (n - 2): involutive.get(n - 2),
+                            "feedback_linearizable": decisions[engine]}
+    truth = decisions["the robot's URDF (jets)"]
+    own = decisions.get("the file's f, g (exact)")
+    urdf = evidence["the robot's URDF (jets)"]
+    text = (f"{'' if truth else 'not '}feedback linearizable: rank Δ{n - 1} = {urdf['rank_Delta%d' % (n - 1)]} of {n}, "
+            f"Δ{n - 2} {'' if urdf['Delta%d_involutive' % (n - 2)] else 'not '}involutive (Isidori's test needs both)")
+    return _lie_verdict(claim, text, truth, own, bool(claim.fields["holds"]), evidence)
+
+
+def _lie_verdict(claim, text: str, truth, own, claimed: bool, evidence) -> ClaimResult:
+    if truth is None:
+        return ClaimResult(claim.id, claim.kind, "holds with qualification", "undecided by the URDF's jets", evidence)
+    if truth != claimed:
+        return ClaimResult(claim.id, claim.kind, "fails", f"{text}, by the robot's URDF", evidence)
+    if own is not None and own != truth:
+        return ClaimResult(claim.id, claim.kind, "holds with qualification",
+                           f"{text} by the robot's URDF; the file's own f, g say otherwise", evidence)
+    return ClaimResult(claim.id, claim.kind, "holds", f"{text}, by both engines" if own is not None else text, evidence)
+
+
+# -- runs -------------------------------------------------------------------------------------------
+
+#: Drake and scipy agree on a run when their times to reach differ by at most this [s] (or the
+#: longest step of either run, whichever is longer) and their final states by at most
+#: :data:`RUN_AGREEMENT_STATE` (both integrate to ~1e-8 relative).
+RUN_AGREEMENT_TIME = 0.05
+RUN_AGREEMENT_STATE = 1e-4
+
+
+def _distance(loop: _Loop, states: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Distance of each state to ``target``, angles compared modulo 2π."""
+    difference = states - target
+    angles = [index for index, symbol in enumerate(loop.derivation.q) if symbol in _angle_coordinates(loop)]
+    difference[:, angles] = (difference[:, angles] + np.pi) % (2 * np.pi) - np.pi
+    return np.linalg.norm(difference, axis=1)
+
+
+def _time_to_reach(times: np.ndarray, distance: np.ndarray, tolerance: float) -> float | None:
+    """The first time after which the distance stays within ``tolerance`` to the end, or None."""
+    outside = np.nonzero(distance > tolerance)[0]
+    if len(outside) == 0:
+        return float(times[0])
+    last = int(outside[-1])
+    return None if last == len(times) - 1 else float(times[last + 1])
+
+
+def _run_figures(loop: _Loop, run, target: np.ndarray, tolerance: float) -> dict[str, object]:
+    reached = _time_to_reach(run.times, _distance(loop, run.states, target), tolerance) if len(run.times) else None
+    return {
+        "time_to_reach_s": reached, "final_state": run.states[-1].tolist() if len(run.times) else None,
+        "peak_abs_u": run.peak_abs_u, "peak_abs_rates": list(np.atleast_1d(run.peak_abs_rates)),
+        "integral_u_squared": run.integral_u_squared, "steps": run.steps, "wall_time_s": run.wall_time_s,
+        "integrator": run.integrator, "diverged": run.diverged, "message": run.message,
+    }
+
+
+def _spec(loop: _Loop, torque_limit: float | None, *, allow_python: bool):
+    from qtoolkit.sim.derivation_closed_loop import ClosedLoopSpec
+
+    controller = loop.controller
+    context = loop.context
+    common = dict(robot=context.robot, joint_map=loop.map, sigma=context.sigma, q=tuple(loop.derivation.q),
+                  v=tuple(loop.derivation.v), torque_limit=torque_limit)
+    if controller.form == "expression":
+        return ClosedLoopSpec(control=loop.control_expression, **common)
+    if controller.form == "python":
+        return ClosedLoopSpec(control=None, python_control=_python_controller(loop, allow_python=allow_python), **common)
+    return ClosedLoopSpec(control=None, python_control=loop.builtin_control(), **common)
+
+
+def _python_controller(loop: _Loop, *, allow_python: bool):
+    """The ``python = "module:function"`` law, imported only when the user asked (trusted code)."""
+    import importlib
+
+    name = loop.controller.python
+    where = f"{loop.derivation.label}: controller.python"
+    if not allow_python:
+        raise InputError(f"{where}: a python controller runs code; it is imported only for a file given on the command line")
+    module_name, _, function_name = name.partition(":")
+    try:
+        function = getattr(importlib.import_module(module_name), function_name)
+    except (ImportError, AttributeError) as error:
+        raise InputError(f"{where}: cannot import {name!r}: {error}") from None
+    parameters = dict(loop.derivation.parameters)
+
+    def control(q: np.ndarray, v: np.ndarray) -> float:
+        try:
+            value = float(function(np.array(q), np.array(v), dict(parameters)))
+        except Exception as error:  # the user's code: any failure is reported as theirs, in one line
+            raise InputError(f"{where}: {name} raised {type(error).__name__}: {error}") from None
+        if not math.isfinite(value):
+            raise InputError(f"{where}: {name} returned {value!r} at q = {list(q)}, v = {list(v)}")
+        return value
+
+    return control
+
+
+@dataclass
+class _LoggedRun:
+    """A run of the paper's own machinery (:mod:`qtoolkit.sim.simulation`), in the file's coordinates."""
+
+    times: np.ndarray
+    states: np.ndarray
+    peak_abs_u: float
+    peak_abs_rates: list[float]
+    integral_u_squared: float
+    steps: int | None
+    wall_time_s: float
+    integrator: str
+    diverged: bool
+    message: str
+
+
+def _builtin_runs(loop: _Loop, start: np.ndarray, duration: float, torque_limit):
+    """A builtin law (the paper's quotient or Spong law) runs where the paper's runs run: its own
+    Drake diagram (``qtoolkit simulate``'s: the URDF's MultibodyPlant and the law's LeafSystem),
+    cross-validated by :func:`qtoolkit.sim.reference.reference_for`. Its figures come from that
+    machinery's 10 ms log (the resolution ``qtoolkit simulate`` reports)."""
+    import time
+
+    from qtoolkit.robots.registry import plant_from_urdf
+    from qtoolkit.sim.reference import reference_for
+    from qtoolkit.sim.simulation import simulate_closed_loop as paper_simulate
+
+    spec, _, _ = loop.builtin()
+    plant = plant_from_urdf(loop.context.robot.path)
+    n = loop.n
+    q_joint, v_joint = loop.map.derivation_to_joint(start[None, :n], start[None, n:])
+    x0 = np.concatenate([q_joint[0], v_joint[0]])
+    runs = []
+    began = time.perf_counter()
+    run = paper_simulate(plant=plant, controller=spec, x0_paper=x0, duration=duration, torque_limit=torque_limit)
+    elapsed = time.perf_counter() - began
+    reference = reference_for(run, plant=plant, controller=spec)
+    for item, wall in ((run, elapsed), (reference, float("nan"))):
+        q, v = loop.map.joint_to_derivation(item.x[:, :n], item.x[:, n:])
+        u = np.asarray(item.u, dtype=float)
+        runs.append(_LoggedRun(
+            times=np.asarray(item.t, dtype=float), states=np.concatenate([q, v], axis=1),
+            peak_abs_u=float(np.max(np.abs(u))) if len(u) else math.nan,
+            peak_abs_rates=list(np.max(np.abs(v), axis=0)) if len(v) else [],
+            integral_u_squared=float(np.trapezoid(u**2, item.t)) if len(u) > 1 else 0.0,
+            steps=None, wall_time_s=wall, integrator=item.integrator,
+            diverged=item.status != "ok", message=item.message,
+        ))
+    return runs[0], runs[1]
+
+
+def _reaches(loop: _Loop, claim, *, allow_python: bool) -> ClaimResult:
+    from qtoolkit.sim.derivation_closed_loop import scipy_closed_loop, simulate_closed_loop
+
+    fields = claim.fields
+    start, target = np.asarray(fields["from"], dtype=float), np.asarray(fields["to"], dtype=float)
+    within, tolerance = float(fields["within"]), float(fields["tolerance"])
+    duration = float(fields.get("duration") or within)
+    if loop.controller.form == "builtin":
+        drake, reference = _builtin_runs(loop, start, duration, fields.get("torque_limit"))
+    else:
+        spec = _spec(loop, fields.get("torque_limit"), allow_python=allow_python)
+        drake = simulate_closed_loop(spec, start, duration)
+        reference = scipy_closed_loop(spec, start, duration)
+    evidence = {"drake": _run_figures(loop, drake, target, tolerance), "scipy": _run_figures(loop, reference, target, tolerance),
+                "duration_s": duration, "tolerance": tolerance, "within_s": within}
+    if drake.diverged:
+        return ClaimResult(claim.id, claim.kind, "fails", f"the run diverged: {drake.message}", evidence, diverged=True)
+    reached = evidence["drake"]["time_to_reach_s"]
+    other = evidence["scipy"]["time_to_reach_s"]
+    # The claim (see qtoolkit.derivations.claims): inside the ball at every step from `within` to
+    # `duration`; the time to reach is when it enters the ball for good.
+    late = drake.times >= within - 1e-12
+    inside = bool(np.all(_distance(loop, drake.states[late], target) <= tolerance)) if np.any(late) else False
+    # scipy's steps are long (DOP853 takes ~0.2 s steps here), and a time to reach is known to a step.
+    coarsest = max([RUN_AGREEMENT_TIME] + [float(np.max(np.diff(run.times))) for run in (drake, reference) if len(run.times) > 1])
+    agree = (reached is None) == (other is None) and (reached is None or abs(reached - other) <= coarsest)
+    if evidence["scipy"]["final_state"] is not None and evidence["drake"]["final_state"] is not None:
+        agree = agree and float(np.max(np.abs(np.subtract(evidence["scipy"]["final_state"],
+                                                          evidence["drake"]["final_state"])))) <= RUN_AGREEMENT_STATE
+    evidence["drake_and_scipy_agree"] = agree
+    limit = f" under |u| ≤ {fields['torque_limit']:g}" if fields.get("torque_limit") else ""
+    if inside:
+        verdict = "holds" if agree else "holds with qualification"
+        reason = (f"within {tolerance:g} of the target from t = {reached:.3g} s{limit} to {duration:g} s "
+                  f"(peak |u| {drake.peak_abs_u:.3g}, ∫u² dt {drake.integral_u_squared:.3g})")
+        return ClaimResult(claim.id, claim.kind, verdict, reason + ("" if agree else "; scipy's run differs"), evidence)
+    final = _distance(loop, drake.states[-1:], target)[0]
+    reason = (f"does not reach the target within {within:g} s{limit}" +
+              (f" (it does at {reached:.3g} s)" if reached is not None else f" (distance {final:.3g} at {duration:g} s)"))
+    return ClaimResult(claim.id, claim.kind, "fails" if agree else "holds with qualification",
+                       reason + ("" if agree else "; scipy's run differs"), evidence)
+
+
+# -- all claims -----------------------------------------------------------------------------------
+
+
+def check_claims(derivation, context, *, seed: int = 0, allow_python: bool = False) -> list[ClaimResult]:
+    """Every claim of ``derivation`` (:func:`qtoolkit.derivations.claims.claims_of`) on the robot of
+    ``context`` (:class:`qtoolkit.checks.derivation_check.CheckContext`)."""
+    claims = claims_of(derivation)
+    if not claims:
+        return []
+    loop = _Loop(derivation, context)
+    results = []
+    for claim in claims:
+        if claim.kind == "equilibrium":
+            results.append(_equilibrium(loop, claim))
+        elif claim.kind == "eigenvalues":
+            results.append(_eigenvalues(loop, claim, lambda: _spec(loop, None, allow_python=allow_python)))
+        elif claim.kind == "involutive":
+            results.append(_involutive(loop, claim, seed=seed))
+        elif claim.kind == "feedback_linearizable":
+            results.append(_feedback_linearizable(loop, claim, seed=seed))
+        elif claim.kind == "reaches":
+            results.append(_reaches(loop, claim, allow_python=allow_python))
+        else:  # the claims module refuses unknown kinds; this is the toolkit's own guard
+            raise ValueError(f"no check for claim kind {claim.kind!r}")
+    return results
