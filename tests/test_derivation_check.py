@@ -37,7 +37,9 @@ def _text(name: str) -> str:
 
 
 def _check(text: str, name: str = "copy.toml", samples: int = SAMPLES):
-    return run_check(derivation_from_text(text, path=BUNDLED["pendubot_textbook"].parent / name), samples=samples)
+    """The model check only: the files' claims (runs among them) are tests/test_derivation_claims.py's."""
+    return run_check(derivation_from_text(text, path=BUNDLED["pendubot_textbook"].parent / name), samples=samples,
+                     claims=False)
 
 
 def _terms(result) -> dict[str, object]:
@@ -266,7 +268,7 @@ def _cli(*arguments, cwd=None):
 
 
 def test_the_cli_prints_one_json_object_with_the_documented_keys():
-    completed = _cli(str(BUNDLED["pendubot_textbook"]), "--json", "--samples", "30")
+    completed = _cli(str(BUNDLED["pendubot_textbook"]), "--json", "--samples", "30", "--no-claims")
     assert completed.returncode == 0, completed.stderr
     document = json.loads(completed.stdout)
     assert {"derivation", "robot", "coordinates", "references", "terms", "summary"} <= set(document)
@@ -276,7 +278,7 @@ def test_the_cli_prints_one_json_object_with_the_documented_keys():
 
 
 def test_the_cli_table_of_the_paper_names_c2_and_f3():
-    completed = _cli(str(BUNDLED["quotient_paper_section2"]), "--samples", "30")
+    completed = _cli(str(BUNDLED["quotient_paper_section2"]), "--samples", "30", "--no-claims")
     assert completed.returncode == 0, completed.stderr
     assert "did you mean c2 = I2 + lc2**2*m2? (replace m1 by m2)" in completed.stdout
     assert "(multiply the term c2*c4*sin(x1) by g)" in completed.stdout
@@ -288,7 +290,7 @@ def test_the_template_is_a_file_that_checks_clean(kind, tmp_path):
     assert completed.returncode == 0 and completed.stdout.startswith("#")
     path = tmp_path / f"{kind}.toml"
     path.write_text(completed.stdout, encoding="utf-8")
-    result = run_check(derivation_from_text(completed.stdout, path=path), samples=SAMPLES)
+    result = run_check(derivation_from_text(completed.stdout, path=path), samples=SAMPLES, claims=False)
     assert not _disagreeing(result)
 
 
@@ -380,7 +382,7 @@ def test_a_urdf_file_of_ones_own_is_checked_through_its_path(tmp_path):
     text = _edited(_text("pendubot_textbook"), 'named = "pendubot"', 'urdf = "my_pendubot.urdf"')
     path = tmp_path / "mine.toml"
     path.write_text(text, encoding="utf-8")
-    result = run_check(derivation_from_text(text, path=path), samples=SAMPLES)
+    result = run_check(derivation_from_text(text, path=path), samples=SAMPLES, claims=False)
     assert result.robot["kind"] is None and result.references["symbolic"] is None
     assert result.references["parameter_points"] == ["the file's parameters"]
     assert not _disagreeing(result)
