@@ -703,10 +703,10 @@ def _reaches(loop: _Loop, claim, *, allow_python: bool) -> ClaimResult:
         agree = agree and float(np.max(np.abs(np.subtract(evidence["scipy"]["final_state"],
                                                           evidence["drake"]["final_state"])))) <= RUN_AGREEMENT_STATE
     evidence["drake_and_scipy_agree"] = agree
-    limit = f" under |u| ≤ {fields['torque_limit']:g}" if fields.get("torque_limit") else ""
+    limit = f", under |u| ≤ {fields['torque_limit']:g}" if fields.get("torque_limit") else ""
     if inside:
         verdict = "holds" if agree else "holds with qualification"
-        reason = (f"within {tolerance:g} of the target from t = {reached:.3g} s{limit} to {duration:g} s "
+        reason = (f"within {tolerance:g} of the target from t = {reached:.3g} s to {duration:g} s{limit} "
                   f"(peak |u| {drake.peak_abs_u:.3g}, ∫u² dt {drake.integral_u_squared:.3g})")
         return ClaimResult(claim.id, claim.kind, verdict, reason + ("" if agree else "; scipy's run differs"), evidence)
     final = _distance(loop, drake.states[-1:], target)[0]
