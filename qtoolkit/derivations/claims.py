@@ -40,7 +40,7 @@ from typing import Any, Literal
 import sympy as sp
 
 from qtoolkit.core.errors import InputError
-from qtoolkit.derivations.document import Derivation
+from qtoolkit.derivations.document import Derivation, describe_length, toml_type_name
 from qtoolkit.derivations.expressions import RESERVED_NAMES, ParsedExpression, parse_expression
 from qtoolkit.derivations.kinds import KINDS
 
@@ -186,7 +186,7 @@ class _ControllerReader:
     def read(self) -> ControllerSpec:
         table = self.derivation.raw["controller"]
         if not isinstance(table, dict):
-            raise self.fail("controller", f"must be a table [controller], got {_type_name(table)}")
+            raise self.fail("controller", f"must be a table [controller], got {toml_type_name(table)}")
         options = tuple(dict.fromkeys(option for builtin in BUILTIN_CONTROLLERS.values() for option in builtin.options))
         allowed = (*_FORM_KEYS, "gains", *options)
         for key in table:
@@ -217,7 +217,7 @@ class _ControllerReader:
     def gains(self, table: object) -> tuple[dict[str, float], dict[str, sp.Symbol]]:
         if not isinstance(table, dict):
             raise self.fail("controller.gains", f"must be a table [controller.gains] of name = number, "
-                                                f"got {_type_name(table)}")
+                                                f"got {toml_type_name(table)}")
         declared = _declared_names(self.derivation)
         gains: dict[str, float] = {}
         for name, value in table.items():
@@ -235,7 +235,7 @@ class _ControllerReader:
     def builtin(self, table: dict[str, Any], gains: dict[str, float]) -> tuple[str, dict[str, object]]:
         name = table["builtin"]
         if not isinstance(name, str) or name not in BUILTIN_CONTROLLERS:
-            shown = repr(name[:40]) if isinstance(name, str) else _type_name(name)
+            shown = repr(name[:40]) if isinstance(name, str) else toml_type_name(name)
             raise self.fail("controller.builtin", f"{shown} is not a builtin controller (choose from "
                                                   f"{', '.join(BUILTIN_CONTROLLERS)})")
         spec = BUILTIN_CONTROLLERS[name]
@@ -275,7 +275,7 @@ class _ControllerReader:
     def expression(self, value: object, gain_symbols: dict[str, sp.Symbol]) -> ParsedExpression:
         key = "controller.u"
         if isinstance(value, bool) or not isinstance(value, (str, int, float)):
-            raise self.fail(key, f"must be an expression (a string), got {_type_name(value)}")
+            raise self.fail(key, f"must be an expression (a string), got {toml_type_name(value)}")
         if isinstance(value, float) and not math.isfinite(value):
             raise self.fail(key, f"must be finite, got {value!r}")
         derivation = self.derivation
@@ -298,7 +298,7 @@ class _ControllerReader:
     def python(self, value: object) -> str:
         key = "controller.python"
         if not isinstance(value, str):
-            raise self.fail(key, f"must be a string 'module:function', got {_type_name(value)}")
+            raise self.fail(key, f"must be a string 'module:function', got {toml_type_name(value)}")
         parts = re.split(r"[.:]", value)
         if re.fullmatch(_PYTHON_TARGET, value) is None or any(keyword.iskeyword(part) for part in parts):
             raise self.fail(key, f"must be 'module:function' (dotted Python names, e.g. 'mylaws.pendubot:torque'), "
@@ -451,7 +451,7 @@ def claims_of(derivation: Derivation) -> tuple[Claim, ...]:
     entries = derivation.raw["claims"]
     label = derivation.label
     if not isinstance(entries, list):
-        raise InputError(f"{label}: claims: must be an array of tables [[claims]], got {_type_name(entries)}")
+        raise InputError(f"{label}: claims: must be an array of tables [[claims]], got {toml_type_name(entries)}")
     if len(entries) > MAX_CLAIMS:
         raise InputError(f"{label}: claims: {len(entries)} claims, more than the {MAX_CLAIMS} allowed")
     ids: dict[str, int] = {}
@@ -480,12 +480,12 @@ class _ClaimReader:
 
     def read(self, entry: object) -> Claim:
         if not isinstance(entry, dict):
-            raise self.fail(None, f"must be a table ([[claims]]), got {_type_name(entry)}")
+            raise self.fail(None, f"must be a table ([[claims]]), got {toml_type_name(entry)}")
         if "kind" not in entry:
             raise self.fail("kind", f"is required (one of {', '.join(CLAIM_KINDS)})")
         kind_name = entry["kind"]
         if not isinstance(kind_name, str) or kind_name not in CLAIM_KINDS:
-            shown = repr(kind_name[:40]) if isinstance(kind_name, str) else _type_name(kind_name)
+            shown = repr(kind_name[:40]) if isinstance(kind_name, str) else toml_type_name(kind_name)
             raise self.fail("kind", f"{shown} is not a claim kind (choose from {', '.join(CLAIM_KINDS)})")
         kind = CLAIM_KINDS[kind_name]
         names = ("kind", "id", *(field.name for field in kind.fields))
@@ -512,7 +512,7 @@ class _ClaimReader:
             return f"claim-{self.index + 1}"
         value = entry["id"]
         if not isinstance(value, str):
-            raise self.fail("id", f"must be a string, got {_type_name(value)}")
+            raise self.fail("id", f"must be a string, got {toml_type_name(value)}")
         if re.fullmatch(_CLAIM_ID, value) is None:
             raise self.fail("id", f"{value[:40]!r} is not a valid id (1 to 64 letters, digits and _ . -, "
                                   "starting with a letter or digit)")
@@ -532,11 +532,11 @@ class _ClaimReader:
             return number
         if field.type == "boolean":
             if not isinstance(value, bool):
-                raise self.fail(field.name, f"must be true or false, got {_type_name(value)}")
+                raise self.fail(field.name, f"must be true or false, got {toml_type_name(value)}")
             return value
         if field.type == "order":
             if isinstance(value, bool) or not isinstance(value, int):
-                raise self.fail(field.name, f"must be an integer, got {_type_name(value)}")
+                raise self.fail(field.name, f"must be an integer, got {toml_type_name(value)}")
             if not 0 <= value <= size - 1:
                 raise self.fail(field.name, f"must be between 0 and {size - 1} (Δ_0 … Δ_{size - 1} of a system "
                                             f"with {size} states), got {value}")
@@ -548,20 +548,20 @@ class _ClaimReader:
         if not isinstance(value, list) or len(value) != size:
             state_names = ", ".join(map(str, self.derivation.state))
             raise self.fail(name, f"must be a list of {size} numbers, x = ({state_names}), got "
-                                  f"{_describe_length(value)}")
+                                  f"{describe_length(value)}")
         return tuple(_number(entry, f"{self.prefix}.{name}[{i}]", self.label) for i, entry in enumerate(value, start=1))
 
     def eigenvalues(self, value: object, name: str) -> tuple[complex, ...]:
         size = 2 * self.derivation.n
         if not isinstance(value, list) or len(value) != size:
             raise self.fail(name, f"must be a list of {size} eigenvalues (a number, or [re, im] for a complex "
-                                  f"one), got {_describe_length(value)}")
+                                  f"one), got {describe_length(value)}")
         values = []
         for i, entry in enumerate(value, start=1):
             key = f"{self.prefix}.{name}[{i}]"
             if isinstance(entry, list):
                 if len(entry) != 2:
-                    raise self.fail(f"{name}[{i}]", f"a complex eigenvalue is [re, im], got {_describe_length(entry)}")
+                    raise self.fail(f"{name}[{i}]", f"a complex eigenvalue is [re, im], got {describe_length(entry)}")
                 values.append(complex(_number(entry[0], f"{key}[1]", self.label), _number(entry[1], f"{key}[2]", self.label)))
             else:
                 values.append(complex(_number(entry, key, self.label)))
@@ -607,7 +607,7 @@ def claim_kinds_table() -> str:
 def _number(value: object, key: str, label: str) -> float:
     """A finite TOML number as float; a boolean is not a number."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"{label}: {key}: must be a number, got {_type_name(value)}")
+        raise InputError(f"{label}: {key}: must be a number, got {toml_type_name(value)}")
     if not math.isfinite(value):
         raise InputError(f"{label}: {key}: must be finite, got {value!r}")
     return float(value)
@@ -622,11 +622,3 @@ def _complex_text(number: complex) -> str:
     return f"[{number.real!r}, {number.imag!r}]"
 
 
-def _type_name(value: object) -> str:
-    names = {str: "a string", int: "an integer", float: "a number", bool: "a boolean", list: "a list",
-             dict: "a table"}
-    return names.get(type(value), type(value).__name__)
-
-
-def _describe_length(value: object) -> str:
-    return f"a list of {len(value)}" if isinstance(value, list) else _type_name(value)

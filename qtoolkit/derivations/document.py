@@ -44,7 +44,7 @@ from qtoolkit.derivations.kinds import KIND_NAMES, KINDS, missing_parameters
 __all__ = [
     "BUNDLED_DERIVATIONS", "BUNDLED_DIRECTORY", "GROUPS", "MAX_FILE_BYTES", "PARAMETER_SIGNS",
     "Derivation", "Entry", "RobotSource", "bundled_derivation_path", "derivation_from_text",
-    "load_bundled_derivation", "load_derivation"
+    "describe_length", "load_bundled_derivation", "load_derivation", "toml_type_name"
 ]
 
 #: Largest derivation file read [bytes]: a two-link derivation is a few kB; the bound keeps a
@@ -264,7 +264,7 @@ class _Reader:
             return {}
         table = self.raw[name]
         if not isinstance(table, dict):
-            raise self.fail(name, f"must be a table [{name}], got {_type_name(table)}")
+            raise self.fail(name, f"must be a table [{name}], got {toml_type_name(table)}")
         allowed = _TABLE_KEYS[name]
         if allowed is not None:
             for key in table:
@@ -285,7 +285,7 @@ class _Reader:
             return ""
         value = table[key]
         if not isinstance(value, str):
-            raise self.fail(f"{table_name}.{key}", f"must be a string, got {_type_name(value)}")
+            raise self.fail(f"{table_name}.{key}", f"must be a string, got {toml_type_name(value)}")
         if required and not value.strip():
             raise self.fail(f"{table_name}.{key}", "must not be empty")
         return value
@@ -294,7 +294,7 @@ class _Reader:
 
     def declare(self, name: object, key: str, what: str, **assumptions: bool) -> sp.Symbol:
         if not isinstance(name, str):
-            raise self.fail(key, f"a name must be a string, got {_type_name(name)}")
+            raise self.fail(key, f"a name must be a string, got {toml_type_name(name)}")
         if re.fullmatch(_IDENTIFIER, name) is None or keyword.iskeyword(name):
             raise self.fail(key, f"{name[:40]!r} is not a valid name (letters, digits and _, not starting "
                                  "with a digit, not a Python keyword)")
@@ -308,7 +308,7 @@ class _Reader:
 
     def parse(self, value: object, key: str) -> ParsedExpression:
         if isinstance(value, bool) or not isinstance(value, (str, int, float)):
-            raise self.fail(key, f"must be an expression (a string), got {_type_name(value)}")
+            raise self.fail(key, f"must be an expression (a string), got {toml_type_name(value)}")
         if isinstance(value, float) and not math.isfinite(value):
             raise self.fail(key, f"must be finite, got {value!r}")
         text = value if isinstance(value, str) else repr(value)  # a TOML number: its shortest decimal
@@ -351,7 +351,7 @@ class _Reader:
             sign = signs_table.get(name, "nonnegative" if name in default_nonnegative else "positive")
             symbols[name] = self.declare(name, key, "a parameter", **{PARAMETER_SIGNS[sign]: True})
             if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise self.fail(key, f"must be a number, got {_type_name(value)}")
+                raise self.fail(key, f"must be a number, got {toml_type_name(value)}")
             if not math.isfinite(value):
                 raise self.fail(key, f"must be finite, got {value!r}")
             if (sign == "positive" and value <= 0) or (sign == "nonnegative" and value < 0):
@@ -368,7 +368,7 @@ class _Reader:
             raise self.fail(f"coordinates.{key}", "is required")
         names = table[key]
         if not isinstance(names, list) or not names:
-            raise self.fail(f"coordinates.{key}", f"must be a non-empty list of names, got {_type_name(names)}")
+            raise self.fail(f"coordinates.{key}", f"must be a non-empty list of names, got {toml_type_name(names)}")
         return names
 
     def coordinates(self) -> tuple[tuple[sp.Symbol, ...], tuple[sp.Symbol, ...], sp.Symbol, dict[str, Any]]:
@@ -384,7 +384,7 @@ class _Reader:
         if "u" not in table:
             raise self.fail("coordinates.u", "is required")
         if not isinstance(table["u"], str):
-            raise self.fail("coordinates.u", f"must be one name (a string), got {_type_name(table['u'])}")
+            raise self.fail("coordinates.u", f"must be one name (a string), got {toml_type_name(table['u'])}")
         u = self.declare(table["u"], "coordinates.u", "the input", real=True)
         return q, v, u, table
 
@@ -394,7 +394,7 @@ class _Reader:
         given = table["joints"]
         if not isinstance(given, list) or len(given) != len(q):
             raise self.fail("coordinates.joints", f"must be a list of {len(q)} expressions of q (one per robot "
-                                                  f"joint), got {_describe_length(given)}")
+                                                  f"joint), got {describe_length(given)}")
         q_names = tuple(map(str, q))
         parsed = []
         for i, value in enumerate(given, start=1):
@@ -455,7 +455,7 @@ class _Reader:
         if not isinstance(value, list) or len(value) != length:
             why = "x = (q, v) has" if shape == "state" else "there are"
             raise self.fail(key, f"must be a list of {length} expressions ({why} {length} entries), "
-                                 f"got {_describe_length(value)}")
+                                 f"got {describe_length(value)}")
         return tuple(Entry(group, (i,), f"{group}[{i + 1}]", self.parse(entry, f"{key}[{i + 1}]"))
                      for i, entry in enumerate(value))
 
@@ -476,20 +476,22 @@ def _cycle_through(start: str, first: str, references: Mapping[str, list[str]]) 
     return None
 
 
-def _type_name(value: object) -> str:
+def toml_type_name(value: object) -> str:
+    """How a message names the TOML type of ``value`` ("a string", "a table", …)."""
     names = {str: "a string", int: "an integer", float: "a number", bool: "a boolean", list: "a list",
              dict: "a table"}
     return names.get(type(value), type(value).__name__)
 
 
-def _describe_length(value: object) -> str:
-    return f"a list of {len(value)}" if isinstance(value, list) else _type_name(value)
+def describe_length(value: object) -> str:
+    """"a list of 3", or the type of a value that is not a list."""
+    return f"a list of {len(value)}" if isinstance(value, list) else toml_type_name(value)
 
 
 def _describe_matrix(value: object) -> str:
     if not isinstance(value, list):
-        return _type_name(value)
-    lengths = [len(row) if isinstance(row, list) else _type_name(row) for row in value]
+        return toml_type_name(value)
+    lengths = [len(row) if isinstance(row, list) else toml_type_name(row) for row in value]
     return f"{len(value)} row(s) of {', '.join(map(str, lengths))}"
 
 
