@@ -210,3 +210,26 @@ def test_a_bad_claim_gets_one_line_and_exit_code_2(claim, fragment, tmp_path):
     completed = _cli(str(path), "--samples", str(SAMPLES))
     assert completed.returncode == 2
     assert len(completed.stderr.strip().splitlines()) == 1 and fragment in completed.stderr, completed.stderr
+
+
+def test_the_validation_report_of_a_derivation_is_a_pdf_with_findings_first(tmp_path):
+    from pypdf import PdfReader
+
+    out = tmp_path / "pendubot.pdf"
+    completed = _cli(str(BUNDLED["pendubot_textbook"]), "--samples", str(SAMPLES), "--report", str(out))
+    assert completed.returncode == 0, completed.stderr
+    reader = PdfReader(str(out))
+    text = "\n".join(page.extract_text() for page in reader.pages)
+    assert len(reader.pages) >= 4
+    findings = text.index("Findings")
+    assert findings < text.index("Equations of motion", findings) < text.index("Claims", findings)
+    for claim in ("design_poles", "catch_from_0.2_rad"):
+        assert claim in text
+    assert "Figure 1." in text and "**" not in text, "figures numbered; no code-style powers in the typeset report"
+
+
+def test_a_report_path_that_cannot_be_written_is_refused_before_any_work(tmp_path):
+    completed = _cli(str(BUNDLED["pendubot_textbook"]), "--report", str(tmp_path / "missing" / "r.pdf"))
+    assert completed.returncode == 2 and "does not exist" in completed.stderr
+    completed = _cli(str(BUNDLED["pendubot_textbook"]), "--report", str(tmp_path / "r.txt"))
+    assert completed.returncode == 2 and ".pdf" in completed.stderr

@@ -289,7 +289,9 @@ def _exact_spectrum(matrix: sp.Matrix) -> dict[str, object]:
     for root, power in roots:
         geometric = size - (matrix - root * sp.eye(size)).rank()
         jordan[sp.sstr(root)] = {"algebraic": power, "geometric": int(geometric)}
-    return {"characteristic_polynomial": sp.sstr(sp.factor(polynomial.as_expr())), "values": numeric, "jordan": jordan,
+    factored = sp.factor(polynomial.as_expr())
+    return {"characteristic_polynomial": sp.sstr(factored), "characteristic_polynomial_latex": sp.latex(factored),
+            "values": numeric, "jordan": jordan,
             "exact_roots": {sp.sstr(root): power for root, power in roots}}
 
 

@@ -91,6 +91,10 @@ class TermResult:
     probes: dict[str, float] | None = None
     expression: str = ""
     qualification: str | None = None
+    #: The corrected expression and the residual typeset (LaTeX, for the PDF report).
+    suggestion_math: str | None = None
+    residual_math: str | None = None
+    expression_math: str | None = None
 
     def to_dict(self) -> dict[str, object]:
         return dict(self.__dict__)
@@ -502,7 +506,9 @@ def _term_results(derivation, entries, full: Stage, location: Location, symbolic
             results.append(TermResult(
                 name=name, group="definitions", reference="the entries that use it", max_abs_error=max_abs,
                 max_rel_error=max_rel, verdict="disagrees", residual=None if difference is None else expression_text(difference),
-                located=[f"definition {name}"], expression=parsed.text,
+                residual_math=None if difference is None else sp.latex(difference),
+                suggestion_math=f"{sp.latex(derivation.definition_symbols[name])} = {sp.latex(edit.expression)}",
+                located=[f"definition {name}"], expression=parsed.text, expression_math=sp.latex(parsed.expr),
                 suggestion=f"did you mean {name} = {expression_text(edit.expression)}? ({edit.description}){_alternatives(location, name)}",
             ))
             continue
@@ -516,12 +522,13 @@ def _term_results(derivation, entries, full: Stage, location: Location, symbolic
         else:
             verdict = "not judged"
         results.append(TermResult(name=name, group="definitions", reference="the entries that use it",
-                                  max_abs_error=None, max_rel_error=None, verdict=verdict, expression=parsed.text))
+                                  max_abs_error=None, max_rel_error=None, verdict=verdict, expression=parsed.text,
+                                  expression_math=sp.latex(parsed.expr)))
     for entry in entries:
         max_abs, max_rel = full.errors(entry, full.value(entry.expression.expr))
         verdict = "agrees" if max_rel <= full.tolerance(entry) else "disagrees"
         result = TermResult(entry.name, entry.group, reference_name, max_abs, max_rel, verdict,
-                            expression=entry.expression.text)
+                            expression=entry.expression.text, expression_math=sp.latex(entry.expression.expr))
         if verdict == "agrees" and max_rel > TOLERANCE:
             result.qualification = (f"within the URDF's departure from the model class (tolerance "
                                     f"{full.tolerance(entry):.3g} here)")
@@ -535,6 +542,8 @@ def _term_results(derivation, entries, full: Stage, location: Location, symbolic
                 result.suggestion = (f"did you mean {expression_text(own.expression)}? ({own.description})"
                                      f"{_alternatives(location, entry.name)}")
                 result.residual = None if difference is None else expression_text(difference)
+                result.residual_math = None if difference is None else sp.latex(difference)
+                result.suggestion_math = sp.latex(own.expression)
             elif blamed and fixed.agrees(entry, entry.expression.expr):
                 result.located = [f"definition {name}" for name in blamed]
             elif symbolic is not None:
@@ -559,11 +568,13 @@ def _missing_terms(derivation, entry, fixed: Stage, symbolic, result: TermResult
     if sp.count_ops(missing) <= 4 * MISSING_TERM_MAX_OPERATIONS:
         missing = _in_definitions(derivation, missing)
     result.residual = expression_text(-missing)
+    result.residual_math = sp.latex(-missing)
     result.located = [f"definition {name}" for name in blamed] or None
     if sp.count_ops(missing) <= MISSING_TERM_MAX_OPERATIONS:
         candidate = entry.expression.expr + missing
         if fixed.agrees(entry, candidate):
             result.suggestion = f"did you mean {expression_text(candidate)}? (add the missing term {expression_text(missing)})"
+            result.suggestion_math = sp.latex(candidate)
             result.located = [*(result.located or []), f"a missing term {expression_text(missing)}"]
 
 

@@ -22,7 +22,7 @@ TEMPLATE_KINDS = ("acrobot", "pendubot", "cartpole")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``FILE [--samples N] [--seed S] [--no-claims] [--json]`` or ``--template KIND``."""
+    """``FILE [--samples N] [--seed S] [--no-claims] [--report OUT.pdf] [--json]`` or ``--template KIND``."""
     from qtoolkit.checks.derivation_check import DEFAULT_SAMPLES, DEFAULT_SEED, MAX_SAMPLES
 
     parser.add_argument("file", nargs="?", metavar="FILE", help="the derivation file (TOML; see the README)")
@@ -34,12 +34,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"random seed (default {DEFAULT_SEED})")
     parser.add_argument("--no-claims", action="store_true",
                         help="check the equations only, not the file's [[claims]] (which may run simulations)")
+    parser.add_argument("--report", metavar="OUT.pdf", help="also write the validation report of the file as a PDF")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
 
 
 def run(args: argparse.Namespace) -> int:
     """Print the template, or run the check and print its table or JSON."""
     import json
+    import sys
 
     from qtoolkit.core.errors import InputError
 
@@ -52,6 +54,14 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.file is None:
         raise InputError("give a derivation FILE to check (or --template KIND for a starting file)")
+    if args.report is not None:
+        from pathlib import Path
+
+        target = Path(args.report)
+        if target.suffix.lower() != ".pdf":
+            raise InputError(f"--report {args.report}: the report is a PDF; give a path ending in .pdf")
+        if not target.parent.is_dir():
+            raise InputError(f"--report {args.report}: folder {target.parent} does not exist")
     from qtoolkit.checks.derivation_check import run_check
     from qtoolkit.checks.derivation_display import format_check_table
     from qtoolkit.derivations.document import load_derivation
@@ -63,4 +73,11 @@ def run(args: argparse.Namespace) -> int:
         print(json.dumps(result.json_ready(), indent=2, allow_nan=False))
     else:
         print(format_check_table(result))
+    if args.report is not None:
+        from qtoolkit.core.files import write_atomically
+        from qtoolkit.report.derivation_report import derivation_report_pdf
+
+        pdf, pages = derivation_report_pdf(result)
+        written = write_atomically(args.report, pdf)
+        print(f"wrote {written} ({pages} pages)", file=sys.stderr if args.json else sys.stdout)
     return result.exit_code
