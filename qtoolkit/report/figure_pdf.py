@@ -19,10 +19,44 @@ from concurrent.futures import Future, ProcessPoolExecutor
 
 import matplotlib
 
-__all__ = ["FIGURE_STYLE", "FigurePrinter", "figure_pdf", "figure_style"]
+__all__ = ["FIGURE_STYLE", "FigurePrinter", "figure_pdf", "figure_style", "use_bundled_fonts"]
 
 matplotlib.use("Agg")
 from matplotlib import rc_context  # noqa: E402
+
+
+def use_bundled_fonts() -> None:
+    """Let matplotlib find only its own copy of the DejaVu fonts, never a system copy.
+
+    The report's text is set in the DejaVu fonts shipped with matplotlib; figures and formulas
+    find theirs through matplotlib's font manager, which prefers a system copy when one is
+    installed (``/usr/share/fonts/truetype/dejavu``, another version with other glyph metrics),
+    so the same report would differ with the machine's fonts. Dropping the system DejaVu
+    entries makes the report the same bits wherever it is built (measured: a system copy moved
+    the radical signs' spacing of the ζ formulas).
+    """
+    from pathlib import Path
+
+    from matplotlib import font_manager
+
+    folder = (Path(matplotlib.get_data_path()) / "fonts" / "ttf").resolve()
+    manager = font_manager.fontManager
+    kept = [entry for entry in manager.ttflist
+            if not entry.name.startswith("DejaVu") or Path(entry.fname).resolve().parent == folder]
+    known = {Path(entry.fname).resolve() for entry in kept}
+    missing = [path for path in sorted(folder.glob("*.ttf")) if path not in known]
+    if len(kept) == len(manager.ttflist) and not missing:
+        return
+    manager.ttflist = kept
+    # matplotlib's font cache is shared by every environment of the same matplotlib version; one
+    # built by another environment (since deleted) can lack this installation's own fonts.
+    for path in missing:
+        manager.addfont(str(path))
+    font_manager.FontManager._findfont_cached.cache_clear()
+    font_manager._get_font.cache_clear()
+
+
+use_bundled_fonts()
 
 #: matplotlib settings of every report figure: the report's font, embedded TrueType text.
 FIGURE_STYLE = {
