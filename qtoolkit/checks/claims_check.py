@@ -90,7 +90,7 @@ class _Loop:
 
     def _values(self, *, gains: bool = True) -> dict[sp.Symbol, sp.Expr]:
         derivation = self.derivation
-        values = {derivation.parameter_symbols[name]: decimal_rational(value) for name, value in derivation.parameters.items()}
+        values = dict(derivation.parameter_rationals())
         if self.controller is not None and gains:
             values.update({self.controller.gain_symbols[name]: decimal_rational(value)
                            for name, value in self.controller.gains.items()})
@@ -415,7 +415,7 @@ def _gains_for(loop: _Loop, at, claimed: np.ndarray) -> dict[str, float] | None:
     derivation = loop.derivation
     gains = list(controller.gain_symbols.values())
     expression = derivation.expanded(controller.expression.expr)
-    values = {derivation.parameter_symbols[name]: decimal_rational(value) for name, value in derivation.parameters.items()}
+    values = derivation.parameter_rationals()
     law = sp.sympify(expression).xreplace(values)
     if any(sp.degree(sp.expand(law), gain) > 1 for gain in gains if law.has(gain)):
         return None

@@ -122,12 +122,16 @@ def sample_states(samples: int, *, seed: int) -> NDArray[np.float64]:
     return states
 
 
-def error_statistics(value: ArrayLike, reference: ArrayLike) -> tuple[float, float]:
-    """(max absolute error, max relative error) with :data:`RELATIVE_ERROR_DEFINITION`."""
+def error_statistics(value: ArrayLike, reference: ArrayLike, *, scale: float | None = None) -> tuple[float, float]:
+    """(max absolute error, max relative error) with :data:`RELATIVE_ERROR_DEFINITION`.
+
+    The floor is :data:`RELATIVE_ERROR_FLOOR` times ``scale`` (default: the largest |reference|).
+    """
     value = np.asarray(value, dtype=float)
     reference = np.asarray(reference, dtype=float)
     difference = np.abs(value - reference)
-    floor = max(RELATIVE_ERROR_FLOOR * float(np.max(np.abs(reference))), np.finfo(float).tiny)
+    scale = float(np.max(np.abs(reference))) if scale is None else scale
+    floor = max(RELATIVE_ERROR_FLOOR * scale, np.finfo(float).tiny)
     relative = difference / np.maximum(np.abs(reference), floor)
     return float(np.max(difference)), float(np.max(relative))
 

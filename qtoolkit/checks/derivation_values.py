@@ -16,11 +16,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
-from qtoolkit.checks.crosscheck import RELATIVE_ERROR_FLOOR
+from qtoolkit.checks.crosscheck import RELATIVE_ERROR_FLOOR, error_statistics
 from qtoolkit.checks.derivation_truth import derivation_inputs, truth_in_derivation_coordinates
 from qtoolkit.model.tree_values import TreeEvaluator
 
-__all__ = ["RELATIVE_ERROR_DEFINITION", "TOLERANCE", "DerivationValues", "Stage", "entry_statistics",
+__all__ = ["RELATIVE_ERROR_DEFINITION", "TOLERANCE", "DerivationValues", "Stage",
            "per_point_centred", "stage_at"]
 
 #: Verdict threshold on the maximum relative error. Two correct implementations of the same
@@ -96,17 +96,10 @@ class Stage:
         if entry.group == "potential_energy":
             value, truth = per_point_centred(value, self.point), per_point_centred(truth, self.point)
             group = truth
-        return entry_statistics(value, truth, float(np.max(np.abs(group))))
+        return error_statistics(value, truth, scale=float(np.max(np.abs(group))))
 
     def agrees(self, entry, expression) -> bool:
         return self.errors(entry, self.value(expression))[1] <= self.tolerance(entry)
-
-
-def entry_statistics(value: np.ndarray, truth: np.ndarray, group_scale: float) -> tuple[float, float]:
-    """(max absolute error, max relative error) as :data:`RELATIVE_ERROR_DEFINITION` says."""
-    difference = np.abs(np.asarray(value, dtype=float) - truth)
-    floor = max(RELATIVE_ERROR_FLOOR * group_scale, np.finfo(float).tiny)
-    return float(np.max(difference)), float(np.max(difference / np.maximum(np.abs(truth), floor)))
 
 
 def per_point_centred(values: np.ndarray, point: np.ndarray) -> np.ndarray:
