@@ -39,7 +39,8 @@ from qtoolkit.derivations.claims import claims_of, controller_of
 from qtoolkit.model.stability import CENTRAL_DIFFERENCE_JACOBIAN_TOLERANCE, EXACT_JACOBIAN_TOLERANCE, classify_stability
 
 __all__ = [
-    "EIGENVALUE_RELATIVE_TOLERANCE", "EQUILIBRIUM_TOLERANCE", "FINITE_DIFFERENCE_STEP", "ClaimResult", "check_claims",
+    "EIGENVALUE_RELATIVE_TOLERANCE", "EQUILIBRIUM_TOLERANCE", "FINITE_DIFFERENCE_STEP", "ClaimLoop", "ClaimResult",
+    "angle_coordinates", "check_claims", "claim_run", "distance_to", "run_spec", "stays_within",
 ]
 
 #: An equilibrium's residual |ẋ| must be at most this [rad/s², m/s², or rad/s] (rounding of
@@ -74,8 +75,9 @@ class ClaimResult:
 # -- the closed loop, numerically and symbolically ------------------------------------------------
 
 
-class _Loop:
-    """The robot's dynamics in the file's coordinates, with the file's controller when it has one."""
+class ClaimLoop:
+    """The robot's dynamics in the file's coordinates, with the file's controller when it has one
+    (also what ``qtoolkit check FILE --doa`` builds its batch kernel and its Drake sample runs from)."""
 
     def __init__(self, derivation, context) -> None:
         from qtoolkit.robots.joint_space import create_engines
@@ -182,7 +184,7 @@ def _exact_state(values) -> list[sp.Expr]:
     return [sp.nsimplify(float(value), [sp.pi], tolerance=1e-15) for value in values]
 
 
-def _jacobian_exact(loop: _Loop, rates: sp.Matrix, at) -> np.ndarray | None:
+def _jacobian_exact(loop: ClaimLoop, rates: sp.Matrix, at) -> np.ndarray | None:
     states = (*loop.derivation.q, *loop.derivation.v)
     point = dict(zip(states, _exact_state(at)))
     matrix = rates.jacobian(sp.Matrix(states)).xreplace(point)
@@ -199,7 +201,7 @@ def _central_jacobian(function, at) -> np.ndarray:
 # -- equilibria -------------------------------------------------------------------------------------
 
 
-def _equilibrium(loop: _Loop, claim) -> ClaimResult:
+def _equilibrium(loop: ClaimLoop, claim) -> ClaimResult:
     state = np.asarray(claim.fields["state"], dtype=float)
     u = float(claim.fields.get("u", 0.0))
     residual = loop.rates(state, u)
@@ -237,7 +239,7 @@ def _equilibrium(loop: _Loop, claim) -> ClaimResult:
                        f"an equilibrium, but {stability}, not {'stable' if claimed_stable else 'unstable'}", evidence)
 
 
-def _potential_hessian(loop: _Loop, state: np.ndarray) -> np.ndarray:
+def _potential_hessian(loop: ClaimLoop, state: np.ndarray) -> np.ndarray:
     """∂²V/∂q² in the file's coordinates: central differences of the engine's ∂V/∂q."""
     n = loop.n
     a = loop.map.a
@@ -314,7 +316,7 @@ def _match(computed: np.ndarray, claimed: np.ndarray, matrix: np.ndarray, pertur
     return worst_excess <= 1.0, worst_excess
 
 
-def _eigenvalues(loop: _Loop, claim, spec_builder) -> ClaimResult:
+def _eigenvalues(loop: ClaimLoop, claim, spec_builder) -> ClaimResult:
     at = np.asarray(claim.fields["at"], dtype=float)
     claimed = _claimed_eigenvalues(claim.fields["values"])
     evidence: dict[str, object] = {"claimed": _complex_list(claimed)}
@@ -406,7 +408,7 @@ def _format_complex(value: complex) -> str:
     return f"{value.real:.6g}{value.imag:+.6g}j"
 
 
-def _gains_for(loop: _Loop, at, claimed: np.ndarray) -> dict[str, float] | None:
+def _gains_for(loop: ClaimLoop, at, claimed: np.ndarray) -> dict[str, float] | None:
     """Gains that give the claimed characteristic polynomial, when the law is linear in its gains
     and the symbolic model is at hand (single input: the coefficients are affine in the gains)."""
     controller = loop.controller
@@ -446,7 +448,7 @@ def _gains_for(loop: _Loop, at, claimed: np.ndarray) -> dict[str, float] | None:
 # -- involutivity and feedback linearizability ----------------------------------------------------------
 
 
-def _own_fields(loop: _Loop) -> tuple[sp.Matrix, sp.Matrix] | None:
+def _own_fields(loop: ClaimLoop) -> tuple[sp.Matrix, sp.Matrix] | None:
     """f and g of the file's own equations (f, g given; or from q̈(u); or from M, bias, gravity
     with the input column of the robot), exact parameters substituted."""
     derivation = loop.derivation
@@ -474,7 +476,7 @@ def _own_fields(loop: _Loop) -> tuple[sp.Matrix, sp.Matrix] | None:
     return None
 
 
-def _angle_coordinates(loop: _Loop) -> tuple[sp.Symbol, ...]:
+def angle_coordinates(loop: ClaimLoop) -> tuple[sp.Symbol, ...]:
     """The file's coordinates that move only revolute joints (angles, for the exact engine)."""
     kinds = loop.context.robot.joint_kinds
     a = loop.map.a
@@ -482,7 +484,7 @@ def _angle_coordinates(loop: _Loop) -> tuple[sp.Symbol, ...]:
                  if all(kinds[row] == "revolute" for row in range(len(kinds)) if a[row, column] != 0.0))
 
 
-def _distributions(loop: _Loop, depth: int, *, seed: int) -> dict[str, dict[int, tuple[int, bool | None]]]:
+def _distributions(loop: ClaimLoop, depth: int, *, seed: int) -> dict[str, dict[int, tuple[int, bool | None]]]:
     """{engine: {k: (rank, involutive)}} for k ≤ depth, from the file's f, g (exact) and the URDF (jets)."""
     from qtoolkit.lie import brackets as lie
     from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
@@ -491,7 +493,7 @@ def _distributions(loop: _Loop, depth: int, *, seed: int) -> dict[str, dict[int,
     fields = _own_fields(loop)
     if fields is not None:
         engine = lie.SymbolicLieEngine(*fields, (*loop.derivation.q, *loop.derivation.v),
-                                       angle_states=_angle_coordinates(loop))
+                                       angle_states=angle_coordinates(loop))
         out["the file's f, g (exact)"] = {}
         for k in range(depth + 2):
             exact = engine.exact_distribution(k, involutivity=k <= depth)
@@ -506,7 +508,7 @@ def _distributions(loop: _Loop, depth: int, *, seed: int) -> dict[str, dict[int,
     return out
 
 
-def _involutive(loop: _Loop, claim, *, seed: int) -> ClaimResult:
+def _involutive(loop: ClaimLoop, claim, *, seed: int) -> ClaimResult:
     order, claimed = int(claim.fields["order"]), bool(claim.fields["holds"])
     found = _distributions(loop, order, seed=seed)
     evidence = {engine: {f"Delta{k}": {"rank": rank, "involutive": involutive} for k, (rank, involutive) in rows.items()}
@@ -516,7 +518,7 @@ def _involutive(loop: _Loop, claim, *, seed: int) -> ClaimResult:
     return _lie_verdict(claim, f"Δ{order} is {'' if truth else 'not '}involutive", truth, own, claimed, evidence)
 
 
-def _feedback_linearizable(loop: _Loop, claim, *, seed: int) -> ClaimResult:
+def _feedback_linearizable(loop: ClaimLoop, claim, *, seed: int) -> ClaimResult:
     from qtoolkit.lie.brackets import feedback_linearizable
 
     n = 2 * loop.n
@@ -556,12 +558,19 @@ RUN_AGREEMENT_TIME = 0.05
 RUN_AGREEMENT_STATE = 1e-4
 
 
-def _distance(loop: _Loop, states: np.ndarray, target: np.ndarray) -> np.ndarray:
+def distance_to(loop: ClaimLoop, states: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Distance of each state to ``target``, angles compared modulo 2π."""
     difference = states - target
-    angles = [index for index, symbol in enumerate(loop.derivation.q) if symbol in _angle_coordinates(loop)]
+    angles = [index for index, symbol in enumerate(loop.derivation.q) if symbol in angle_coordinates(loop)]
     difference[:, angles] = (difference[:, angles] + np.pi) % (2 * np.pi) - np.pi
     return np.linalg.norm(difference, axis=1)
+
+
+def stays_within(loop: ClaimLoop, times: np.ndarray, states: np.ndarray, target: np.ndarray, within: float,
+                 tolerance: float) -> bool:
+    """The ``reaches`` criterion: within ``tolerance`` of ``target`` at every sample from ``within`` on."""
+    late = times >= within - 1e-12
+    return bool(np.all(distance_to(loop, states[late], target) <= tolerance)) if np.any(late) else False
 
 
 def _time_to_reach(times: np.ndarray, distance: np.ndarray, tolerance: float) -> float | None:
@@ -573,8 +582,8 @@ def _time_to_reach(times: np.ndarray, distance: np.ndarray, tolerance: float) ->
     return None if last == len(times) - 1 else float(times[last + 1])
 
 
-def _run_figures(loop: _Loop, run, target: np.ndarray, tolerance: float) -> dict[str, object]:
-    reached = _time_to_reach(run.times, _distance(loop, run.states, target), tolerance) if len(run.times) else None
+def _run_figures(loop: ClaimLoop, run, target: np.ndarray, tolerance: float) -> dict[str, object]:
+    reached = _time_to_reach(run.times, distance_to(loop, run.states, target), tolerance) if len(run.times) else None
     return {
         "time_to_reach_s": reached, "final_state": run.states[-1].tolist() if len(run.times) else None,
         "peak_abs_u": run.peak_abs_u, "peak_abs_rates": list(np.atleast_1d(run.peak_abs_rates)),
@@ -583,7 +592,8 @@ def _run_figures(loop: _Loop, run, target: np.ndarray, tolerance: float) -> dict
     }
 
 
-def _spec(loop: _Loop, torque_limit: float | None, *, allow_python: bool):
+def run_spec(loop: ClaimLoop, torque_limit: float | None, *, allow_python: bool):
+    """The :class:`qtoolkit.sim.derivation_closed_loop.ClosedLoopSpec` of the file's controller on the robot."""
     from qtoolkit.sim.derivation_closed_loop import ClosedLoopSpec
 
     controller = loop.controller
@@ -597,7 +607,7 @@ def _spec(loop: _Loop, torque_limit: float | None, *, allow_python: bool):
     return ClosedLoopSpec(control=None, python_control=loop.builtin_control(), **common)
 
 
-def _python_controller(loop: _Loop, *, allow_python: bool):
+def _python_controller(loop: ClaimLoop, *, allow_python: bool):
     """The ``python = "module:function"`` law, imported only when the user asked (trusted code)."""
     import importlib
 
@@ -624,70 +634,29 @@ def _python_controller(loop: _Loop, *, allow_python: bool):
     return control
 
 
-@dataclass
-class _LoggedRun:
-    """A run of the paper's own machinery (:mod:`qtoolkit.sim.simulation`), in the file's coordinates."""
+def claim_run(loop: ClaimLoop, start: np.ndarray, duration: float, torque_limit: float | None, *,
+              allow_python: bool, accuracy: float | None = None):
+    """The Drake run of a ``reaches`` claim (:func:`qtoolkit.sim.derivation_closed_loop.simulate_closed_loop`):
+    the robot's MultibodyPlant with the file's controller — a ``SymbolicVectorSystem`` for an
+    expression, a LeafSystem for a python or builtin law — figures over every integrator step."""
+    from qtoolkit.sim.derivation_closed_loop import DEFAULT_ACCURACY, simulate_closed_loop
 
-    times: np.ndarray
-    states: np.ndarray
-    peak_abs_u: float
-    peak_abs_rates: list[float]
-    integral_u_squared: float
-    steps: int | None
-    wall_time_s: float
-    integrator: str
-    diverged: bool
-    message: str
+    spec = run_spec(loop, torque_limit, allow_python=allow_python)
+    return simulate_closed_loop(spec, start, duration, accuracy=DEFAULT_ACCURACY if accuracy is None else accuracy)
 
 
-def _builtin_runs(loop: _Loop, start: np.ndarray, duration: float, torque_limit):
-    """A builtin law (the paper's quotient or Spong law) runs where the paper's runs run: its own
-    Drake diagram (``qtoolkit simulate``'s: the URDF's MultibodyPlant and the law's LeafSystem),
-    cross-validated by :func:`qtoolkit.sim.reference.reference_for`. Its figures come from that
-    machinery's 10 ms log (the resolution ``qtoolkit simulate`` reports)."""
-    import time
-
-    from qtoolkit.robots.registry import plant_from_urdf
-    from qtoolkit.sim.reference import reference_for
-    from qtoolkit.sim.simulation import simulate_closed_loop as paper_simulate
-
-    spec, _, _ = loop.builtin()
-    plant = plant_from_urdf(loop.context.robot.path)
-    n = loop.n
-    q_joint, v_joint = loop.map.derivation_to_joint(start[None, :n], start[None, n:])
-    x0 = np.concatenate([q_joint[0], v_joint[0]])
-    runs = []
-    began = time.perf_counter()
-    run = paper_simulate(plant=plant, controller=spec, x0_paper=x0, duration=duration, torque_limit=torque_limit)
-    elapsed = time.perf_counter() - began
-    reference = reference_for(run, plant=plant, controller=spec)
-    for item, wall in ((run, elapsed), (reference, float("nan"))):
-        q, v = loop.map.joint_to_derivation(item.x[:, :n], item.x[:, n:])
-        u = np.asarray(item.u, dtype=float)
-        runs.append(_LoggedRun(
-            times=np.asarray(item.t, dtype=float), states=np.concatenate([q, v], axis=1),
-            peak_abs_u=float(np.max(np.abs(u))) if len(u) else math.nan,
-            peak_abs_rates=list(np.max(np.abs(v), axis=0)) if len(v) else [],
-            integral_u_squared=float(np.trapezoid(u**2, item.t)) if len(u) > 1 else 0.0,
-            steps=None, wall_time_s=wall, integrator=item.integrator,
-            diverged=item.status != "ok", message=item.message,
-        ))
-    return runs[0], runs[1]
-
-
-def _reaches(loop: _Loop, claim, *, allow_python: bool) -> ClaimResult:
+def _reaches(loop: ClaimLoop, claim, *, allow_python: bool) -> ClaimResult:
     from qtoolkit.sim.derivation_closed_loop import scipy_closed_loop, simulate_closed_loop
 
     fields = claim.fields
     start, target = np.asarray(fields["from"], dtype=float), np.asarray(fields["to"], dtype=float)
     within, tolerance = float(fields["within"]), float(fields["tolerance"])
     duration = float(fields.get("duration") or within)
-    if loop.controller.form == "builtin":
-        drake, reference = _builtin_runs(loop, start, duration, fields.get("torque_limit"))
-    else:
-        spec = _spec(loop, fields.get("torque_limit"), allow_python=allow_python)
-        drake = simulate_closed_loop(spec, start, duration)
-        reference = scipy_closed_loop(spec, start, duration)
+    # Every form runs in the same diagram (a builtin law as a LeafSystem on the URDF's plant, as
+    # `qtoolkit simulate` runs it), cross-validated by scipy on the Pinocchio closed loop.
+    spec = run_spec(loop, fields.get("torque_limit"), allow_python=allow_python)
+    drake = simulate_closed_loop(spec, start, duration)
+    reference = scipy_closed_loop(spec, start, duration)
     evidence = {"drake": _run_figures(loop, drake, target, tolerance), "scipy": _run_figures(loop, reference, target, tolerance),
                 "duration_s": duration, "tolerance": tolerance, "within_s": within}
     if drake.diverged:
@@ -696,8 +665,7 @@ def _reaches(loop: _Loop, claim, *, allow_python: bool) -> ClaimResult:
     other = evidence["scipy"]["time_to_reach_s"]
     # The claim (see qtoolkit.derivations.claims): inside the ball at every step from `within` to
     # `duration`; the time to reach is when it enters the ball for good.
-    late = drake.times >= within - 1e-12
-    inside = bool(np.all(_distance(loop, drake.states[late], target) <= tolerance)) if np.any(late) else False
+    inside = stays_within(loop, drake.times, drake.states, target, within, tolerance)
     # scipy's steps are long (DOP853 takes ~0.2 s steps here), and a time to reach is known to a step.
     coarsest = max([RUN_AGREEMENT_TIME] + [float(np.max(np.diff(run.times))) for run in (drake, reference) if len(run.times) > 1])
     agree = (reached is None) == (other is None) and (reached is None or abs(reached - other) <= coarsest)
@@ -711,7 +679,7 @@ def _reaches(loop: _Loop, claim, *, allow_python: bool) -> ClaimResult:
         reason = (f"within {tolerance:g} of the target from t = {reached:.3g} s to {duration:g} s{limit} "
                   f"(peak |u| {drake.peak_abs_u:.3g}, ∫u² dt {drake.integral_u_squared:.3g})")
         return ClaimResult(claim.id, claim.kind, verdict, reason + ("" if agree else "; scipy's run differs"), evidence)
-    final = _distance(loop, drake.states[-1:], target)[0]
+    final = distance_to(loop, drake.states[-1:], target)[0]
     reason = (f"does not reach the target within {within:g} s{limit}" +
               (f" (it does at {reached:.3g} s)" if reached is not None else f" (distance {final:.3g} at {duration:g} s)"))
     return ClaimResult(claim.id, claim.kind, "fails" if agree else "holds with qualification",
@@ -727,13 +695,13 @@ def check_claims(derivation, context, *, seed: int = 0, allow_python: bool = Fal
     claims = claims_of(derivation)
     if not claims:
         return []
-    loop = _Loop(derivation, context)
+    loop = ClaimLoop(derivation, context)
     results = []
     for claim in claims:
         if claim.kind == "equilibrium":
             results.append(_equilibrium(loop, claim))
         elif claim.kind == "eigenvalues":
-            results.append(_eigenvalues(loop, claim, lambda: _spec(loop, None, allow_python=allow_python)))
+            results.append(_eigenvalues(loop, claim, lambda: run_spec(loop, None, allow_python=allow_python)))
         elif claim.kind == "involutive":
             results.append(_involutive(loop, claim, seed=seed))
         elif claim.kind == "feedback_linearizable":

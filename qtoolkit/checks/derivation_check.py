@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import math
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -312,13 +313,15 @@ class CheckContext:
 
 def run_check(
     derivation, *, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, claims: bool = True, allow_python: bool = False,
+    then: Callable[[CheckResult, CheckContext], None] | None = None,
 ) -> CheckResult:
     """Check ``derivation`` (:func:`qtoolkit.derivations.document.load_derivation`); see the module docstring.
 
     With ``claims`` (and a file that has ``[[claims]]``), its claims are checked too
     (:mod:`qtoolkit.checks.claims_check`); a ``python`` controller is imported only with
-    ``allow_python`` (the CLI sets it: the user named the file). Raises :class:`InputError` for a
-    bad request or a robot that cannot be loaded.
+    ``allow_python`` (the CLI sets it: the user named the file). ``then(result, context)`` runs
+    last, while the robot's files exist (a later stage's work on the same robot: ``--doa``).
+    Raises :class:`InputError` for a bad request or a robot that cannot be loaded.
     """
     check_sample_request(samples, seed)
     if samples > MAX_SAMPLES:
@@ -329,6 +332,8 @@ def run_check(
             from qtoolkit.checks.claims_check import check_claims
 
             result.claims = check_claims(derivation, context, seed=seed, allow_python=allow_python)
+        if then is not None:
+            then(result, context)
     return result
 
 

@@ -59,7 +59,7 @@ def _front(result) -> list:
     ]
 
 
-def _summary(result):
+def _summary(result, doa=None):
     def build(layout) -> list:
         pages = layout.pages
         blocks = [Heading("Findings")]
@@ -86,6 +86,15 @@ def _summary(result):
             blocks.append(Table(header=("claim", "kind", "verdict", "reason", "page"), rows=claim_rows,
                                 caption="Each claim of the file, judged on the robot.", widths=(1.4, 1.2, 1.1, 5, 0.6),
                                 font_size=7.5, highlights=highlights))
+        if doa is not None:
+            agree, samples = doa.drake_agreement
+            blocks.append(Text(
+                f"<b>Domain of attraction</b> (page {pages.get('doa', '—')}). Claim {_escape(doa.claim_id)}'s target is "
+                f"reached from {100 * doa.fraction:.1f} % of a {doa.status.shape[0]}×{doa.status.shape[1]} grid of "
+                f"{_escape(doa.coordinates[0])} × {_escape(doa.coordinates[1])}; halving the step changes "
+                f"{100 * doa.changed_fraction:.2f} % of the verdicts"
+                + (" (chaotic: the fraction is not a property of the closed loop alone)" if doa.chaotic else "")
+                + f"; Drake agrees at {agree} of {samples} sampled cells."))
         for note in result.notes:
             blocks.append(Text(_escape(note), "note"))
         return blocks
@@ -204,13 +213,38 @@ def _claims(result) -> list:
     return blocks
 
 
-def derivation_report_pdf(result) -> tuple[bytes, int]:
-    """The PDF of a :class:`qtoolkit.checks.derivation_check.CheckResult`: (bytes, pages)."""
+def _domain_of_attraction(doa, number: int) -> list:
+    from qtoolkit.studies.batch.figures import derivation_doa_figure
+
+    limit = "" if not math.isfinite(doa.torque_limit) else f" under |u| ≤ {doa.torque_limit:g}"
+    return [
+        Anchor("doa"), Heading("Domain of attraction"),
+        Text(f"Every cell centre of the grid is run in batch (the toolkit's generated RK4 kernel, from the file's "
+             f"controller expression and the robot's exact dynamics) from rest in the velocities of claim "
+             f"{_escape(doa.claim_id)}'s start{limit}, and judged by the claim's criterion: "
+             f"{_escape(doa.criterion())}. The kernel's closed-loop rates agree with Pinocchio's to "
+             f"{doa.kernel_rate_difference:.1e} (relative) before any run."),
+        Figure(derivation_doa_figure(doa), caption=(
+            f"Figure {number}. Where claim {_escape(doa.claim_id)} holds: each cell's verdict; the star is the target, "
+            "the diamond the claim's start; circles are cells run again in the claim's Drake diagram "
+            "(filled where Drake gives the same verdict)."), width=0.8),
+        Table(header=("", "finding"), rows=tuple((_escape(what), _escape(finding)) for what, finding in doa.trust_rows()),
+              caption="The map's fraction, its criterion, and how far it can be trusted.", widths=(1.3, 4), font_size=7.5),
+    ]
+
+
+def derivation_report_pdf(result, *, doa=None) -> tuple[bytes, int]:
+    """The PDF of a :class:`qtoolkit.checks.derivation_check.CheckResult` (and, with ``doa``, its
+    :class:`qtoolkit.studies.batch.derivation_doa.DerivationDoa` map): (bytes, pages)."""
     from qtoolkit.report.render import PdfRenderer
 
     renderer = PdfRenderer(footer=f"qtoolkit check — {result.derivation['title']}")
     sections = [("Equations of motion", _equations(result))]
+    figures = 0
     if result.claims:
         sections.append(("Claims", _claims(result)))
-    pdf, layout = renderer.render(front=_front(result), summary=_summary(result), sections=sections)
+        figures = sum(1 for claim in result.claims if claim.kind == "eigenvalues" and claim.evidence.get("computed"))
+    if doa is not None:
+        sections.append(("Domain of attraction", _domain_of_attraction(doa, figures + 1)))
+    pdf, layout = renderer.render(front=_front(result), summary=_summary(result, doa), sections=sections)
     return pdf, layout.page_count

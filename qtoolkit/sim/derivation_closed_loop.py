@@ -17,7 +17,11 @@ The controller converts s to the derivation's coordinates with the joint map
 plant's actuation port when the URDF declares an actuator on that joint, otherwise into its
 applied-generalized-force port. ``[∫u² dt]`` is one continuous state with ė = u² (a
 ``SymbolicVectorSystem``; in symbolic mode the controller's own state), so the control effort is
-integrated by the same integrator as the robot, not summed over a log.
+integrated by the same integrator as the robot, not summed over a log. The state holds
+:data:`EFFORT_SCALE` · ∫u² dt: Drake's error control weighs every continuous state alike, and
+unscaled, a torque spike of 3e4 N·m (the quotient law from hanging near t = 1.09 s) makes the
+effort integral's local error, not the robot's, set the step — half a million steps without
+getting past it. Scaled, it no longer steers the step, and its relative precision is unchanged.
 
 The controller is one of
 
@@ -62,7 +66,7 @@ from qtoolkit.sim.simulation import (
 )
 
 __all__ = [
-    "CENTRAL_DIFFERENCE_STEP", "MAX_STEPS", "PEAK_SAMPLES_PER_STEP", "SCIPY_METHODS", "ClosedLoopRun", "ClosedLoopSpec",
+    "CENTRAL_DIFFERENCE_STEP", "EFFORT_SCALE", "MAX_STEPS", "PEAK_SAMPLES_PER_STEP", "SCIPY_METHODS", "ClosedLoopRun", "ClosedLoopSpec",
     "DerivationClosedLoop", "DerivationLawController_",
     "build_derivation_closed_loop", "control_law", "linearize_closed_loop", "linearize_open_loop", "pinocchio_closed_loop",
     "scipy_closed_loop", "simulate_closed_loop", "sympy_to_drake",
@@ -82,6 +86,10 @@ CENTRAL_DIFFERENCE_STEP = 1e-5
 #: so a run a hundred times that long is resolving a blow-up (rates growing without bound), not a
 #: swing-up, and the cap keeps its time (~1 min) and memory (~100 MB) bounded.
 MAX_STEPS = 500_000
+#: Factor [1/(N²·m²)] on the effort state's rate (see the module docstring): at the largest torques
+#: a run reaches (~1e4–1e5) the scaled rate stays below 1e-2, so its local errors are far below
+#: the accuracies the robot's states are integrated to.
+EFFORT_SCALE = 1e-12
 #: Points of scipy's dense output inside each of its steps at which u and the rates are also
 #: evaluated for the peaks: DOP853's steps are long (~0.02–0.7 s on a settling run), so the
 #: peaks over the steps alone would miss a maximum between them.
@@ -478,7 +486,7 @@ def _symbolic_controller(spec: ClosedLoopSpec, wiring: _PlantWiring):
     if spec.torque_limit is not None:
         u = symbolic.max(-spec.torque_limit, symbolic.min(spec.torque_limit, u))
     effort = symbolic.Variable("integral_u_squared")
-    return SymbolicVectorSystem(state=[effort], input=plant_state, dynamics=[u * u], output=[u])
+    return SymbolicVectorSystem(state=[effort], input=plant_state, dynamics=[EFFORT_SCALE * (u * u)], output=[u])
 
 
 def _resolve_mode(spec: ClosedLoopSpec, mode: str) -> str:
@@ -524,7 +532,7 @@ class DerivationClosedLoop:
         return float(self.controller.get_output_port(0).Eval(self.controller.GetMyContextFromRoot(context))[0])
 
     def integral_u_squared(self, context) -> float:
-        return float(self.effort.GetMyContextFromRoot(context).get_continuous_state_vector().GetAtIndex(0))
+        return float(self.effort.GetMyContextFromRoot(context).get_continuous_state_vector().GetAtIndex(0)) / EFFORT_SCALE
 
     def plant_state_indices(self) -> NDArray[np.int64]:
         """Where the plant's state sits in the diagram's continuous state vector."""
@@ -569,7 +577,8 @@ def build_derivation_closed_loop(spec: ClosedLoopSpec, *, mode: Mode = "auto") -
     if mode == "leaf":
         energy, applied = symbolic.Variable("integral_u_squared"), symbolic.Variable("u")
         effort = builder.AddSystem(SymbolicVectorSystem(state=[energy], input=[applied],
-                                                        dynamics=[applied * applied], output=[energy]))
+                                                        dynamics=[EFFORT_SCALE * (applied * applied)],
+                                                        output=[energy]))
         effort.set_name("integral_u_squared")
         builder.Connect(controller.get_output_port(0), effort.get_input_port(0))
     return DerivationClosedLoop(builder.Build(), plant, controller, effort, wiring, mode)
@@ -645,7 +654,7 @@ def simulate_closed_loop(
         times.append(root_context.get_time())
         plant_states.append(plant_state)
         inputs.append(u)
-        integrals.append(effort_context.get_continuous_state_vector().GetAtIndex(0))
+        integrals.append(effort_context.get_continuous_state_vector().GetAtIndex(0) / EFFORT_SCALE)
         magnitudes = [abs(value) for value in (to_derivation @ plant_state + derivation_offset).tolist()]
         if not (math.isfinite(sum(magnitudes)) and math.isfinite(u)):  # a NaN or inf anywhere makes the sum so
             stop["message"] = stop["message"] or "the state or u became non-finite"

@@ -28,6 +28,13 @@ here (mpmath) and whose degree is chosen so that the truncation error is below 2
 (:data:`SERIES_TRUNCATION_BITS`) on the reduced interval; their accuracy against numpy is tested
 (``tests/test_batch_law.py``).
 
+Besides the named families, an *expression family* (:class:`ExpressionKernel`, registered with
+:func:`register_expression_kernel`) takes its law and plant as given sympy expressions in
+x1…x4 — a derivation file's controller and its robot's exact dynamics, for
+``qtoolkit check FILE --doa`` — with the same lane functions, kernel and cache; its name and cache
+key are hashed from the expressions, and it says which of x1, x2 are angles (wrapped in the
+ball test) and which are lengths.
+
 The generated module is written to :func:`cache_directory` (the virtual environment's, or the
 user's cache) under a name hashed from every source it depends on, and imported from there, so
 numba's ``cache=True`` keeps the compiled machine code next to it — never in the repository.
@@ -41,6 +48,7 @@ import os
 import sys
 import tempfile
 import threading
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from types import ModuleType
@@ -53,10 +61,11 @@ from qtoolkit.core import notation
 from qtoolkit.core.errors import ComputationFailed, InputError
 
 __all__ = [
-    "CODY_WAITE_PART_BITS", "KERNEL_FAMILIES", "LANES", "PLANT_PARAMETER_NAMES", "QUOTIENT_PARAMETER_NAMES",
-    "SERIES_TRUNCATION_BITS", "SPONG_PARAMETER_NAMES", "cache_directory", "cache_key", "check_family",
-    "controller_parameter_names", "function_source", "generate_module_source", "kernel_module",
-    "lane_function_sources", "plant_terms", "quotient_law", "split_parameter_subexpressions", "spong_law"
+    "CODY_WAITE_PART_BITS", "EXPRESSION_FAMILY_PREFIX", "KERNEL_FAMILIES", "LANES", "PLANT_PARAMETER_NAMES",
+    "QUOTIENT_PARAMETER_NAMES", "SERIES_TRUNCATION_BITS", "SPONG_PARAMETER_NAMES", "ExpressionKernel", "cache_directory",
+    "cache_key", "check_family", "controller_parameter_names", "expression_kernel", "function_source",
+    "generate_module_source", "kernel_module", "lane_function_sources", "load_module_file", "plant_parameter_names", "plant_terms",
+    "quotient_law", "register_expression_kernel", "split_parameter_subexpressions", "spong_law"
 ]
 
 #: Runs evaluated in lock-step by one vectorised loop: 4 doubles fill one AVX2 register; with
@@ -97,15 +106,115 @@ _SOURCES = (
 )
 
 
+#: Names of expression families start with this, then a hash of their expressions.
+EXPRESSION_FAMILY_PREFIX = "expression_"
+
+
+@dataclass(frozen=True)
+class ExpressionKernel:
+    """A kernel family given by expressions in x1…x4 rather than by name.
+
+    Attributes
+    ----------
+    controller : sympy expression
+        u(x1…x4; controller parameters).
+    plant : 4 sympy expressions
+        f3, f4, g3, g4 of ẋ = (x3, x4, f3 + g3 u, f4 + g4 u), in x1…x4 and the plant parameters.
+    controller_parameters, plant_parameters : tuple of str
+        The run parameters, in kernel order (names of the expressions' free symbols).
+    angles : (bool, bool)
+        Whether x1 and x2 are angles, taken modulo 2π in the ball test (a length is not).
+    label : str
+        What the family is, for messages and the generated module's docstring.
+    """
+
+    controller: sp.Expr
+    plant: tuple[sp.Expr, sp.Expr, sp.Expr, sp.Expr]
+    controller_parameters: tuple[str, ...]
+    plant_parameters: tuple[str, ...]
+    angles: tuple[bool, bool]
+    label: str = "an expression family"
+
+    def __post_init__(self) -> None:
+        if len(self.plant) != 4 or len(self.angles) != 2:
+            raise ValueError("an expression kernel needs f3, f4, g3, g4 and two angle flags")
+        for role, expressions, parameters in (("controller", (self.controller,), self.controller_parameters),
+                                              ("plant", self.plant, self.plant_parameters)):
+            known = {*parameters, *_STATE_NAMES}
+            stray = sorted({symbol.name for expression in expressions for symbol in sp.sympify(expression).free_symbols
+                            if symbol.name not in known})
+            if stray:
+                raise ValueError(f"the {role}'s symbols {stray} are neither x1…x4 nor its parameters")
+
+    def internal_expressions(self) -> tuple[sp.Expr, list[sp.Expr]]:
+        """The controller and plant with x1…x4 as :data:`qtoolkit.core.notation.STATE` and the
+        parameters renamed ``controller_parameter_<i>`` / ``plant_parameter_<i>`` (names the
+        generated code cannot clash with, whatever a user called them)."""
+        state = {symbol.name: symbol for symbol in notation.STATE}
+
+        def renamed(expression, parameters: tuple[str, ...], role: str) -> sp.Expr:
+            expression = sp.sympify(expression)
+            mapping = {}
+            for symbol in expression.free_symbols:
+                if symbol.name in state:
+                    mapping[symbol] = state[symbol.name]
+                else:
+                    mapping[symbol] = sp.Symbol(f"{role}_parameter_{parameters.index(symbol.name)}", real=True)
+            return expression.xreplace(mapping)
+
+        controller = renamed(self.controller, self.controller_parameters, "controller")
+        return controller, [renamed(term, self.plant_parameters, "plant") for term in self.plant]
+
+    @property
+    def digest(self) -> str:
+        """Hash of the expressions, the parameter names and the angle flags."""
+        digest = hashlib.sha256()
+        for text in (sp.srepr(self.controller), *(sp.srepr(term) for term in self.plant),
+                     repr(self.controller_parameters), repr(self.plant_parameters), repr(tuple(self.angles))):
+            digest.update(text.encode())
+            digest.update(b"\0")
+        return digest.hexdigest()[:16]
+
+    @property
+    def family(self) -> str:
+        return f"{EXPRESSION_FAMILY_PREFIX}{self.digest}"
+
+
+_EXPRESSION_KERNELS: dict[str, ExpressionKernel] = {}
+
+
+def register_expression_kernel(kernel: ExpressionKernel) -> str:
+    """Make ``kernel`` a family (idempotent) and return its name."""
+    if not isinstance(kernel, ExpressionKernel):
+        raise TypeError(f"expected an ExpressionKernel, got {type(kernel).__name__}")
+    _EXPRESSION_KERNELS.setdefault(kernel.family, kernel)
+    return kernel.family
+
+
+def expression_kernel(family: str) -> ExpressionKernel | None:
+    """The registered expression family of that name, or None for a named family."""
+    return _EXPRESSION_KERNELS.get(family)
+
+
 def controller_parameter_names(family: str) -> tuple[str, ...]:
     """The run parameters of a controller family, in kernel order."""
     check_family(family)
+    if family in _EXPRESSION_KERNELS:
+        return _EXPRESSION_KERNELS[family].controller_parameters
     return SPONG_PARAMETER_NAMES if family == "spong" else QUOTIENT_PARAMETER_NAMES
 
 
+def plant_parameter_names(family: str) -> tuple[str, ...]:
+    """The plant parameters of a family's runs, in kernel order."""
+    check_family(family)
+    if family in _EXPRESSION_KERNELS:
+        return _EXPRESSION_KERNELS[family].plant_parameters
+    return PLANT_PARAMETER_NAMES
+
+
 def check_family(family: str) -> None:
-    """InputError unless ``family`` is one of :data:`KERNEL_FAMILIES`."""
-    if family not in KERNEL_FAMILIES:
+    """InputError unless ``family`` is one of :data:`KERNEL_FAMILIES` or a registered expression family."""
+    if family not in KERNEL_FAMILIES and family not in _EXPRESSION_KERNELS:
         raise InputError(f"unknown controller family {family!r}; expected one of {', '.join(KERNEL_FAMILIES)}")
 
 
@@ -391,11 +500,20 @@ def _exact_constants_source() -> str:
 def generate_module_source(family: str) -> str:
     """The complete source of a family's module: constants, generated functions, the kernel."""
     check_family(family)
-    controller_names, plant_names = controller_parameter_names(family), PLANT_PARAMETER_NAMES
-    controller = spong_law() if family == "spong" else quotient_law(family.removeprefix("quotient_"))
-    plant = plant_terms()
+    controller_names, plant_names = controller_parameter_names(family), plant_parameter_names(family)
+    custom = _EXPRESSION_KERNELS.get(family)
+    if custom is not None:
+        controller, plant = custom.internal_expressions()
+        controller_reads = tuple(f"controller_parameter_{index}" for index in range(len(controller_names)))
+        plant_reads = tuple(f"plant_parameter_{index}" for index in range(len(plant_names)))
+        wrap, description = tuple(custom.angles), custom.label
+    else:
+        controller = spong_law() if family == "spong" else quotient_law(family.removeprefix("quotient_"))
+        plant = plant_terms()
+        controller_reads, plant_reads = controller_names, plant_names
+        wrap, description = (True, True), f"the {family!r} family"
     prologue = ("x1 = _wrap_angle(x1)", "x2 = _wrap_angle(x2)") if family == "quotient_wrapped" else ()
-    controller_group, plant_group = (("controller_base", controller_names),), (("plant_base", plant_names),)
+    controller_group, plant_group = (("controller_base", controller_reads),), (("plant_base", plant_reads),)
     controller_source, controller_derived = lane_function_sources(
         "controller_torque_lane", controller_group, [controller], prologue=prologue)
     plant_source, plant_derived = lane_function_sources("plant_terms_lane", plant_group, plant)
@@ -405,7 +523,7 @@ def generate_module_source(family: str) -> str:
     fused_source, fused_derived = lane_function_sources(
         "closed_loop_lane", controller_group + plant_group, [controller, *plant], prologue=prologue)
     header = [
-        f'"""Generated by qtoolkit.studies.batch.codegen for the {family!r} family; do not edit (regenerated',
+        f'"""Generated by qtoolkit.studies.batch.codegen for {description}; do not edit (regenerated',
         'when any source it depends on changes)."""',
         "import math",
         "",
@@ -421,6 +539,9 @@ def generate_module_source(family: str) -> str:
         f"FUSED_DERIVED_COUNT = {max(fused_derived, 1)}",
         f"CONTROLLER_PARAMETER_NAMES = {controller_names!r}",
         f"PLANT_PARAMETER_NAMES = {plant_names!r}",
+        "# Whether x1, x2 are angles (taken modulo 2π in the ball test).",
+        f"WRAP_X1 = {bool(wrap[0])!r}",
+        f"WRAP_X2 = {bool(wrap[1])!r}",
         "",
     ]
     return "\n\n".join(["\n".join(header), _exact_constants_source(), _read_template_part("helpers"), controller_source,
@@ -457,6 +578,9 @@ def cache_key(family: str) -> str:
     for path in _SOURCES:
         digest.update(path.name.encode())
         digest.update(path.read_bytes())
+    custom = _EXPRESSION_KERNELS.get(family)
+    if custom is not None:  # the family's name is its expressions' hash, but say so explicitly
+        digest.update(custom.digest.encode())
     for text in (family, str(LANES), numba.__version__, llvmlite.__version__, sp.__version__, numpy.__version__,
                  sys.version):
         digest.update(text.encode())
@@ -502,12 +626,8 @@ def _load(family: str) -> ModuleType:
             if os.path.exists(temporary):
                 os.unlink(temporary)
     if not os.environ.get(_COMPILING_CHILD) and not _numba_index_exists(directory, module_name):
-        _compile_in_a_child(family)
-    spec = importlib.util.spec_from_file_location(module_name, path)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[module_name] = module
-    spec.loader.exec_module(module)
-    return module
+        _compile_in_a_child(path, module_name, family)
+    return load_module_file(path, module_name)
 
 
 #: Set in the child process that compiles a family's kernels (see :func:`_compile_in_a_child`).
@@ -519,24 +639,36 @@ def _numba_index_exists(directory: Path, module_name: str) -> bool:
     return any((directory / "__pycache__").glob(f"{module_name}.simulate_runs-*.nbi"))
 
 
-def _compile_in_a_child(family: str) -> None:
-    """Compile the family's kernels in a child process, which writes numba's cache.
+def _compile_in_a_child(path: Path, module_name: str, family: str) -> None:
+    """Compile the module's kernels in a child process, which writes numba's cache.
 
     numba optimises freshly compiled code and the code it loads from its cache differently, and
     the two can differ in the last bit of a step; a chaotic run (the Spong swing-up over 30 s)
     amplifies that into another verdict. Compiled in a child, every process runs the cache-loaded
-    code, so the same inputs give the same bits whether the cache was cold or warm.
+    code, so the same inputs give the same bits whether the cache was cold or warm. The child
+    loads the generated file by path, so expression families (which only this process has
+    registered) compile the same way as the named ones.
     """
     import subprocess
 
     environment = dict(os.environ, **{_COMPILING_CHILD: "1"})
     completed = subprocess.run(
-        [sys.executable, "-c", f"from qtoolkit.studies.batch.simulator import compile_kernels; compile_kernels({family!r})"],
+        [sys.executable, "-c", "import sys; from qtoolkit.studies.batch.simulator import compile_module_file; "
+                               "compile_module_file(sys.argv[1], sys.argv[2])", str(path), module_name],
         env=environment, capture_output=True, text=True,
     )
     if completed.returncode != 0:
         lines = (completed.stderr.strip() or "no message").splitlines()
         raise ComputationFailed(f"compiling the {family} batch kernel failed: {lines[-1]}")
+
+
+def load_module_file(path: str | Path, module_name: str) -> ModuleType:
+    """Import a generated module from its file under its own name (how numba finds its cache)."""
+    spec = importlib.util.spec_from_file_location(module_name, path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[module_name] = module
+    spec.loader.exec_module(module)
+    return module
 
 
 def kernel_module(family: str) -> ModuleType:

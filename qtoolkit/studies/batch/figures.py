@@ -1,6 +1,7 @@
 """The batch studies' figures (matplotlib ``Figure`` objects, drawn from finished studies).
 
 Nothing here computes: each function draws data of :mod:`~qtoolkit.studies.batch.doa`,
+:mod:`~qtoolkit.studies.batch.derivation_doa`,
 :mod:`~qtoolkit.studies.batch.tune` or :mod:`~qtoolkit.studies.batch.robustness`. The figures
 are made without pyplot (no global state), for files (``--out``) and for the report.
 """
@@ -9,12 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
+from qtoolkit.studies.batch.derivation_doa import DerivationDoa
 from qtoolkit.studies.batch.doa import DoaMap, DoaStudy
 from qtoolkit.studies.batch.robustness import RobustnessStudy
 from qtoolkit.studies.batch.tune import GainSearch, SaturationStudy, TuneStudy
 
 __all__ = [
-    "OBJECTIVE_LABELS", "chosen_doa_figure", "doa_map_figure", "doa_study_figures", "gain_search_figure",
+    "OBJECTIVE_LABELS", "chosen_doa_figure", "derivation_doa_figure", "doa_map_figure", "doa_study_figures", "gain_search_figure",
     "robustness_figure", "saturation_figure", "tune_study_figures"
 ]
 
@@ -176,4 +178,45 @@ def robustness_figure(study: RobustnessStudy):
     axes[0].set_ylabel("success rate", fontsize=7)
     figure.legend(loc="lower center", ncol=len(study.controllers), fontsize=7)
     figure.tight_layout(rect=(0, 0.05, 1, 1))
+    return figure
+
+
+def derivation_doa_figure(item: DerivationDoa):
+    """The map of a derivation file's ``reaches`` claim: verdict per cell, the claim's start and
+    target, and the cells run again in Drake (filled: Drake agrees; open: it does not)."""
+    from matplotlib.colors import ListedColormap
+    from matplotlib.figure import Figure
+    from matplotlib.patches import Patch
+
+    from qtoolkit.studies.batch.simulator import STATUS_NAMES
+
+    colours = ("#9e9e9e", "#2e7d32", "#c62828", "#000000")
+    names = {"not_converged": "does not reach the target", "converged": "reaches the target and stays",
+             "diverged": "diverges", "non_finite": "non-finite"}
+    figure = Figure(figsize=(5.8, 4.8))
+    axes = figure.subplots()
+    (low_a, high_a), (low_b, high_b) = item.ranges()
+    axes.imshow(item.status.T, origin="lower", extent=(low_a, high_a, low_b, high_b), aspect="auto",
+                cmap=ListedColormap(colours), vmin=-0.5, vmax=3.5, interpolation="nearest")
+    axes.plot(*item.target[:2], marker="*", color="white", markeredgecolor="black", markersize=13, linestyle="none",
+              label="target")
+    axes.plot(*item.start[:2], marker="D", color="#fdd835", markeredgecolor="black", markersize=7, linestyle="none",
+              label="the claim's start")
+    for agree in (True, False):
+        cells = [sample["state"][:2] for sample in item.drake_samples if sample["agree"] == agree]
+        if cells:
+            points = np.array(cells)
+            axes.scatter(points[:, 0], points[:, 1], marker="o", s=36, edgecolors="#1565c0",
+                         facecolors="#1565c0" if agree else "none", linewidths=1.4,
+                         label="run in Drake: " + ("same verdict" if agree else "other verdict"))
+    units = ["rad" if angle else "length unit" for angle in item.angles]
+    axes.set(xlabel=f"{item.coordinates[0]} [{units[0]}]", ylabel=f"{item.coordinates[1]} [{units[1]}]")
+    axes.set_title(f"claim {item.claim_id}: reaches the target from {100 * item.fraction:.1f} % of the cells\n"
+                   f"(halving the step changes {100 * item.changed_fraction:.2f} %"
+                   + ("; chaotic" if item.chaotic else "") + ")", fontsize=9)
+    present = sorted(set(np.unique(item.status).tolist()))
+    handles = [Patch(color=colours[code], label=names[STATUS_NAMES[code]]) for code in present]
+    marker_handles, _ = axes.get_legend_handles_labels()
+    axes.legend(handles=handles + marker_handles, fontsize=7, loc="upper right", framealpha=0.85)
+    figure.tight_layout()
     return figure

@@ -39,6 +39,7 @@ __all__ = ["closed_loop_rates_many", "simulate_runs"]
 # Provided by the generated prelude (listed for readers and linters; never used from here).
 LANES = CONTROLLER_PARAMETER_COUNT = PLANT_PARAMETER_COUNT = 0
 CONTROLLER_DERIVED_COUNT = PLANT_DERIVED_COUNT = FUSED_DERIVED_COUNT = 0
+WRAP_X1 = WRAP_X2 = True
 _HALF_PI_HIGH = _HALF_PI_MIDDLE = _HALF_PI_LOW = _TWO_OVER_PI = _HALF_PI = 0.0
 _sine_series = _cosine_series = _arctangent_series = None
 controller_torque_lane = plant_terms_lane = closed_loop_lane = None
@@ -241,8 +242,10 @@ def _rk4_step(B, step, hold_control):
 
 @njit(error_model="numpy", fastmath={"contract"})
 def _wrapped_norm(x1, x2, x3, x4):
-    w1 = _wrap_angle(x1)
-    w2 = _wrap_angle(x2)
+    # WRAP_X1, WRAP_X2 are module constants (False for a length, in an expression family):
+    # numba freezes globals at compilation, so the branch folds away.
+    w1 = _wrap_angle(x1) if WRAP_X1 else x1
+    w2 = _wrap_angle(x2) if WRAP_X2 else x2
     return math.sqrt(w1 * w1 + w2 * w2 + x3 * x3 + x4 * x4)
 
 

@@ -41,14 +41,15 @@ from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.sim.metrics import UPRIGHT_BALL, UPRIGHT_HOLD
 from qtoolkit.studies.batch.codegen import (
-    PLANT_PARAMETER_NAMES, check_family, controller_parameter_names, kernel_module,
+    PLANT_PARAMETER_NAMES, ExpressionKernel, check_family, controller_parameter_names, expression_kernel, kernel_module,
+    load_module_file, plant_parameter_names, register_expression_kernel,
 )
 
 __all__ = [
     "CONTROL_MODES", "DIVERGENCE_BOUND", "SETTLE_BALL", "STATUS_CONVERGED", "STATUS_DIVERGED", "STATUS_NAMES",
     "STATUS_NON_FINITE", "STATUS_NOT_CONVERGED", "TASK_RUNS", "WHOLE_STEPS_TOLERANCE", "BatchProblem",
     "BatchResult", "ControlMode", "IntegrationSettings", "available_cores", "choice_problem",
-    "closed_loop_rates", "compile_kernels", "controller_parameter_row", "make_problem", "noise_keys",
+    "closed_loop_rates", "compile_module_file", "controller_parameter_row", "make_problem", "noise_keys",
     "plant_parameter_row", "quotient_controller_parameters", "simulate", "spong_controller_parameters"
 ]
 
@@ -167,8 +168,9 @@ class BatchProblem:
         Controller family (:data:`qtoolkit.studies.batch.codegen.KERNEL_FAMILIES`).
     initial_states : (n, 4)
         Paper convention, unwrapped.
-    plant_parameters : (n, 10)
-        :data:`~qtoolkit.studies.batch.codegen.PLANT_PARAMETER_NAMES` of the simulated plant.
+    plant_parameters : (n, P)
+        :func:`~qtoolkit.studies.batch.codegen.plant_parameter_names` of the family (the ten
+        :data:`~qtoolkit.studies.batch.codegen.PLANT_PARAMETER_NAMES` for the named families).
     controller_parameters : (n, P)
         :func:`~qtoolkit.studies.batch.codegen.controller_parameter_names` of the family.
     torque_limits : (n,)
@@ -182,6 +184,9 @@ class BatchProblem:
     run_indices : (n,)
         Each run's index in the whole study (its noise stream; chunk-independent).
     settings : IntegrationSettings
+    expression_kernel : ExpressionKernel or None
+        The definition of an expression family, carried so that a Dask worker in another process
+        can register and compile it.
     """
 
     family: str
@@ -194,6 +199,7 @@ class BatchProblem:
     delay_steps: NDArray[np.int64]
     run_indices: NDArray[np.int64]
     settings: IntegrationSettings
+    expression_kernel: ExpressionKernel | None = None
 
     @property
     def size(self) -> int:
@@ -210,7 +216,7 @@ class BatchProblem:
 
 def _per_run_fields(instance) -> list[str]:
     """The per-run array fields of a :class:`BatchProblem` or :class:`BatchResult`, in order."""
-    return [item.name for item in fields(instance) if item.name not in ("family", "settings")]
+    return [item.name for item in fields(instance) if item.name not in ("family", "settings", "expression_kernel")]
 
 
 def plant_parameter_row(params: AcrobotParams) -> NDArray[np.float64]:
@@ -279,7 +285,7 @@ def make_problem(
     if not isinstance(settings, IntegrationSettings):
         raise InputError("settings must be IntegrationSettings")
     states = _as_rows(initial_states, 4, "initial states")
-    plants = _as_rows(plant_parameters, len(PLANT_PARAMETER_NAMES), "plant parameters")
+    plants = _as_rows(plant_parameters, len(plant_parameter_names(family)), "plant parameters")
     controllers = _as_rows(controller_parameters, len(controller_parameter_names(family)), "controller parameters")
     limits = _as_rows(torque_limits, None, "torque limits")
     torque_noise = _as_rows(torque_std, None, "torque noise")
@@ -323,7 +329,8 @@ def make_problem(
             raise InputError(f"run_indices must be {count} non-negative integers")
     return BatchProblem(family=family, initial_states=states, plant_parameters=plants, controller_parameters=controllers,
                         torque_limits=limits, measurement_std=noise, torque_std=torque_noise,
-                        delay_steps=delay_steps.astype(np.int64), run_indices=indices, settings=settings)
+                        delay_steps=delay_steps.astype(np.int64), run_indices=indices, settings=settings,
+                        expression_kernel=expression_kernel(family))
 
 
 def choice_problem(choice: ControllerChoice, *, design: AcrobotParams, initial_states: ArrayLike,
@@ -479,6 +486,8 @@ def simulate(problem: BatchProblem, *, threads: int | None = None) -> BatchResul
     threads = available_cores() if threads is None else int(threads)
     if threads < 1:
         raise InputError(f"threads must be at least 1, got {threads}")
+    if problem.expression_kernel is not None:  # a Dask worker in another process has not seen it yet
+        register_expression_kernel(problem.expression_kernel)
     kernel = kernel_module(problem.family).simulate_runs
     count = problem.size
     settings = problem.settings
@@ -533,16 +542,22 @@ def closed_loop_rates(
     )
 
 
-def compile_kernels(family: str) -> None:
-    """Compile (and so cache) the family's kernel entry points with the argument types
+def compile_module_file(path: str, module_name: str) -> None:
+    """Compile (and so cache) a generated module's kernel entry points with the argument types
     :func:`simulate` and :func:`closed_loop_rates` pass (run in a child by
-    :func:`qtoolkit.studies.batch.codegen.kernel_module` on a cold cache)."""
-    params = AcrobotParams.table1()
-    controller = (spong_controller_parameters(params) if family == "spong"
-                  else quotient_controller_parameters(params, (1.0, 1.0, 1.0, 1.0)))
+    :func:`qtoolkit.studies.batch.codegen.kernel_module` on a cold cache). The values are
+    placeholders: numba compiles for the types, and a NaN run is only a run's verdict."""
+    module = load_module_file(path, module_name)
     states = np.zeros((1, 4))
-    settings = IntegrationSettings(step=0.5, duration=1.0, hold=0.0, settle_ball=0.0)
-    problem = make_problem(family=family, initial_states=states, plant_parameters=plant_parameter_row(params),
-                           controller_parameters=controller, settings=settings)
-    simulate(problem, threads=1)
-    closed_loop_rates(family, states, plant_parameters=plant_parameter_row(params), controller_parameters=controller)
+    plants = np.ones((1, module.PLANT_PARAMETER_COUNT))
+    controllers = np.ones((1, module.CONTROLLER_PARAMETER_COUNT))
+    limits = np.full(1, np.inf)
+    inputs = [*(_kernel_array(values, float) for values in (states, plants, controllers, limits, np.zeros((1, 4)),
+                                                             np.zeros(1))),
+              _kernel_array(np.zeros(1), np.int64), _kernel_array(np.zeros(1), np.uint64)]
+    scalars = (0.5, 2, False, 0.1, 0, 0.0, 1e4)
+    outputs = [np.zeros(1, np.int8), np.zeros((1, 4)), np.zeros(1, np.int64), np.zeros(1, np.int64),
+               *(np.zeros(1) for _ in range(4))]
+    # Row slices, as simulate() passes them (numba types a slice like the whole array).
+    module.simulate_runs(*(array[0:1] for array in inputs), *scalars, *(array[0:1] for array in outputs))
+    module.closed_loop_rates_many(*(_kernel_array(values, float) for values in (states, plants, controllers, limits)))
