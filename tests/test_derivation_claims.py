@@ -233,3 +233,40 @@ def test_a_report_path_that_cannot_be_written_is_refused_before_any_work(tmp_pat
     assert completed.returncode == 2 and "does not exist" in completed.stderr
     completed = _cli(str(BUNDLED["pendubot_textbook"]), "--report", str(tmp_path / "r.txt"))
     assert completed.returncode == 2 and ".pdf" in completed.stderr
+
+
+def test_the_builtin_spong_law_balances_with_the_lqr_poles(tmp_path):
+    """Near the upright the Spong controller is its LQR balancer, u = −K(θ − θ_up): the closed
+    loop's eigenvalues are those of A − BK, computed here from Drake's AcrobotPlant (an
+    independent plant) and claimed in a file whose robot is the URDF."""
+    import numpy as np
+
+    from qtoolkit.control.spong import SpongControllerParameters, balancing_lqr
+    from qtoolkit.core.params import AcrobotParams
+
+    lqr = balancing_lqr(AcrobotParams.table1(), SpongControllerParameters.drake_default())
+    poles = np.linalg.eigvals(lqr.A - lqr.B @ lqr.K)
+    values = ", ".join(f"[{float(value.real)!r}, {float(value.imag)!r}]" if value.imag else repr(float(value.real))
+                       for value in poles)
+    head = _text("quotient_paper_section2").split("[controller]", 1)[0]
+    text = head + f"""
+[controller]
+builtin = "spong"
+
+[[claims]]
+id = "lqr_poles"
+kind = "eigenvalues"
+at = [0, 0, 0, 0]
+values = [{values}]
+
+[[claims]]
+id = "balances"
+kind = "reaches"
+from = [0.05, -0.05, 0, 0]
+to = [0, 0, 0, 0]
+within = 5.0
+"""
+    found = _claims(_check(text, tmp_path))
+    assert found["lqr_poles"].verdict == "holds", found["lqr_poles"].reason
+    assert set(found["lqr_poles"].evidence["computed"]) == {"central_differences"}
+    assert found["balances"].verdict == "holds", found["balances"].reason

@@ -429,7 +429,7 @@ CLAIM_ERRORS = {
     "unknown kind": ('[[claims]]\nkind = "stability"\n', "claims[1].kind: 'stability' is not a claim kind (choose from"),
     "kind not a string": ("[[claims]]\nkind = 1\n", "claims[1].kind: an integer is not a claim kind"),
     "unknown field": (f'[[claims]]\nkind = "equilibrium"\nstate = {STATE}\nvelocity = 1\n',
-                      "claims[1].velocity: unknown field (an 'equilibrium' claim has kind, id, state, u, stable)"),
+                      "claims[1].velocity: unknown field (an 'equilibrium' claim has kind, id, statement, state, u, stable)"),
     "field of another kind": (f'[[claims]]\nkind = "equilibrium"\nstate = {STATE}\nwithin = 1\n',
                               "claims[1].within: unknown field"),
     "missing state": ('[[claims]]\nkind = "equilibrium"\n', ("claims[1].state: is required (an 'equilibrium' claim "
@@ -531,6 +531,12 @@ CLAIM_ERRORS = {
     "a default repeating an id": ((f'[[claims]]\nid = "claim-2"\nkind = "equilibrium"\nstate = {STATE}\n'
                                   f'[[claims]]\nkind = "equilibrium"\nstate = {STATE}\n'),
                                   "claims[2].id: 'claim-2' is already the id of claims[1] (its default id; give it an id)"),
+    "statement not a string": (f'[[claims]]\nstatement = 1\nkind = "equilibrium"\nstate = {STATE}\n',
+                               "claims[1].statement: must be a string, got an integer"),
+    "statement too long": (f'[[claims]]\nstatement = "{"a" * 301}"\nkind = "equilibrium"\nstate = {STATE}\n',
+                           "claims[1].statement: is 301 characters, more than the 300 allowed"),
+    "statement of two lines": (f'[[claims]]\nstatement = "a\\nb"\nkind = "equilibrium"\nstate = {STATE}\n',
+                               "claims[1].statement: must be one line of text (no control characters)"),
     "the error names the right claim": ((f'[[claims]]\nkind = "equilibrium"\nstate = {STATE}\n'
                                         '[[claims]]\nkind = "equilibrium"\nstate = [0, 0, 0, "x"]\n'),
                                         "claims[2].state[4]: must be a number, got a string"),
@@ -540,6 +546,12 @@ CLAIM_ERRORS = {
 @pytest.mark.parametrize("tail, message", CLAIM_ERRORS.values(), ids=CLAIM_ERRORS.keys())
 def test_bad_claims_are_refused_in_one_line(tail: str, message: str) -> None:
     refused(lambda: claims(tail), message)
+
+
+def test_a_statement_is_kept_and_defaults_to_empty() -> None:
+    first, second = claims(f'[[claims]]\nstatement = " Section II: it is one "\nkind = "equilibrium"\nstate = {STATE}\n'
+                           f'[[claims]]\nkind = "equilibrium"\nstate = {STATE}\n')
+    assert (first.statement, second.statement) == ("Section II: it is one", "")
 
 
 @pytest.mark.parametrize("body", [f"{EIGENVALUES}values = [-1, -1, -1, -1]\n", f"{REACHES}within = 5\n"],

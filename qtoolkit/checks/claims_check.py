@@ -66,10 +66,11 @@ class ClaimResult:
     reason: str
     evidence: dict[str, object] = field(default_factory=dict)
     diverged: bool = False
+    statement: str = ""
 
     def to_dict(self) -> dict[str, object]:
-        return {"id": self.id, "kind": self.kind, "verdict": self.verdict, "reason": self.reason,
-                "evidence": self.evidence, "diverged": self.diverged}
+        return {"id": self.id, "kind": self.kind, "statement": self.statement, "verdict": self.verdict,
+                "reason": self.reason, "evidence": self.evidence, "diverged": self.diverged}
 
 
 # -- the closed loop, numerically and symbolically ------------------------------------------------
@@ -89,6 +90,8 @@ class ClaimLoop:
         self.controller = controller_of(derivation)
         self.control_expression = None if self.controller is None else self._control_expression()
         self._control = None
+        #: Results several claims share (the Lie distributions), by key.
+        self.cache: dict[object, object] = {}
 
     def _values(self, *, gains: bool = True) -> dict[sp.Symbol, sp.Expr]:
         derivation = self.derivation
@@ -485,7 +488,20 @@ def angle_coordinates(loop: ClaimLoop) -> tuple[sp.Symbol, ...]:
 
 
 def _distributions(loop: ClaimLoop, depth: int, *, seed: int) -> dict[str, dict[int, tuple[int, bool | None]]]:
-    """{engine: {k: (rank, involutive)}} for k ≤ depth, from the file's f, g (exact) and the URDF (jets)."""
+    """{engine: {k: (rank, involutive)}} for k ≤ depth + 1 (involutivity for k ≤ depth), from the
+    file's f, g (exact) and the URDF (jets). Computed once per file, to the depth its deepest
+    involutivity or feedback-linearizability claim needs, and read off for each claim."""
+    deepest = max([2 * loop.n - 2] + [int(claim.fields["order"]) for claim in claims_of(loop.derivation)
+                                      if claim.kind == "involutive"])
+    key = ("distributions", deepest, seed)
+    if key not in loop.cache:
+        loop.cache[key] = _all_distributions(loop, deepest, seed=seed)
+    return {engine: {k: (rank, involutive if k <= depth else None) for k, (rank, involutive) in rows.items()
+                     if k <= depth + 1}
+            for engine, rows in loop.cache[key].items()}
+
+
+def _all_distributions(loop: ClaimLoop, depth: int, *, seed: int) -> dict[str, dict[int, tuple[int, bool | None]]]:
     from qtoolkit.lie import brackets as lie
     from qtoolkit.robots.rigid_body_fields import RigidBodyInputAffineSystem
 
@@ -689,25 +705,31 @@ def _reaches(loop: ClaimLoop, claim, *, allow_python: bool) -> ClaimResult:
 # -- all claims -----------------------------------------------------------------------------------
 
 
-def check_claims(derivation, context, *, seed: int = 0, allow_python: bool = False) -> list[ClaimResult]:
+def check_claims(derivation, context, *, seed: int = 0, allow_python: bool = False,
+                 kinds: tuple[str, ...] | None = None) -> list[ClaimResult]:
     """Every claim of ``derivation`` (:func:`qtoolkit.derivations.claims.claims_of`) on the robot of
-    ``context`` (:class:`qtoolkit.checks.derivation_check.CheckContext`)."""
-    claims = claims_of(derivation)
+    ``context`` (:class:`qtoolkit.checks.derivation_check.CheckContext`); only those of ``kinds``
+    when given (the quick report leaves out the runs)."""
+    claims = tuple(claim for claim in claims_of(derivation) if kinds is None or claim.kind in kinds)
     if not claims:
         return []
     loop = ClaimLoop(derivation, context)
     results = []
     for claim in claims:
-        if claim.kind == "equilibrium":
-            results.append(_equilibrium(loop, claim))
-        elif claim.kind == "eigenvalues":
-            results.append(_eigenvalues(loop, claim, lambda: run_spec(loop, None, allow_python=allow_python)))
-        elif claim.kind == "involutive":
-            results.append(_involutive(loop, claim, seed=seed))
-        elif claim.kind == "feedback_linearizable":
-            results.append(_feedback_linearizable(loop, claim, seed=seed))
-        elif claim.kind == "reaches":
-            results.append(_reaches(loop, claim, allow_python=allow_python))
-        else:  # the claims module refuses unknown kinds; this is the toolkit's own guard
-            raise ValueError(f"no check for claim kind {claim.kind!r}")
+        results.append(_check_one(loop, claim, seed=seed, allow_python=allow_python))
+        results[-1].statement = claim.statement
     return results
+
+
+def _check_one(loop: ClaimLoop, claim, *, seed: int, allow_python: bool) -> ClaimResult:
+    if claim.kind == "equilibrium":
+        return _equilibrium(loop, claim)
+    if claim.kind == "eigenvalues":
+        return _eigenvalues(loop, claim, lambda: run_spec(loop, None, allow_python=allow_python))
+    if claim.kind == "involutive":
+        return _involutive(loop, claim, seed=seed)
+    if claim.kind == "feedback_linearizable":
+        return _feedback_linearizable(loop, claim, seed=seed)
+    if claim.kind == "reaches":
+        return _reaches(loop, claim, allow_python=allow_python)
+    raise ValueError(f"no check for claim kind {claim.kind!r}")  # the claims module refuses unknown kinds

@@ -313,13 +313,14 @@ class CheckContext:
 
 def run_check(
     derivation, *, samples: int = DEFAULT_SAMPLES, seed: int = DEFAULT_SEED, claims: bool = True, allow_python: bool = False,
-    then: Callable[[CheckResult, CheckContext], None] | None = None,
+    then: Callable[[CheckResult, CheckContext], None] | None = None, claim_kinds: tuple[str, ...] | None = None,
 ) -> CheckResult:
     """Check ``derivation`` (:func:`qtoolkit.derivations.document.load_derivation`); see the module docstring.
 
     With ``claims`` (and a file that has ``[[claims]]``), its claims are checked too
     (:mod:`qtoolkit.checks.claims_check`); a ``python`` controller is imported only with
-    ``allow_python`` (the CLI sets it: the user named the file). ``then(result, context)`` runs
+    ``allow_python`` (the CLI sets it: the user named the file); ``claim_kinds`` keeps only the
+    claims of those kinds. ``then(result, context)`` runs
     last, while the robot's files exist (a later stage's work on the same robot: ``--doa``).
     Raises :class:`InputError` for a bad request or a robot that cannot be loaded.
     """
@@ -331,7 +332,7 @@ def run_check(
         if claims:
             from qtoolkit.checks.claims_check import check_claims
 
-            result.claims = check_claims(derivation, context, seed=seed, allow_python=allow_python)
+            result.claims = check_claims(derivation, context, seed=seed, allow_python=allow_python, kinds=claim_kinds)
         if then is not None:
             then(result, context)
     return result

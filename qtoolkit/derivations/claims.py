@@ -46,7 +46,7 @@ from qtoolkit.derivations.kinds import KINDS
 
 __all__ = [
     "BUILTIN_CONTROLLERS", "CLAIM_KINDS", "CONTROLLER_FORMS", "DEFAULT_EIGENVALUE_TOLERANCE",
-    "DEFAULT_REACH_TOLERANCE", "MAX_CLAIMS", "MAX_RUN_DURATION", "BuiltinController", "Claim", "ClaimField",
+    "DEFAULT_REACH_TOLERANCE", "MAX_CLAIMS", "MAX_RUN_DURATION", "MAX_STATEMENT_CHARS", "BuiltinController", "Claim", "ClaimField",
     "ClaimKind", "ControllerForm", "ControllerSpec", "claim_kinds_table", "claims_of", "controller_of"
 ]
 
@@ -71,6 +71,8 @@ MAX_RUN_DURATION = 1000.0
 #: Most claims a file may carry: every ``reaches`` claim is a simulation (and a grid of them with
 #: ``--doa``), so a file from someone else must not be able to ask for unbounded work.
 MAX_CLAIMS = 100
+#: Longest ``statement`` of a claim [characters]: a sentence or a short quote with where it is.
+MAX_STATEMENT_CHARS = 300
 
 #: A declared name (as :mod:`qtoolkit.derivations.document` accepts them) and a claim id.
 _IDENTIFIER = r"[A-Za-z_][A-Za-z0-9_]*"
@@ -416,12 +418,16 @@ class Claim:
         Every field of the kind (optional ones absent from the file at their default, possibly
         None): numbers as float, states as tuples of 2n floats, eigenvalues as a tuple of
         complex, booleans as bool, the order as int.
+    statement : str
+        The optional ``statement``: the claim in its author's words and where it is made (for
+        reports); empty when not given.
     """
 
     id: str
     kind: str
     index: int
     fields: dict[str, object]
+    statement: str = ""
 
     def key(self, field: str | None = None) -> str:
         """The claim's key in messages, ``claims[3]`` or ``claims[3].state`` (pass to :meth:`Derivation.where`)."""
@@ -488,7 +494,7 @@ class _ClaimReader:
             shown = repr(kind_name[:40]) if isinstance(kind_name, str) else toml_type_name(kind_name)
             raise self.fail("kind", f"{shown} is not a claim kind (choose from {', '.join(CLAIM_KINDS)})")
         kind = CLAIM_KINDS[kind_name]
-        names = ("kind", "id", *(field.name for field in kind.fields))
+        names = ("kind", "id", "statement", *(field.name for field in kind.fields))
         for name in entry:
             if name not in names:
                 raise self.fail(name, f"unknown field ({_a(kind_name)} claim has {', '.join(names)})")
@@ -505,7 +511,18 @@ class _ClaimReader:
                 values[field.name] = values[field.default_from] if field.default_from else field.default
         if kind_name == "reaches":
             self.check_run(values)
-        return Claim(id=self.identifier(entry), kind=kind_name, index=self.index, fields=values)
+        return Claim(id=self.identifier(entry), kind=kind_name, index=self.index, fields=values,
+                     statement=self.statement(entry))
+
+    def statement(self, entry: Mapping[str, object]) -> str:
+        value = entry.get("statement", "")
+        if not isinstance(value, str):
+            raise self.fail("statement", f"must be a string, got {toml_type_name(value)}")
+        if len(value) > MAX_STATEMENT_CHARS:
+            raise self.fail("statement", f"is {len(value)} characters, more than the {MAX_STATEMENT_CHARS} allowed")
+        if any(ord(character) < 32 for character in value):
+            raise self.fail("statement", "must be one line of text (no control characters)")
+        return value.strip()
 
     def identifier(self, entry: Mapping[str, object]) -> str:
         if "id" not in entry:

@@ -14,7 +14,7 @@ import math
 
 from qtoolkit.report.blocks import Anchor, Figure, Heading, Math, Table, Text
 
-__all__ = ["derivation_report_pdf"]
+__all__ = ["derivation_report_pdf", "eigenvalue_figure"]
 
 #: Verdicts that a reader must see, highlighted in the tables.
 _BAD = {"disagrees", "fails"}
@@ -137,10 +137,12 @@ def _equations(result) -> list:
     return blocks
 
 
-def _eigenvalue_figure(claim, number: int):
-    import matplotlib.pyplot as plt
+def eigenvalue_figure(claim, *, caption: str) -> Figure:
+    """A claim's eigenvalues in the complex plane: claimed (×) and computed, each method its marker."""
+    from matplotlib.figure import Figure as MatplotlibFigure
 
-    figure, axes = plt.subplots(figsize=(5.0, 3.2))
+    figure = MatplotlibFigure(figsize=(5.0, 3.2))
+    axes = figure.subplots()
     claimed = claim.evidence.get("claimed", [])
     axes.scatter([value[0] for value in claimed], [value[1] for value in claimed], marker="x", s=60, color="black",
                  label="claimed", zorder=3)
@@ -156,8 +158,7 @@ def _eigenvalue_figure(claim, number: int):
     axes.legend(fontsize=7)
     axes.grid(True, linewidth=0.3)
     figure.tight_layout()
-    return Figure(figure, caption=f"Figure {number}. Claim {_escape(claim.id)}: the claimed eigenvalues (×) and "
-                                  "those computed three ways.", width=0.7)
+    return Figure(figure, caption=caption, width=0.7)
 
 
 def _complex_pairs(value) -> str | None:
@@ -205,7 +206,8 @@ def _claims(result) -> list:
             blocks += [Text("The exact characteristic polynomial of the closed loop's Jacobian:"), Math(polynomial)]
         if claim.kind == "eigenvalues" and claim.evidence.get("computed"):
             figures += 1
-            blocks.append(_eigenvalue_figure(claim, figures))
+            blocks.append(eigenvalue_figure(claim, caption=f"Figure {figures}. Claim {_escape(claim.id)}: the claimed "
+                                                           "eigenvalues (×) and those computed three ways."))
         rows = tuple(_flatten(claim.evidence))[:60]
         if rows:
             blocks.append(Table(header=("evidence", "value"), rows=rows, caption=f"The evidence of claim {_escape(claim.id)}.",

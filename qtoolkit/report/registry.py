@@ -14,6 +14,7 @@ from qtoolkit.report.sections import (
     crosscheck,
     eigenvalues,
     involutivity,
+    paper_claims,
     simulations,
     studies,
     sweep,
@@ -25,6 +26,7 @@ __all__ = ["SECTIONS"]
 SECTIONS: list[Section] = [
     Section("conventions", "Conventions and parameters", conventions.build),
     Section("crosscheck", "Section II: the model against Pinocchio and Drake", crosscheck.build),
+    Section("paper_claims", "The paper's claims, checked as a derivation file", paper_claims.build),
     Section("sweep", "Section III: the quotient method, equation by equation", sweep.build),
     Section("zeta", "ζ: closed form, continuation and the claimed singularity", zeta.build),
     Section("involutivity", "Involutivity: acrobot, pendubot and cart-pole", involutivity.build),

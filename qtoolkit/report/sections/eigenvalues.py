@@ -87,7 +87,9 @@ def build(context) -> SectionOutput:
             )
             + "."
         ),
-        Text(f"<b>Paper's claim:</b> {'holds' if claim.holds else 'fails'} — {claim.explanation}"),
+        Text(f"<b>Paper's claim:</b> {'holds' if claim.holds else 'fails'} — {claim.explanation} (The report's "
+             "verdict on it is the derivation file's, judged by qtoolkit check's three methods in the section on the "
+             "paper's claims as a derivation file; this closed form is the evidence that explains it.)"),
         Text("Candidate explanations, computed: " + "; ".join(claim.hypotheses.values()) + "."),
         Heading("Gains for requested eigenvalues", level=2),
         Anchor("eigenvalues-placement"),
@@ -109,16 +111,6 @@ def build(context) -> SectionOutput:
         ),
     ]
     claims = [
-        Claim(
-            id="eigenvalues_at_minus_one",
-            statement="Section IV: k = (10, 1, 1, 1) puts all four closed-loop eigenvalues at −1",
-            verdict="holds" if claim.holds else "fails",
-            reason=(
-                "eigenvalues " + ", ".join(f"{item.exact} (×{item.algebraic_multiplicity})" for item in claim.computed)
-                + f"; −1 (×4) needs k = ({', '.join(f'{k:.6g}' for k in claim.gains_for_claim)})"
-            ),
-            anchor="eigenvalues-claim",
-        ),
         Claim(
             id="local_stability_all_positive_gains",
             statement="Section V: local stability is guaranteed for all sets of positive controller gains",

@@ -6,6 +6,7 @@ from qtoolkit.lie import involutivity
 from qtoolkit.model.systems import SYSTEM_NAMES
 from qtoolkit.report.blocks import Anchor, Claim, Heading, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
+from qtoolkit.report.sections.paper_claims import stated_in_paper_file
 
 __all__ = ["build"]
 
@@ -90,6 +91,9 @@ def build(context) -> SectionOutput:
             claim_rows.append((claim.id, claim.where, claim.quote, found, verdict.verdict))
             premise = f" (premise: {claim.premise})" if claim.premise else ""
             subject = "the system" if claim.distribution is None else f"Δ{claim.distribution}"
+            if stated_in_paper_file(system=system, property=claim.property, distribution=claim.distribution,
+                                    expected=claim.expected):
+                continue  # the report's claim is the derivation file's (section paper_claims); the evidence stays here
             claims.append(Claim(
                 id=claim.id, statement=f"{claim.where}: {claim.quote}",
                 verdict="holds" if verdict.verdict == "holds" else "fails",

@@ -6,6 +6,7 @@ from qtoolkit.method.backward import ANGLE_TREATMENTS
 from qtoolkit.paper.section4 import INITIAL_STATES_AS_PRINTED, OBSERVATIONS_AS_PRINTED, SIMULATION_DURATION
 from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
+from qtoolkit.report.sections.paper_claims import run_verdicts
 from qtoolkit.sim.reference import REFERENCE_METHOD, REFERENCE_TOLERANCE
 from qtoolkit.studies.comparison.plan import COMPARISON_INTEGRATOR
 from qtoolkit.studies.paper_runs.crossings import SWITCHING_JUMP
@@ -19,6 +20,9 @@ __all__ = ["build", "simulations_for_report"]
 #: enough to show the start of each swing-up and keep the check against solve_ivp meaningful.
 _QUICK_DURATION = 2.5
 _QUICK_ACCURACY = 1e-5
+#: Initial states of the file's claims and of Section IV's runs are the same state when they
+#: agree to this [rad, rad/s] (both are the printed numbers, π as a double).
+_SAME_STATE = 1e-12
 
 
 def simulations_for_report(context):
@@ -89,6 +93,7 @@ def build(context) -> SectionOutput:
                   caption=f"Section IV observations judged on the {angles} runs."),
         ]
     claims = []
+    file_runs = run_verdicts(context)  # the derivation file's runs of the same states (full report only)
     for number, (label, x0) in enumerate(INITIAL_STATES_AS_PRINTED.items(), start=1):
         outcome = {run.angles: run for run in simulations.runs if run.label == label}
         converged = [angles for angles, run in outcome.items() if run.summary.converged]
@@ -101,6 +106,10 @@ def build(context) -> SectionOutput:
                 ended = ", ".join(f"{v:.2f}" for v in summary.final_state_wrapped)
                 parts.append(f"{angles}: not upright after {simulations.duration:g} s, "
                              f"ends at ({ended}) mod 2π")
+        for start, (file_claim, file_verdict) in file_runs.items():
+            if len(start) == len(x0) and all(abs(a - b) <= _SAME_STATE for a, b in zip(start, x0)):
+                parts.append(f"the derivation file's claim {file_claim} (unwrapped law, the URDF's MultibodyPlant, "
+                             f"qtoolkit check): {file_verdict}")
         claims.append(Claim(
             id=f"simulation_{number}", verdict=_verdict(len(converged), len(outcome)),
             reason="; ".join(parts),
