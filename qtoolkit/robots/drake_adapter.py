@@ -234,6 +234,9 @@ def parse_into_plant(path: Path, plant, *, gravity: float | None = None):
     from pydrake.math import RigidTransform
     from pydrake.multibody.parsing import Parser
 
+    from qtoolkit.robots.urdf_io import read_urdf, validate_urdf
+
+    validate_urdf(read_urdf(path))  # the same checks as every engine's, before Drake sees the file
     try:
         (instance,) = Parser(plant).AddModels(str(path))
     except (RuntimeError, ValueError) as error:

@@ -14,7 +14,7 @@ agreement with Pinocchio to rounding). Its pitfalls, and what is done about each
   principal frame (exact up to rounding). Compiler options that would *replace* declared values
   are pinned off in a ``<mujoco><compiler .../></mujoco>`` element inserted in memory
   (:data:`COMPILER_OPTIONS`): ``balanceinertia`` (would alter tensors violating the triangle
-  inequality; :func:`qtoolkit.robots.urdf_io.check_inertials` refuses those anyway),
+  inequality; :func:`qtoolkit.robots.urdf_io.validate_urdf` refuses those anyway),
   ``inertiafromgeom`` (would compute inertias from geometry), ``boundmass``/``boundinertia``,
   ``settotalmass``. A ``<mujoco>`` element of the file itself is replaced by this one.
 * **geometry.** MuJoCo opens every mesh of ``<collision>`` (``discardvisual`` drops only
@@ -69,7 +69,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit.core.errors import InputError
-from qtoolkit.robots.urdf_io import UrdfDocument, check_inertials, serial_joints, with_world_link
+from qtoolkit.robots.urdf_io import UrdfDocument, validate_urdf, serial_joints, with_world_link
 
 __all__ = ["COMPILER_OPTIONS", "DISABLED", "ENABLED", "MUJOCO_VERSION", "MujocoChain", "mujoco_urdf_text"]
 
@@ -191,7 +191,7 @@ class MujocoChain:
         gravity = float(gravity)
         if not math.isfinite(gravity):
             raise InputError(f"gravity must be finite, got {gravity} m/s²")
-        check_inertials(document)
+        validate_urdf(document)
         chain = serial_joints(document)
         joint_names, joint_kinds = tuple(j.name for j in chain), tuple(j.kind for j in chain)
         model = _compile(document)

@@ -32,7 +32,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit.core.errors import InputError
-from qtoolkit.robots.urdf_io import UrdfDocument, check_inertials, with_world_link
+from qtoolkit.robots.urdf_io import UrdfDocument, validate_urdf, with_world_link
 
 __all__ = ["PinocchioAdapter", "build_pinocchio_model", "symmetrised_from_upper"]
 
@@ -68,13 +68,13 @@ def _native_stderr_captured():
 def build_pinocchio_model(document: UrdfDocument, *, gravity: float | None = None):
     """``pinocchio.Model`` of a URDF document: fixed base, an implicit ``world`` link added in memory.
 
-    The document's inertias are checked first (:func:`qtoolkit.robots.urdf_io.check_inertials`).
+    The document's inertias are checked first (:func:`qtoolkit.robots.urdf_io.validate_urdf`).
     ``gravity`` [m/s²] along −z replaces Pinocchio's default (9.81 m/s²) when given. Raises
     :class:`InputError` with urdfdom's own reason when the URDF is rejected.
     """
     import pinocchio
 
-    check_inertials(document)
+    validate_urdf(document)
     text = with_world_link(document)
     try:
         with _native_stderr_captured() as messages:

@@ -2,8 +2,9 @@
 
 A URDF never needs a document type declaration, so any ``<!DOCTYPE``/``<!ENTITY`` is refused
 before a parser could expand it (the "billion laughs" entity bomb). Every URDF that a loader
-builds a model from is read here (:func:`read_urdf`, :func:`parse_urdf_text`) and its inertias
-checked here (:func:`check_inertials`); which joints it actuates is read here too
+builds a model from is read here (:func:`read_urdf`, :func:`parse_urdf_text`) and validated
+here, the same way for every engine and command (:func:`validate_urdf`: inertias and joint
+dynamics); which joints it actuates is read here too
 (:func:`transmission_joint_names`). Files on disk are never modified: repairs such as
 :func:`with_world_link` return new text.
 """
@@ -21,8 +22,9 @@ import numpy as np
 from qtoolkit.core.errors import InputError
 
 __all__ = [
-    "INERTIA_TRIANGLE_SLACK", "MAX_URDF_BYTES", "ONE_DOF_JOINT_KINDS", "ChainJoint", "UrdfDocument", "check_inertials", "parse_urdf_text",
-    "read_urdf", "serial_joints", "transmission_joint_names", "with_world_link"
+    "INERTIA_TRIANGLE_SLACK", "MAX_URDF_BYTES", "ONE_DOF_JOINT_KINDS", "ChainJoint", "UrdfDocument", "check_inertials",
+    "check_joint_dynamics", "parse_urdf_text", "read_urdf", "serial_joints", "transmission_joint_names", "validate_urdf",
+    "with_world_link"
 ]
 
 #: Larger files are refused unread (the largest URDF this project loads is a few kB).
@@ -179,6 +181,27 @@ def check_inertials(document: UrdfDocument) -> None:
                 f"{', '.join(f'{p:.6g}' for p in principal)} kg·m² must be ≥ 0 and satisfy the "
                 "triangle inequality)"
             )
+
+
+def check_joint_dynamics(document: UrdfDocument) -> None:
+    """Every ``<dynamics>``: ``damping`` and ``friction`` finite and ≥ 0 (negative damping
+    injects energy: it is not a robot, and Drake refuses it too)."""
+    for joint in document.root.findall("joint"):
+        dynamics = joint.find("dynamics")
+        if dynamics is None:
+            continue
+        where = f"{document.path}: joint {joint.get('name')!r} <dynamics>"
+        for attribute in ("damping", "friction"):
+            value = _float_attribute(dynamics, attribute, where, default=0.0)
+            if value < 0:
+                raise InputError(f"{where} has a negative {attribute} ({value:g})")
+
+
+def validate_urdf(document: UrdfDocument) -> None:
+    """The checks every URDF passes before any engine builds a model from it: inertias
+    (:func:`check_inertials`) and joint dynamics (:func:`check_joint_dynamics`)."""
+    check_inertials(document)
+    check_joint_dynamics(document)
 
 
 #: URDF joint types with one degree of freedom, and what kind of coordinate each has.

@@ -43,7 +43,6 @@ numba's ``cache=True`` keeps the compiled machine code next to it — never in t
 from __future__ import annotations
 
 import hashlib
-import importlib.util
 import os
 import sys
 import tempfile
@@ -58,10 +57,11 @@ from sympy.printing.pycode import PythonCodePrinter
 
 from qtoolkit.control.registry import KERNEL_FAMILIES
 from qtoolkit.core import notation
+from qtoolkit.core.cache_integrity import installation_key, safe_directory, sign, verify, warn_once
 from qtoolkit.core.errors import ComputationFailed, InputError
 
 __all__ = [
-    "CODY_WAITE_PART_BITS", "EXPRESSION_FAMILY_PREFIX", "KERNEL_FAMILIES", "LANES", "PLANT_PARAMETER_NAMES",
+    "CODY_WAITE_PART_BITS", "EXPRESSION_FAMILY_PREFIX", "KEPT_EXPRESSION_FAMILIES", "KERNEL_FAMILIES", "LANES", "PLANT_PARAMETER_NAMES",
     "QUOTIENT_PARAMETER_NAMES", "SERIES_TRUNCATION_BITS", "SPONG_PARAMETER_NAMES", "ExpressionKernel", "cache_directory",
     "cache_key", "check_family", "controller_parameter_names", "expression_kernel", "function_source",
     "generate_module_source", "kernel_module", "lane_function_sources", "load_module_file", "plant_parameter_names", "plant_terms",
@@ -600,15 +600,95 @@ def _remove_other_generations(directory: Path, family: str, *, keep: str) -> Non
             old.unlink(missing_ok=True)
 
 
+def _module_files(directory: Path, module_name: str) -> list[Path]:
+    """The module's source and every cache file numba wrote for it."""
+    return [directory / f"{module_name}.py", *sorted((directory / "__pycache__").glob(f"{module_name}.*"))]
+
+
+def _remove_module(directory: Path, module_name: str) -> None:
+    for item in (*_module_files(directory, module_name), directory / f"{module_name}.manifest"):
+        item.unlink(missing_ok=True)
+
+
+def _manifest_text(directory: Path, module_name: str, key: bytes) -> str:
+    lines = [f"{item.relative_to(directory).as_posix()} {sign(key, module_name, item.read_bytes()).hex()}"
+             for item in _module_files(directory, module_name) if item.exists()]
+    body = "\n".join(lines)
+    return body + f"\nmanifest {sign(key, module_name, body.encode()).hex()}\n"
+
+
+def _write_manifest(directory: Path, module_name: str, key: bytes) -> None:
+    """Tag the module's files (written by this process and its compiling child) for later runs."""
+    handle, temporary = tempfile.mkstemp(dir=directory, prefix=f".{module_name}.", suffix=".tmp")
+    try:
+        with os.fdopen(handle, "w", encoding="ascii") as stream:
+            stream.write(_manifest_text(directory, module_name, key))
+        os.replace(temporary, directory / f"{module_name}.manifest")
+    finally:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+
+
+def _verified(directory: Path, module_name: str, key: bytes) -> bool:
+    """Whether the manifest is ours and every file of the module is listed in it with its tag."""
+    try:
+        *lines, last = (directory / f"{module_name}.manifest").read_text(encoding="ascii").strip().split("\n")
+        label, manifest_tag = last.split(" ")
+        if label != "manifest" or not verify(key, module_name, "\n".join(lines).encode(), bytes.fromhex(manifest_tag)):
+            return False
+        tags = dict(line.split(" ") for line in lines)
+        for item in _module_files(directory, module_name):
+            tag = tags.get(item.relative_to(directory).as_posix())
+            if tag is None or not verify(key, module_name, item.read_bytes(), bytes.fromhex(tag)):
+                return False
+    except (OSError, ValueError, UnicodeDecodeError):
+        return False
+    return True
+
+
+#: Expression families (one per derivation file and target) kept in the cache, the most recently
+#: built ones; older ones are deleted when a new one is built (each is ~0.3 MB with numba's code).
+KEPT_EXPRESSION_FAMILIES = 16
+
+
+def _prune_expression_families(directory: Path, *, keep: str) -> None:
+    modules = sorted(directory.glob(f"qtoolkit_batch_{EXPRESSION_FAMILY_PREFIX}*.py"),
+                     key=lambda item: item.stat().st_mtime, reverse=True)
+    for old in [item for item in modules if item.stem != keep][KEPT_EXPRESSION_FAMILIES - 1:]:
+        _remove_module(directory, old.stem)
+
+
+@lru_cache(maxsize=1)
+def _private_directory() -> Path:
+    """A folder of this process only (mode 0700, removed at exit), for when the cache may not be used."""
+    import atexit
+    import shutil
+
+    folder = Path(tempfile.mkdtemp(prefix="qtoolkit-batch-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return folder
+
+
 @lru_cache(maxsize=None)
 def _load(family: str) -> ModuleType:
-    directory = cache_directory()
-    key = cache_key(family)
-    module_name = f"qtoolkit_batch_{family}_{key}"
+    """Generate, compile (in a child) and import a family's module, from the cache when its files
+    verify (:mod:`qtoolkit.core.cache_integrity`): a module or numba file this installation did
+    not write is never imported; the module is then discarded, with one warning, and rebuilt."""
+    directory, key = cache_directory(), installation_key()
+    if key is None or not safe_directory(directory):
+        directory, key = _private_directory(), None
+    module_name = f"qtoolkit_batch_{family}_{cache_key(family)}"
     path = directory / f"{module_name}.py"
+    existing = _module_files(directory, module_name)
+    if any(item.exists() for item in existing) and (key is None or not _verified(directory, module_name, key)):
+        if path.exists() and key is not None:
+            warn_once(f"discarded the cached {family} batch kernel: not written by this installation or damaged "
+                      "(its authentication tags do not match); rebuilding it")
+        _remove_module(directory, module_name)
     if not path.exists():
-        directory.mkdir(parents=True, exist_ok=True)
         _remove_other_generations(directory, family, keep=module_name)
+        if family in _EXPRESSION_KERNELS:
+            _prune_expression_families(directory, keep=module_name)
         source = generate_module_source(family)
         # Atomic, and never replacing an existing file: numba invalidates its cache on a new mtime.
         handle, temporary = tempfile.mkstemp(dir=directory, prefix=f".{module_name}.", suffix=".tmp")
@@ -627,6 +707,8 @@ def _load(family: str) -> ModuleType:
                 os.unlink(temporary)
     if not os.environ.get(_COMPILING_CHILD) and not _numba_index_exists(directory, module_name):
         _compile_in_a_child(path, module_name, family)
+    if key is not None:
+        _write_manifest(directory, module_name, key)
     return load_module_file(path, module_name)
 
 
@@ -663,11 +745,17 @@ def _compile_in_a_child(path: Path, module_name: str, family: str) -> None:
 
 
 def load_module_file(path: str | Path, module_name: str) -> ModuleType:
-    """Import a generated module from its file under its own name (how numba finds its cache)."""
-    spec = importlib.util.spec_from_file_location(module_name, path)
-    module = importlib.util.module_from_spec(spec)
+    """Import a generated module from its file under its own name (how numba finds its cache).
+
+    The source is compiled from the file's text, never from a ``.pyc`` (which Python would take
+    from ``__pycache__`` unverified)."""
+    import types
+
+    path = Path(path)
+    module = types.ModuleType(module_name)
+    module.__file__ = str(path)
     sys.modules[module_name] = module
-    spec.loader.exec_module(module)
+    exec(compile(path.read_bytes(), str(path), "exec"), module.__dict__)  # noqa: S102 - our generated, verified source
     return module
 
 

@@ -1,0 +1,170 @@
+"""Caches cannot run anyone else's code, and a bad entry is repaired, not repeated.
+
+Each attack is the one a probe found: a pickle planted under the predictable name of a cache
+entry (it ran ``os.system``), garbage and truncated entries (a traceback on every later run), a
+cache folder other users can write, and a generated batch kernel edited in place. Each test runs
+the real command in a fresh interpreter with its own cache folder and key (``sys.prefix`` is the
+venv's, so the key is redirected by running Python with ``-c`` under a patched prefix).
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+#: Runs a qtoolkit command with the cache key beside a temporary "prefix" instead of the venv's.
+_RUNNER = """
+import sys
+sys.prefix = sys.argv[1]
+from qtoolkit.cli.main import main
+raise SystemExit(main(sys.argv[2:]))
+"""
+
+
+class _Planted:
+    """A pickle that, when loaded, creates a marker file (what an attacker's would do)."""
+
+    def __init__(self, marker: Path) -> None:
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def _qtoolkit(prefix: Path, cache: Path, *arguments: str) -> subprocess.CompletedProcess:
+    env = dict(os.environ, QTOOLKIT_CACHE_DIR=str(cache))
+    return subprocess.run([sys.executable, "-c", _RUNNER, str(prefix), *arguments], capture_output=True, text=True,
+                          env=env, timeout=600)
+
+
+#: A cached function of the real cache machinery, run in a fresh interpreter: prints its value.
+_PROBE = """
+import sys
+sys.prefix = sys.argv[1]
+from qtoolkit.model.cache import persistent
+print(persistent("probe")(lambda: {"answer": 42})()["answer"])
+"""
+
+
+def _probe(prefix: Path, cache: Path) -> subprocess.CompletedProcess:
+    env = dict(os.environ, QTOOLKIT_CACHE_DIR=str(cache))
+    return subprocess.run([sys.executable, "-c", _PROBE, str(prefix)], capture_output=True, text=True, env=env,
+                          timeout=120)
+
+
+@pytest.fixture()
+def filled(tmp_path: Path) -> tuple[Path, Path]:
+    """A private prefix and cache folder with one entry of the probe."""
+    prefix, cache = tmp_path / "prefix", tmp_path / "cache"
+    completed = _probe(prefix, cache)
+    assert (completed.returncode, completed.stdout, completed.stderr) == (0, "42\n", "")
+    assert len(list(cache.glob("probe-*.pickle"))) == 1
+    return prefix, cache
+
+
+def test_a_pickle_planted_for_a_real_command_is_never_loaded(tmp_path: Path) -> None:
+    """The probe's attack: `qtoolkit eig` with every entry it reads replaced by a planted pickle."""
+    prefix, cache, marker = tmp_path / "prefix", tmp_path / "cache", tmp_path / "pwned"
+    assert _qtoolkit(prefix, cache, "eig").returncode == 0
+    entries = sorted(cache.glob("*.pickle"))
+    assert entries, "eig caches its derivations"
+    for entry in entries:  # the attacker knows the names: they are hashes of public sources
+        entry.write_bytes(pickle.dumps(_Planted(marker)))
+    completed = _qtoolkit(prefix, cache, "eig")
+    assert completed.returncode == 0, completed.stderr
+    assert not marker.exists(), "the planted pickle ran"
+    assert "discarded cache entry" in completed.stderr and "Traceback" not in completed.stderr
+    assert sorted(cache.glob("*.pickle")) == entries, "rewritten under the same names"
+
+
+@pytest.mark.parametrize("damage", ["planted", "garbage", "truncated", "empty", "another key"])
+def test_a_bad_entry_is_discarded_recomputed_and_rewritten(filled, tmp_path: Path, damage: str) -> None:
+    prefix, cache = filled
+    (entry,) = cache.glob("probe-*.pickle")
+    data = entry.read_bytes()
+    marker = tmp_path / "pwned"
+    if damage == "another key":  # a valid entry of another installation
+        other = tmp_path / "other"
+        _probe(other, tmp_path / "other-cache")
+        replacement = next((tmp_path / "other-cache").glob("probe-*.pickle")).read_bytes()
+    else:
+        replacement = {"planted": pickle.dumps(_Planted(marker)), "garbage": b"not a cache entry at all",
+                       "truncated": data[: len(data) // 2], "empty": b""}[damage]
+    entry.write_bytes(replacement)
+    first = _probe(prefix, cache)
+    assert (first.returncode, first.stdout) == (0, "42\n"), first.stderr
+    assert first.stderr.count("\n") == 1 and "discarded cache entry" in first.stderr
+    assert not marker.exists()
+    second = _probe(prefix, cache)
+    assert (second.returncode, second.stdout, second.stderr) == (0, "42\n", ""), "repaired"
+    assert entry.read_bytes() == data, "rewritten by this installation"
+
+
+def test_a_folder_other_users_can_write_is_not_used(tmp_path: Path) -> None:
+    prefix, cache = tmp_path / "prefix", tmp_path / "shared"
+    cache.mkdir()
+    cache.chmod(0o777)
+    completed = _probe(prefix, cache)
+    assert (completed.returncode, completed.stdout) == (0, "42\n"), completed.stderr
+    assert "is writable by other users" in completed.stderr and completed.stderr.count("\n") == 1
+    assert not list(cache.iterdir()), "nothing written into it"
+
+
+def test_a_key_others_can_read_turns_the_caches_off(filled) -> None:
+    prefix, cache = filled
+    key = prefix / "var" / "qtoolkit-cache.key"
+    key.chmod(0o644)
+    completed = _probe(prefix, cache)
+    assert (completed.returncode, completed.stdout) == (0, "42\n"), completed.stderr
+    assert "caches off" in completed.stderr and "readable by other users" in completed.stderr
+
+
+def test_a_new_folder_and_key_are_private(filled) -> None:
+    prefix, cache = filled
+    assert stat.S_IMODE(cache.stat().st_mode) == 0o700
+    assert stat.S_IMODE((prefix / "var" / "qtoolkit-cache.key").stat().st_mode) == 0o600
+
+
+_KERNEL_SCRIPT = """
+import sys
+sys.prefix = sys.argv[1]
+import sympy as sp
+from qtoolkit.core import notation
+from qtoolkit.studies.batch import codegen
+codegen.cache_directory = lambda: __import__("pathlib").Path(sys.argv[2])
+x1, x2, x3, x4 = notation.STATE
+kernel = codegen.ExpressionKernel(controller=-sp.Symbol("c") * x3, plant=(-x1, sp.Integer(0), sp.Integer(1), sp.Integer(0)),
+                                  controller_parameters=("c",), plant_parameters=(), angles=(True, True),
+                                  label="a cache test")
+family = codegen.register_expression_kernel(kernel)
+module = codegen.kernel_module(family)
+print(module.__file__)
+"""
+
+
+def _kernel(prefix: Path, folder: Path) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-c", _KERNEL_SCRIPT, str(prefix), str(folder)], capture_output=True,
+                          text=True, timeout=600)
+
+
+def test_an_edited_batch_kernel_is_rebuilt_not_imported(tmp_path: Path) -> None:
+    prefix, folder, marker = tmp_path / "prefix", tmp_path / "batch", tmp_path / "pwned"
+    built = _kernel(prefix, folder)
+    assert built.returncode == 0, built.stderr
+    module = Path(built.stdout.strip())
+    assert module.exists() and module.with_suffix(".manifest").exists()
+    original = module.read_bytes()
+    module.write_bytes(original + f"\nopen({str(marker)!r}, 'w')\n".encode())
+    rebuilt = _kernel(prefix, folder)
+    assert rebuilt.returncode == 0, rebuilt.stderr
+    assert not marker.exists(), "the edited kernel was imported"
+    assert "discarded the cached" in rebuilt.stderr
+    assert module.read_bytes() == original, "regenerated from the toolkit's expressions"
+    quiet = _kernel(prefix, folder)
+    assert quiet.returncode == 0 and quiet.stderr == "", "the rebuilt kernel verifies"
