@@ -64,3 +64,25 @@ def test_every_command_refuses_a_bad_urdf_with_the_same_line(command: str, probl
     assert code == 2, captured
     assert BAD[problem][1] in captured.err and captured.err.count("\n") == 1, captured.err
     assert captured.out == ""
+
+
+@pytest.mark.parametrize("kind, fragment", [
+    ("folder", "URDF path is a directory, not a file"),
+    ("fifo", "URDF path is a named pipe (FIFO)"),
+    ("loop", "URDF path is a symbolic link loop"),
+])
+@pytest.mark.parametrize("command", ["simulate", "check"])
+def test_a_path_that_is_not_a_file_is_named_as_what_it_is(kind: str, fragment: str, command: str, tmp_path: Path,
+                                                          capsys) -> None:
+    import os
+
+    path = tmp_path / kind
+    if kind == "folder":
+        path.mkdir()
+    elif kind == "fifo":
+        os.mkfifo(path)
+    else:
+        os.symlink(path, path)
+    code = main(COMMANDS[command](path, tmp_path))
+    captured = capsys.readouterr()
+    assert code == 2 and fragment in captured.err and captured.err.count("\n") == 1, captured.err

@@ -174,7 +174,9 @@ def _resolve_robot(derivation, workdir: Path):
     gravity, gravity_source = _gravity(derivation)
     where = f"{_file_name(derivation)}: robot.{source.kind}"
     if source.kind == "urdf":
-        path = source.path
+        from qtoolkit.robots.urdf_io import check_urdf_path
+
+        path = check_urdf_path(source.path)  # a folder, a FIFO or a looping link is named as such
         kind = bundled_system_of(path)
     elif source.kind == "named":
         try:

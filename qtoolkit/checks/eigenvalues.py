@@ -27,8 +27,10 @@ import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit.checks.linearization import place_gains, s, symbolic_linearization
+from qtoolkit.control.registry import check_gain_limit
 from qtoolkit.core import notation
 from qtoolkit.core.conventions import PAPER_HANGING
+from qtoolkit.core.errors import ComputationFailed
 from qtoolkit.core.notation import GAINS, b1, b2, g
 from qtoolkit.core.numerics import decimal_rational
 from qtoolkit.core.params import AcrobotParams
@@ -166,7 +168,14 @@ def drake_jacobian(params: AcrobotParams, gains: ArrayLike, *, angles: AngleTrea
     built = build_closed_loop_diagram(plant=plant, controller=controller)
     context = built.create_context()
     built.set_paper_state(context, np.zeros(4))
-    return np.asarray(Linearize(built.diagram, context).A(), dtype=float)
+    try:
+        linearised = Linearize(built.diagram, context)
+    except RuntimeError as error:
+        # Drake refuses when ẋ(0) is not zero to its tolerance: the law did not vanish at the
+        # upright in floating point (it does exactly), which only absurd gains bring about.
+        text = str(error).strip().splitlines()
+        raise ComputationFailed(f"Drake's Linearize failed at the upright: {text[0] if text else type(error).__name__}") from None
+    return np.asarray(linearised.A(), dtype=float)
 
 
 def closed_loop_field(params: AcrobotParams, gains: ArrayLike, *, angles: AngleTreatment = "unwrapped"):
@@ -290,8 +299,15 @@ def compare_eigenvalues(
     The methods agree when every eigenvalue of every method is within ``safety_factor`` times its
     sensitivity (plus :data:`AGREEMENT_FLOOR`) of the exact one: a repeated eigenvalue is
     compared with the δ^(1/m) scale that its Jordan block implies, not with machine precision.
+
+    Raises
+    ------
+    InputError
+        for gains that are not positive and finite or exceed :data:`qtoolkit.control.registry.MAX_GAIN`.
+    ComputationFailed
+        when a method's Jacobian cannot be computed or is not finite.
     """
-    gains = check_gains(gains)
+    gains = check_gain_limit(gains)
     exact = exact_eigenvalues(params, gains)
     exact_matrix = analytic_jacobian(params, gains)
     exact_values_list = np.array([item.value for item in exact])
@@ -306,6 +322,9 @@ def compare_eigenvalues(
     methods = {}
     agree = True
     for name, (matrix, own_estimate, note) in jacobians.items():
+        if not np.all(np.isfinite(matrix)):
+            # LAPACK would print its own complaints and return garbage for a non-finite matrix.
+            raise ComputationFailed(f"the {name} Jacobian at the upright is not finite for gains {list(gains)}")
         deviation = float(np.linalg.norm(matrix - exact_matrix, 2))
         error_size = max(deviation, own_estimate or 0.0, np.finfo(float).eps * np.linalg.norm(exact_matrix, 2))
         eigenvalues = np.sort_complex(np.linalg.eigvals(matrix))

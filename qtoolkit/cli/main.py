@@ -4,22 +4,47 @@ Each command module defines ``NAME``, ``HELP``, ``ORDER`` (its place in ``--help
 ``add_arguments(parser)`` and ``run(args) -> int``, and keeps heavy imports (Drake, Pinocchio,
 sympy derivations) inside ``run`` so that ``qtoolkit --help`` stays fast. Exit codes: 0 done,
 1 the computation found the toolkit itself at fault or could not finish, 2 bad input (one line
-on stderr, no traceback), 130 interrupted.
+on stderr, no traceback), 130 interrupted (Ctrl-C), 143 terminated (SIGTERM).
+
+SIGTERM is handled like Ctrl-C: it raises :class:`Terminated` (a KeyboardInterrupt) in the main
+thread, so the same clean-up runs (worker processes stopped, temporary files removed, no output
+half-written) and the command ends with one line; a clean-up that takes longer than
+:data:`TERMINATION_GRACE_SECONDS` is cut short.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import pkgutil
 import re
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 from qtoolkit.cli import commands
 from qtoolkit.core.errors import ComputationFailed, InputError
 
-__all__ = ["attach_negative_values", "build_parser", "main"]
+__all__ = [
+    "EXIT_INTERRUPTED", "EXIT_TERMINATED", "TERMINATION_GRACE_SECONDS", "Terminated", "attach_negative_values",
+    "build_parser", "main",
+]
+
+#: Exit codes after Ctrl-C and after SIGTERM: 128 + the signal's number, as a shell reports them.
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+EXIT_TERMINATED = 128 + signal.SIGTERM
+#: After SIGTERM, how long the command's clean-up may take before the process ends at once with
+#: exit code 143 [s]. A supervisor (systemd, docker, a batch queue) counts on a prompt exit; the
+#: quick report's clean-up takes 1.3 s, and a process pool waiting for its running tasks could
+#: otherwise hold the exit for minutes.
+TERMINATION_GRACE_SECONDS = 5.0
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C raises KeyboardInterrupt (and caught by the same clean-up)."""
 
 
 class _OneLineParser(argparse.ArgumentParser):
@@ -43,7 +68,10 @@ def build_parser() -> argparse.ArgumentParser:
     from qtoolkit import __version__
 
     parser = _OneLineParser(
-        prog="qtoolkit", description="Check the quotient-method acrobot paper, and derivation files of your own, against Pinocchio, Drake and MuJoCo."
+        prog="qtoolkit", description="Check the quotient-method acrobot paper, and derivation files of your own, against Pinocchio, Drake and MuJoCo.",
+        epilog=f"Exit codes: 0 done, 1 the toolkit failed, 2 bad input, {EXIT_INTERRUPTED} interrupted (Ctrl-C), "
+               f"{EXIT_TERMINATED} terminated (SIGTERM: handled like Ctrl-C; a clean-up longer than "
+               f"{TERMINATION_GRACE_SECONDS:g} s is cut short).",
     )
     parser.add_argument("--version", action="version", version=f"qtoolkit {__version__}")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_OneLineParser)
@@ -55,17 +83,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d)")
+#: A token that is a value, not an option, although it starts with "-": a negative number, or a
+#: list starting with one, including -inf and -nan (which the option's type then refuses by name).
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)", re.IGNORECASE)
 
 
 def attach_negative_values(argv: Sequence[str]) -> list[str]:
     """Join ``--option -1,2`` into ``--option=-1,2``.
 
     argparse takes a token starting with "-" for an option unless it is a plain negative number,
-    so a state or gain list with a negative first entry (``--x0 -0.5,0,0,0``) would be refused.
+    so a state or gain list with a negative first entry (``--x0 -0.5,0,0,0``) would be refused,
+    and so would ``--x0 -inf,0,0,0`` ("expected one argument" instead of the value's own error).
     The only positional argument of any qtoolkit command is ``check``'s FILE, a path, which does
-    not look like a negative number; so a negative-looking token after an option can only be
-    that option's value.
+    not look like a negative number, and no option is spelt ``-i…`` or ``-n…``; so a
+    negative-looking token after an option can only be that option's value.
     """
     tokens = list(argv)
     joined: list[str] = []
@@ -82,23 +113,79 @@ def attach_negative_values(argv: Sequence[str]) -> list[str]:
     return joined
 
 
+class _TerminationHandler:
+    """The SIGTERM handler while a command runs: raise :class:`Terminated`, and bound the clean-up.
+
+    The first SIGTERM also starts a deadline: if the command has not returned
+    :data:`TERMINATION_GRACE_SECONDS` later (a pool waiting for its running tasks, a library
+    that swallowed the exception), the process ends at once with the same one line and exit
+    code; its children die with it (they were started with a parent-death signal).
+    """
+
+    def __init__(self, command: str) -> None:
+        self._command = command
+        self._deadline: threading.Timer | None = None
+
+    def __call__(self, _signal_number, _frame) -> None:
+        if self._deadline is None:
+            self._deadline = threading.Timer(TERMINATION_GRACE_SECONDS, self._end_now)
+            self._deadline.daemon = True
+            self._deadline.start()
+        raise Terminated
+
+    def _end_now(self) -> None:
+        # os.write, not print: the main thread may hold sys.stderr's lock.
+        line = (f"qtoolkit {self._command}: terminated (SIGTERM; its clean-up took longer than "
+                f"{TERMINATION_GRACE_SECONDS:g} s)\n")
+        try:
+            os.write(sys.stderr.fileno(), line.encode())
+        finally:
+            os._exit(EXIT_TERMINATED)
+
+    def disarm(self) -> None:
+        if self._deadline is not None:
+            self._deadline.cancel()
+
+
+@contextmanager
+def _sigterm_handled(command: str) -> Iterator[_TerminationHandler | None]:
+    """SIGTERM raises :class:`Terminated` while the command runs (main thread only; restored after)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield None
+        return
+    handler = _TerminationHandler(command)
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield handler
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``qtoolkit`` console script and of ``python -m qtoolkit``."""
     parser = build_parser()
     args = parser.parse_args(attach_negative_values(sys.argv[1:] if argv is None else argv))
+    handler = None
     try:
-        return int(args.run(args))
+        with _sigterm_handled(args.command) as handler:
+            return int(args.run(args))
     except InputError as error:
         print(f"qtoolkit {args.command}: error: {error}", file=sys.stderr)
         return 2
     except ComputationFailed as error:
         print(f"qtoolkit {args.command}: failed: {error}", file=sys.stderr)
         return 1
+    except Terminated:
+        print(f"qtoolkit {args.command}: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print(f"qtoolkit {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         return 0
+    finally:
+        if handler is not None:
+            handler.disarm()
 
 
 if __name__ == "__main__":

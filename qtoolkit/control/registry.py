@@ -37,8 +37,8 @@ from qtoolkit.method.backward import ANGLE_TREATMENTS, AngleTreatment, check_gai
 from qtoolkit.paper.section4 import GAINS_AS_PRINTED
 
 __all__ = [
-    "CONTROLLER_NAMES", "PLANT_DESIGNED_CONTROLLERS", "KERNEL_FAMILIES", "ControllerName", "ControllerChoice",
-    "make_controller", "choice_from_name", "closed_loop_field"
+    "CONTROLLER_NAMES", "PLANT_DESIGNED_CONTROLLERS", "KERNEL_FAMILIES", "MAX_GAIN", "ControllerName",
+    "ControllerChoice", "check_gain_limit", "make_controller", "choice_from_name", "closed_loop_field"
 ]
 
 ControllerName = Literal["quotient", "spong", "drake_spong"]
@@ -53,6 +53,26 @@ KERNEL_FAMILIES: tuple[str, ...] = (*(f"quotient_{angles}" for angles in ANGLE_T
 
 _SHORT_LABELS = {"spong": "spong (re-impl.)", "drake_spong": "Drake spong"}
 
+#: Largest quotient gain k1…k4 accepted [the paper's units; k2…k4 in 1/s]. The closed loop's
+#: eigenvalues at the upright are −k1/(c1 + c2 + 2c3), −k2, −k3, −k4 (Section IV), so 1e6 is a
+#: time constant of about a microsecond, 1e4 times below the 10 ms log period and at least 2e4
+#: times the gains any study uses (tune draws k1 ≤ 50, k2…k4 ≤ 10). The law multiplies gains
+#: together (up to k1·k2·k3·k4), so far past this it overflows double precision: with
+#: 1e308,1,1,1 Drake's Linearize and LAPACK failed and a simulation hung at ever smaller steps.
+MAX_GAIN = 1e6
+
+
+def check_gain_limit(gains: ArrayLike) -> tuple[float, float, float, float]:
+    """:func:`qtoolkit.method.backward.check_gains`, and each gain at most :data:`MAX_GAIN` (one-line InputError)."""
+    values = check_gains(gains)
+    for index, value in enumerate(values):
+        if value > MAX_GAIN:
+            raise InputError(
+                f"gain k{index + 1} = {value:g} exceeds the limit of {MAX_GAIN:g} (the closed-loop eigenvalues "
+                "at the upright are about −k [1/s]; far past it the law overflows double precision)"
+            )
+    return values
+
 
 @dataclass(frozen=True)
 class ControllerChoice:
@@ -66,7 +86,7 @@ class ControllerChoice:
         The quotient law's angle treatment (:data:`qtoolkit.method.backward.ANGLE_TREATMENTS`);
         required for ``quotient``, None for the others.
     gains : 4 floats or None
-        k1…k4 of the quotient law, positive and finite; None for ``quotient`` means the paper's
+        k1…k4 of the quotient law, positive, finite and at most :data:`MAX_GAIN`; None for ``quotient`` means the paper's
         :data:`qtoolkit.paper.section4.GAINS_AS_PRINTED` (stored as such). The Spong controllers
         take none (they use Drake's).
     torque_limit : float or None
@@ -92,7 +112,7 @@ class ControllerChoice:
             if self.angles not in ANGLE_TREATMENTS:
                 treatments = " or ".join(repr(angles) for angles in ANGLE_TREATMENTS)
                 raise InputError(f"the quotient controller needs angles={treatments}, got {self.angles!r}")
-            object.__setattr__(self, "gains", check_gains(GAINS_AS_PRINTED if self.gains is None else self.gains))
+            object.__setattr__(self, "gains", check_gain_limit(GAINS_AS_PRINTED if self.gains is None else self.gains))
         else:
             for option in ("angles", "gains"):
                 if getattr(self, option) is not None:

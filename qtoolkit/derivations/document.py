@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import keyword
 import math
+import os
 import re
 import tomllib
 from collections.abc import Mapping
@@ -328,9 +329,12 @@ class _Reader:
             raise self.fail("robot.kind", f"{value!r} is not a kind (choose from {', '.join(KIND_NAMES)})")
         if kind != "urdf":
             return RobotSource(kind=kind, value=value)
-        path = (self.directory / value).resolve()
-        if not path.is_file():
-            raise self.fail("robot.urdf", f"no such file {value!r} (looked for {path})")
+        path = self.directory / value
+        if not os.path.lexists(path):
+            raise self.fail("robot.urdf", f"no such file {value!r} (looked for {path.resolve()})")
+        # Anything else that is not a regular file (a folder, a FIFO, a looping link) is named as
+        # such by the URDF reader (qtoolkit.robots.urdf_io.check_urdf_path) before it opens it.
+        path = path.resolve() if path.exists() else path
         return RobotSource(kind="urdf", value=value, path=path)
 
     def parameters(self, robot: RobotSource) -> tuple[dict[str, float], dict[str, sp.Symbol], dict[str, str]]:

@@ -119,34 +119,55 @@ def build_report(
 
 
 class _Interrupts:
-    """Whether Ctrl-C was pressed during the build; :meth:`check` raises KeyboardInterrupt if so."""
+    """Whether Ctrl-C (or a handled SIGTERM) arrived during the build; :meth:`check` raises it again.
 
-    def __init__(self) -> None:
-        self.pressed = False
+    The exception raised is the one the signal's previous handler raises (KeyboardInterrupt for
+    Ctrl-C; for SIGTERM, whatever the caller installed, e.g. the command line's ``Terminated``).
+    """
 
-    def handle(self, _signal_number, _frame) -> None:
-        self.pressed = True
-        raise KeyboardInterrupt
+    def __init__(self, previous_handlers: dict[int, object]) -> None:
+        self.received: int | None = None
+        self._previous_handlers = previous_handlers
+
+    def handle(self, signal_number: int, frame) -> None:
+        self.received = signal_number
+        self._raise(signal_number, frame)
 
     def check(self) -> None:
-        if self.pressed:
-            raise KeyboardInterrupt
+        if self.received is not None:
+            self._raise(self.received, None)
+
+    def _raise(self, signal_number: int, frame) -> None:
+        previous = self._previous_handlers.get(signal_number)
+        if callable(previous):
+            previous(signal_number, frame)
+        raise KeyboardInterrupt
 
 
 @contextlib.contextmanager
 def _interrupts_remembered():
     """Ctrl-C raises KeyboardInterrupt as usual and is also remembered, so that the build stops
     at the next section even when the interrupt lands inside a library that catches it (a Python
-    callback run from compiled code can lose it); the previous handler is restored afterwards."""
-    interrupts = _Interrupts()
+    callback run from compiled code can lose it); the previous handlers are restored afterwards.
+
+    SIGTERM is remembered the same way when the caller handles it in Python (the command line
+    does: exit code 143); left at its default it ends the process at once, and the figure worker
+    with it (see :mod:`qtoolkit.report.figure_pdf`)."""
     if threading.current_thread() is not threading.main_thread():
-        yield interrupts
+        yield _Interrupts({})
         return
-    previous = signal.signal(signal.SIGINT, interrupts.handle)
+    watched = [signal.SIGINT] if signal.getsignal(signal.SIGINT) is not None else []  # None: not Python's to restore
+    if callable(signal.getsignal(signal.SIGTERM)):
+        watched.append(signal.SIGTERM)
+    previous_handlers = {number: signal.getsignal(number) for number in watched}
+    interrupts = _Interrupts(previous_handlers)
+    for number in watched:
+        signal.signal(number, interrupts.handle)
     try:
         yield interrupts
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for number, previous in previous_handlers.items():
+            signal.signal(number, previous)
 
 
 def _check_claims(claims: tuple[Claim, ...], outputs) -> None:

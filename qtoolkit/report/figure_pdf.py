@@ -7,17 +7,28 @@ figures, pickled, to one worker process as soon as the section is done, so the s
 the next sections' computation. The worker saves under the same matplotlib settings
 (:data:`FIGURE_STYLE`), and a pickled-then-saved figure gives byte-identical PDF to one saved in
 place (tested), so the report does not depend on where a figure was saved.
+
+The worker never outlives the build: it ignores Ctrl-C and SIGTERM (the parent handles them and
+stops it), and it asks the kernel to kill it when the parent dies, so that even a SIGKILL of the
+parent leaves nothing running (:func:`qtoolkit.core.processes.die_with_parent`). multiprocessing's resource tracker,
+which the pool's locks start, then exits by itself: it ends when every process holding its pipe
+(the parent and the worker) has ended. While the worker starts, Ctrl-C and SIGTERM are held
+back and delivered right after (:func:`qtoolkit.core.processes.interrupts_held`), so that neither process is caught
+half-way through the hand-over.
 """
 
 from __future__ import annotations
 
 import io
 import multiprocessing
+import os
 import pickle
-import signal
 from concurrent.futures import Future, ProcessPoolExecutor
+from multiprocessing import resource_tracker
 
 import matplotlib
+
+from qtoolkit.core.processes import interrupts_held, start_pool_worker
 
 __all__ = ["FIGURE_STYLE", "FigurePrinter", "figure_pdf", "figure_style", "use_bundled_fonts"]
 
@@ -95,12 +106,6 @@ def _pickled_figure_pdf(data: bytes) -> bytes:
         return figure_pdf(pickle.loads(data))
 
 
-def _ignore_interrupts() -> None:
-    # Ctrl-C reaches the whole process group; only the parent handles it (and shuts the worker
-    # down), so that an interrupted build ends in one place.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
 class FigurePrinter:
     """Figures → PDF bytes, each saved once, in a background process unless ``background=False``.
 
@@ -132,14 +137,21 @@ class FigurePrinter:
         """Start saving ``figures`` (in the background when enabled; otherwise nothing to do yet)."""
         if not self._background:
             return
+        pickled = {id(figure): pickle.dumps(figure) for figure in figures
+                   if id(figure) not in self._pending and id(figure) not in self._done}
         if self._executor is None:
-            self._executor = ProcessPoolExecutor(
-                max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=_ignore_interrupts
-            )
-        for figure in figures:
-            key = id(figure)
-            if key not in self._pending and key not in self._done:
-                self._pending[key] = self._executor.submit(_pickled_figure_pdf, pickle.dumps(figure))
+            # Started first, outside the held section: starting it unblocks the signals that the
+            # section blocks (CPython blocks them for its own spawn, then unblocks them).
+            resource_tracker.ensure_running()
+        with interrupts_held():  # the first submit starts the worker
+            if self._executor is None:
+                # spawn: a fork would copy the parent's threads and half-initialised library state.
+                self._executor = ProcessPoolExecutor(
+                    max_workers=1, mp_context=multiprocessing.get_context("spawn"), initializer=start_pool_worker,
+                    initargs=(os.getpid(),),
+                )
+            for key, data in pickled.items():
+                self._pending[key] = self._executor.submit(_pickled_figure_pdf, data)
 
     def pdf(self, figure) -> bytes:
         """The figure's PDF bytes (waits for a background save; saves in place if none was started)."""

@@ -204,9 +204,9 @@ def plant_from_urdf(path: str | Path, *, joint_map: JointAngleMap | None = None,
         When the URDF is not a planar two-link acrobot with an actuated elbow, or its plant is
         not of the paper's form under ``joint_map``.
     """
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"URDF file not found: {path}")
+    from qtoolkit.robots.urdf_io import check_urdf_path
+
+    path = check_urdf_path(path)  # says what a non-file is (a directory, a FIFO, a looping link)
     robot = PinocchioAcrobot.from_urdf(path)
     if joint_map is None and path.resolve() == drake_acrobot_urdf_path().resolve():
         joint_map = DRAKE_THETA_MAP

@@ -48,9 +48,11 @@ class RunSummary:
         The earliest logged time after which the wrapped state stays inside the ball until the
         end; None unless converged.
     peak_abs_u, peak_abs_x3, peak_abs_x4 : float
-        Largest magnitudes on the log [N·m], [rad/s], [rad/s].
+        Largest magnitudes [N·m], [rad/s], [rad/s]: over every integrator step for a Drake run
+        (:mod:`qtoolkit.sim.simulation` records them), over the samples otherwise.
     integral_u_squared : float
-        ∫ u² dt over the log by the trapezoid rule [N²·m²·s].
+        ∫ u² dt by the trapezoid rule [N²·m²·s], over every integrator step for a Drake run, over
+        the samples otherwise.
     wrap_crossings : int
         How many times x1 or x2 crosses an odd multiple of π (where the wrapped law jumps).
     """
@@ -138,15 +140,25 @@ def summarize_run(run, *, ball: float = UPRIGHT_BALL, hold: float = UPRIGHT_HOLD
     stays = entry < len(t) and (t[-1] - t[entry]) >= hold
     converged = bool(run.status == "ok" and stays)
     finite_u = u[np.isfinite(u)]
+    peaks = {
+        "peak_abs_u": float(np.max(np.abs(finite_u))) if len(finite_u) else float("nan"),
+        "peak_abs_x3": float(np.nanmax(np.abs(x[:, 2]))),
+        "peak_abs_x4": float(np.nanmax(np.abs(x[:, 3]))),
+        "integral_u_squared": float(np.trapezoid(np.where(np.isfinite(u), u, 0.0) ** 2, t)) if len(t) > 1 else 0.0,
+    }
+    stepped = (getattr(run, "extras", None) or {}).get("step_figures")
+    if stepped and stepped.get("steps", 0) > 0:
+        # A Drake run's figures over every integrator step (qtoolkit.sim.simulation): a spike
+        # shorter than the log period is in them. The log's own samples are taken too, so a peak
+        # is never below a logged value.
+        peaks = {name: max(value, float(stepped[name])) if name != "integral_u_squared" else float(stepped[name])
+                 for name, value in peaks.items()}
     return RunSummary(
         converged=converged,
         criterion=convergence_criterion(ball=ball, hold=hold),
         final_state=x[-1].copy(),
         final_state_wrapped=wrap_paper_angles(x[-1]),
         time_to_upright=float(t[entry]) if converged else None,
-        peak_abs_u=float(np.max(np.abs(finite_u))) if len(finite_u) else float("nan"),
-        peak_abs_x3=float(np.nanmax(np.abs(x[:, 2]))),
-        peak_abs_x4=float(np.nanmax(np.abs(x[:, 3]))),
-        integral_u_squared=float(np.trapezoid(np.where(np.isfinite(u), u, 0.0) ** 2, t)) if len(t) > 1 else 0.0,
+        **peaks,
         wrap_crossings=count_wrap_crossings(x[finite]),
     )

@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit.core import notation
-from qtoolkit.core.conventions import as_paper_state, wrap_angle
+from qtoolkit.core.conventions import wrap_angle
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.model import derivation
@@ -32,11 +32,13 @@ from qtoolkit.model.codegen import compile_plain
 from qtoolkit.robots.registry import PlantSpec
 from qtoolkit.sim.diagram import ControllerSpec
 from qtoolkit.sim.metrics import UPRIGHT_BALL, UPRIGHT_HOLD, RunSummary, summarize_run
-from qtoolkit.sim.simulation import DEFAULT_LOG_PERIOD, DIVERGENCE_BOUND, ClosedLoopRun
+from qtoolkit.sim.simulation import (
+    DEFAULT_LOG_PERIOD, DIVERGENCE_BOUND, MAX_DURATION, MAX_LOG_SAMPLES, ClosedLoopRun, check_initial_state,
+)
 
 __all__ = [
-    "FINAL_STATE_TOLERANCE", "REFERENCE_METHOD", "REFERENCE_TOLERANCE", "SEPARATION_THRESHOLD",
-    "CrossValidation", "cross_validate", "integrate_reference", "reference_for", "scalar_xdot"
+    "FINAL_STATE_TOLERANCE", "MAX_EVALUATIONS_PER_SECOND", "REFERENCE_METHOD", "REFERENCE_TOLERANCE",
+    "SEPARATION_THRESHOLD", "CrossValidation", "cross_validate", "integrate_reference", "reference_for", "scalar_xdot"
 ]
 
 #: The reference integrator: scipy's explicit 8th-order Runge–Kutta with error control, a
@@ -49,6 +51,14 @@ REFERENCE_TOLERANCE = 1e-10
 #: Relative slack [dimensionless] on duration / period when counting log samples, so that a
 #: duration that is a whole number of periods up to rounding gets its last sample.
 _SAMPLE_COUNT_SLACK = 1e-9
+
+#: Most evaluations of ẋ the reference may make per simulated second, the first second counted
+#: whole [evaluations/s] (DOP853: 12 per step). The busiest runs measured peak below 9e3 (the
+#: quotient law behind a 20 N·m limit, 30 s; a Spong swing-up: 6e3); past this the closed loop is
+#: too stiff for an explicit method and the reference stops as ``integrator_failed`` with what it
+#: has (~2–5 s of Python work per second of allowance here) instead of running for days, like the
+#: Drake run (:data:`qtoolkit.sim.simulation.MAX_STEPS_PER_SECOND`).
+MAX_EVALUATIONS_PER_SECOND = 1e5
 
 #: Final-state tolerance of :func:`cross_validate` [rad, rad/s], on the angle-wrapped difference.
 #: Both integrators run at ≤ 1e-9 local accuracy; once a run has settled (or stopped at an
@@ -92,6 +102,7 @@ def integrate_reference(
     sample_times: ArrayLike | None = None, log_period: float = DEFAULT_LOG_PERIOD,
     torque_limit: float | None = None, method: str = REFERENCE_METHOD, rtol: float = REFERENCE_TOLERANCE,
     atol: float = REFERENCE_TOLERANCE, divergence_bound: float = DIVERGENCE_BOUND, plant_name: str = "",
+    max_evaluations_per_second: float = MAX_EVALUATIONS_PER_SECOND,
 ) -> ClosedLoopRun:
     """Integrate the closed loop with ``solve_ivp`` on the derived model of ``params``.
 
@@ -106,7 +117,12 @@ def integrate_reference(
         Where to report the state (dense output); default every ``log_period`` and the end.
     method, rtol, atol : solve_ivp's
     divergence_bound : float
-        A terminal event stops the integration when any |x_i| reaches it (status "diverged").
+        A terminal event stops the integration when any |x_i| reaches it (status "diverged");
+        an initial state beyond it is refused.
+    max_evaluations_per_second : float
+        A terminal event stops the integration (status "integrator_failed") once ẋ has been
+        evaluated more often than this per simulated second, the first second counted whole
+        (:data:`MAX_EVALUATIONS_PER_SECOND`).
 
     Returns
     -------
@@ -115,9 +131,11 @@ def integrate_reference(
     """
     from scipy.integrate import solve_ivp
 
-    x0 = as_paper_state(x0_paper, name="initial state")
+    x0 = check_initial_state(x0_paper, divergence_bound=divergence_bound)
     if not (math.isfinite(duration) and duration > 0):
         raise InputError(f"duration must be positive and finite, got {duration!r} s")
+    if duration > MAX_DURATION:
+        raise InputError(f"duration {duration:g} s is longer than the limit of {MAX_DURATION:g} s for one run")
     xdot = scalar_xdot(params)
     law = getattr(controller, "scalar_torque_paper", None) or (
         lambda x1, x2, x3, x4: float(controller.torque_paper(np.array([x1, x2, x3, x4])))
@@ -128,24 +146,45 @@ def integrate_reference(
         value = law(x[0], x[1], x[2], x[3])
         return value if limit is None else min(max(value, -limit), limit)
 
+    evaluations = 0
+    too_stiff: list[float] = []  # the time at which the evaluation allowance ran out
+
     def rhs(_time: float, x: NDArray[np.float64]) -> list[float]:
+        nonlocal evaluations
+        evaluations += 1
         return xdot(x[0], x[1], x[2], x[3], torque(x))
 
     def escaped(_time: float, x: NDArray[np.float64]) -> float:
         return divergence_bound - float(np.max(np.abs(x)))
 
+    def over_allowance(time_: float, _x: NDArray[np.float64]) -> float:
+        # solve_ivp calls this at the end of every accepted step: positive while the evaluations
+        # are within the allowance; once they are not, it changes sign at that step's end, which
+        # is where the terminal event then stops the integration (the root search on the step
+        # sees stop − t, positive before it and zero at it).
+        if not too_stiff and evaluations > max_evaluations_per_second * max(time_, 1.0):
+            too_stiff.append(time_)
+        return 1.0 if not too_stiff else too_stiff[0] - time_
+
     escaped.terminal = True
+    over_allowance.terminal = True
     if sample_times is None:
         count = int(math.floor(duration / log_period + _SAMPLE_COUNT_SLACK))
+        if count > MAX_LOG_SAMPLES:
+            raise InputError(f"a {duration:g} s run sampled every {log_period:g} s needs {count:.3g} samples, "
+                             f"more than the limit of {MAX_LOG_SAMPLES:.3g}")
         sample_times = np.append(np.arange(count + 1) * log_period, duration)
         sample_times = np.unique(sample_times[sample_times <= duration])
     sample_times = np.asarray(sample_times, dtype=float)
+    if sample_times.size > MAX_LOG_SAMPLES:
+        raise InputError(f"{sample_times.size:.3g} sample times requested, more than the limit of {MAX_LOG_SAMPLES:.3g}")
     started = time.perf_counter()
     status, message = "ok", ""
     with np.errstate(divide="raise", invalid="raise", over="raise"):
         try:
             solution = solve_ivp(
-                rhs, (0.0, duration), x0, method=method, rtol=rtol, atol=atol, dense_output=True, events=escaped
+                rhs, (0.0, duration), x0, method=method, rtol=rtol, atol=atol, dense_output=True,
+                events=(escaped, over_allowance),
             )
         except (FloatingPointError, ZeroDivisionError, OverflowError, ValueError) as error:
             solution = None
@@ -155,8 +194,13 @@ def integrate_reference(
         t, x = np.array([0.0]), x0[None, :]
     else:
         end = float(solution.t[-1])
-        if solution.status == 1:
+        if solution.status == 1 and len(solution.t_events[0]):
             status, message = "diverged", f"diverged: the state reached |x_i| = {divergence_bound:g} at t = {end:.6g} s"
+        elif solution.status == 1:
+            status, message = "integrator_failed", (
+                f"integrator failed: the closed loop is too stiff for {method}: {evaluations} evaluations by "
+                f"t = {end:.6g} s, more than {max_evaluations_per_second:g} per simulated second (the first second "
+                "counted whole)")
         elif solution.status < 0:
             status, message = "integrator_failed", f"integrator failed: solve_ivp stopped at t = {end:.6g} s: {solution.message}"
         t = sample_times[sample_times <= end]
@@ -191,8 +235,13 @@ def reference_for(run: ClosedLoopRun, *, plant: PlantSpec, controller: Controlle
     if run.status == "ok":
         sample_times = samples
     else:
-        # Sample past the Drake run's stop, on its own period, so that both stories are complete.
-        period = float(np.median(np.diff(samples))) if len(samples) > 1 else DEFAULT_LOG_PERIOD
+        # Sample past the Drake run's stop, on its log period (not the spacing of its samples: a
+        # run that stopped at once has two samples nanoseconds apart), so that both stories are
+        # complete.
+        period = float(run.extras.get("log_period", DEFAULT_LOG_PERIOD))
+        if (duration - samples[-1]) / period > MAX_LOG_SAMPLES:
+            raise InputError(f"sampling the reference every {period:g} s up to {duration:g} s needs more than "
+                             f"{MAX_LOG_SAMPLES:.3g} samples")
         sample_times = np.unique(np.concatenate([samples, np.arange(samples[-1], duration, period), [duration]]))
     return integrate_reference(
         params=plant.params, controller=controller, x0_paper=run.x[0], duration=duration,

@@ -24,8 +24,10 @@ def check_run_file(path: str | Path) -> Path:
     path = Path(path)
     if path.suffix.lower() not in RUN_FILE_SUFFIXES:
         raise InputError(f"output file must end in {' or '.join(RUN_FILE_SUFFIXES)}, got {path}")
-    if not path.parent.is_dir():
+    if not path.parent.exists():
         raise InputError(f"folder for the output file does not exist: {path.parent}")
+    if not path.parent.is_dir():
+        raise InputError(f"folder for the output file is not a directory: {path.parent}")
     return path
 
 

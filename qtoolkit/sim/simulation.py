@@ -24,7 +24,9 @@ from qtoolkit.sim.diagram import ClosedLoopDiagram, ControllerSpec, build_closed
 
 __all__ = [
     "DEFAULT_ACCURACY", "DEFAULT_INTEGRATOR", "DEFAULT_LOG_PERIOD", "DEFAULT_MAX_STEP", "DIVERGENCE_BOUND",
-    "ClosedLoopRun", "check_integrator", "describe_integrator", "integration_schemes", "simulate_closed_loop"
+    "MAX_DURATION", "MAX_LOG_SAMPLES", "MAX_STEPS_PER_SECOND", "ClosedLoopRun", "check_initial_state",
+    "check_integrator", "check_run_size", "describe_integrator", "integration_schemes", "simulate_closed_loop",
+    "step_allowance"
 ]
 
 #: The integrator of every run unless asked otherwise: Drake's error-controlled third-order
@@ -38,6 +40,25 @@ DEFAULT_LOG_PERIOD = 0.01
 #: A run stops as diverged when any state component's magnitude (rad, rad/s) exceeds this: no
 #: swing-up of a two-link arm comes near it, an unstable integration passes it within steps.
 DIVERGENCE_BOUND = 1e4
+#: Longest horizon of one run [s]. The paper's runs are 30 s, and ``qtoolkit check`` allows a
+#: ``reaches`` claim at most 1000 s; at the default 10 ms log period this is 1e5 samples. The
+#: work is bounded by :data:`MAX_STEPS_PER_SECOND`; in practice a Spong swing-up averages 1.5e4
+#: steps per simulated second (RK3 at 1e-9) and the quotient law behind a 20 N·m limit 3e4, so
+#: 1000 s is 1.5e7–3e7 steps, 10–30 minutes here. Longer horizons are the batch simulator's job.
+MAX_DURATION = 1000.0
+#: Most integrator steps a run may take per simulated second, the first second counted whole
+#: [steps/s]: an average step of 5 µs. The busiest runs measured (error-controlled RK3 at 1e-9,
+#: 30 s) peak at 3.7e4 (the paper's stabilisation from an arbitrary state) and 4.4e4 (the same
+#: behind a 20 N·m limit); the comparison's RK5 runs at 3e3. A closed loop that needs more is too
+#: stiff for an explicit integrator (the gains 100,10,10,10 from hanging took 4e7 steps per
+#: simulated second, 2 minutes for 0.05 s) and is stopped as ``integrator_failed`` with its
+#: partial log, after ~2e5 steps (15–30 s here), instead of running for days. The same limit
+#: refuses up front a --max-step (or log period) that alone would need more.
+MAX_STEPS_PER_SECOND = 2e5
+#: Most logged samples of one run [samples]: each costs ~60 B in Drake's loggers and a few
+#: copies of that in the run, its reference and the summaries, so 1e6 samples stay below
+#: ~0.5 GB. The defaults log 1e5 samples at :data:`MAX_DURATION`.
+MAX_LOG_SAMPLES = 1_000_000
 
 
 @dataclass
@@ -99,6 +120,60 @@ def _positive(value: float, name: str, unit: str) -> float:
     return number
 
 
+def check_initial_state(x0_paper: ArrayLike, *, divergence_bound: float = DIVERGENCE_BOUND,
+                        name: str = "initial state") -> NDArray[np.float64]:
+    """A finite 4-vector whose components are within the divergence bound, or an InputError.
+
+    A run stops as diverged as soon as a state component's magnitude exceeds ``divergence_bound``,
+    so a start beyond it would be "diverged" before its first step; worse, the law evaluated at
+    such a state overflows or asks the integrator for ever smaller steps. Refused instead.
+    """
+    x0 = as_paper_state(x0_paper, name=name)
+    if x0.shape != (4,):
+        raise InputError(f"{name} must have 4 components, got shape {x0.shape}")
+    largest = int(np.argmax(np.abs(x0)))
+    if abs(x0[largest]) > divergence_bound:
+        unit = "rad" if largest < 2 else "rad/s"
+        raise InputError(
+            f"{name} x{largest + 1} = {x0[largest]:g} {unit} is beyond the divergence bound ±{divergence_bound:g} "
+            "(rad, rad/s) at which a run stops as diverged"
+        )
+    return x0
+
+
+def step_allowance(simulated_time: float, max_steps_per_second: float) -> float:
+    """Integrator steps a run may have taken by ``simulated_time`` [s]: the rate times at least 1 s."""
+    return max_steps_per_second * max(simulated_time, 1.0)
+
+
+def check_run_size(*, duration: float, max_step: float, log_period: float = DEFAULT_LOG_PERIOD,
+                   max_steps_per_second: float = MAX_STEPS_PER_SECOND, max_duration: float = MAX_DURATION) -> int:
+    """Estimate a run's work before it starts and refuse it past the limits (one-line InputError).
+
+    Drake's simulator steps at most ``max_step`` and stops at every log sample, so a run takes at
+    least duration / min(max_step, log_period) steps whatever the closed loop; it is refused when
+    that alone exceeds :func:`step_allowance`, when the horizon exceeds ``max_duration``
+    (:data:`MAX_DURATION`) or when the log would exceed :data:`MAX_LOG_SAMPLES`. Returns the
+    minimum step count.
+    """
+    minimum_steps = math.ceil(duration / min(max_step, log_period))
+    if duration > max_duration:
+        raise InputError(f"duration {duration:g} s is longer than the limit of {max_duration:g} s for one run "
+                         f"(it would take at least {minimum_steps:.3g} integrator steps)")
+    samples = math.floor(duration / log_period) + 2
+    if samples > MAX_LOG_SAMPLES:
+        raise InputError(f"a {duration:g} s run logged every {log_period:g} s needs {samples:.3g} samples, "
+                         f"more than the limit of {MAX_LOG_SAMPLES:.3g}")
+    allowed = step_allowance(duration, max_steps_per_second)
+    if minimum_steps > allowed:
+        raise InputError(
+            f"a {duration:g} s run with steps of at most {min(max_step, log_period):g} s needs at least "
+            f"{minimum_steps:.3g} integrator steps, more than the limit of {allowed:.3g} "
+            f"({max_steps_per_second:g} per simulated second)"
+        )
+    return minimum_steps
+
+
 def describe_integrator(integrator) -> str:
     """How a Drake integrator is configured, in words."""
     if integrator.get_fixed_step_mode():
@@ -112,6 +187,7 @@ def simulate_closed_loop(
     integrator: str = DEFAULT_INTEGRATOR, accuracy: float = DEFAULT_ACCURACY,
     max_step: float = DEFAULT_MAX_STEP, torque_limit: float | None = None,
     log_period: float = DEFAULT_LOG_PERIOD, divergence_bound: float = DIVERGENCE_BOUND,
+    max_steps_per_second: float = MAX_STEPS_PER_SECOND, max_duration: float = MAX_DURATION,
 ) -> ClosedLoopRun:
     """Simulate the closed loop with Drake's ``Simulator`` from a paper state.
 
@@ -134,28 +210,40 @@ def simulate_closed_loop(
         ``LogVectorOutput`` period [s]; the final state is appended when it falls between samples.
     divergence_bound : float
         Stop (status ``"diverged"``, keeping the log) when any state component's magnitude
-        exceeds this or is not finite.
+        exceeds this or is not finite; an initial state beyond it is refused.
+    max_steps_per_second : float
+        Stop (status ``"integrator_failed"``, keeping the log) when the integrator has taken more
+        than this many steps per simulated second, the first second counted whole
+        (:data:`MAX_STEPS_PER_SECOND`): the closed loop is too stiff for the scheme.
+    max_duration : float
+        The longest horizon accepted [s] (:data:`MAX_DURATION`).
 
     Returns
     -------
     ClosedLoopRun
         status ``"ok"``, or ``"diverged"`` / ``"integrator_failed"`` with the trajectory up to
         the stop and a message; never raises for those.
+
+    Raises
+    ------
+    InputError
+        for bad arguments, and for a run whose size :func:`check_run_size` refuses.
     """
     from pydrake.systems.analysis import ApplySimulatorConfig, Simulator, SimulatorConfig
     from pydrake.systems.framework import EventStatus
 
-    x0 = as_paper_state(x0_paper, name="initial state")
-    if x0.shape != (4,):
-        raise InputError(f"initial state must have 4 components, got shape {x0.shape}")
+    divergence_bound = _positive(divergence_bound, "divergence_bound", "")
+    x0 = check_initial_state(x0_paper, divergence_bound=divergence_bound)
     duration = _positive(duration, "duration", "s")
     accuracy = _positive(accuracy, "accuracy", "")
     max_step = _positive(max_step, "max_step", "s")
     log_period = _positive(log_period, "log_period", "s")
-    divergence_bound = _positive(divergence_bound, "divergence_bound", "")
+    max_steps_per_second = _positive(max_steps_per_second, "max_steps_per_second", "")
     if torque_limit is not None:
         torque_limit = _positive(torque_limit, "torque limit", "N·m")
     check_integrator(integrator)
+    check_run_size(duration=duration, max_step=max_step, log_period=log_period,
+                   max_steps_per_second=max_steps_per_second, max_duration=max_duration)
 
     built = build_closed_loop_diagram(plant=plant, controller=controller, torque_limit=torque_limit, log_period=log_period)
     context = built.create_context()
@@ -167,11 +255,38 @@ def simulate_closed_loop(
     )
     description = f"{integrator} ({describe_integrator(simulator.get_integrator())})"
     plant_subsystem = built.plant
+    stepper = simulator.get_integrator()
+    too_stiff: list[tuple[int, float]] = []  # (steps, time) when the step allowance ran out
+    # The run's figures over every integrator step (the log is every log_period, and a torque
+    # spike can be shorter than that): peaks of |x3|, |x4| and the applied |u|, and ∫u² dt by the
+    # trapezoidal rule over the steps. The subsystem contexts live as long as the root context.
+    theta_port, torque_port = built.theta_source, built.torque_source
+    theta_context = theta_port.get_system().GetMyContextFromRoot(context)
+    torque_context = torque_port.get_system().GetMyContextFromRoot(context)
+    figures = {"peak_abs_u": 0.0, "peak_abs_x3": 0.0, "peak_abs_x4": 0.0, "integral_u_squared": 0.0,
+               "t": None, "u": 0.0, "steps": 0}
+
+    def record_step(now: float) -> None:
+        theta = theta_port.Eval(theta_context)
+        u = float(torque_port.Eval(torque_context)[0])
+        figures["peak_abs_x3"] = max(figures["peak_abs_x3"], abs(float(theta[2])))
+        figures["peak_abs_x4"] = max(figures["peak_abs_x4"], abs(float(theta[3])))
+        if math.isfinite(u):
+            figures["peak_abs_u"] = max(figures["peak_abs_u"], abs(u))
+            if figures["t"] is not None:
+                figures["integral_u_squared"] += 0.5 * (figures["u"] ** 2 + u * u) * (now - figures["t"])
+            figures["t"], figures["u"] = now, u
+        figures["steps"] += 1
 
     def monitor(root_context):
         state = plant_subsystem.GetMyContextFromRoot(root_context).get_continuous_state_vector().CopyToVector()
         if not np.all(np.isfinite(state)) or np.max(np.abs(state)) > divergence_bound:
             return EventStatus.ReachedTermination(built.diagram, "diverged")
+        steps, now = stepper.get_num_steps_taken(), root_context.get_time()
+        record_step(now)
+        if steps > step_allowance(now, max_steps_per_second):
+            too_stiff.append((steps, now))
+            return EventStatus.ReachedTermination(built.diagram, "too stiff")
         return EventStatus.Succeeded()
 
     simulator.set_monitor(monitor)
@@ -180,7 +295,13 @@ def simulate_closed_loop(
     try:
         simulator.Initialize()
         result = simulator.AdvanceTo(duration)
-        if result.reason() == result.ReturnReason.kReachedTerminationCondition:
+        if result.reason() == result.ReturnReason.kReachedTerminationCondition and too_stiff:
+            steps, now = too_stiff[0]
+            status = "integrator_failed"
+            message = (f"integrator failed: the closed loop is too stiff for {integrator}: {steps} steps by "
+                       f"t = {now:.6g} s, more than {max_steps_per_second:g} per simulated second (the first "
+                       "second counted whole)")
+        elif result.reason() == result.ReturnReason.kReachedTerminationCondition:
             status = "diverged"
             message = (f"diverged: the state left |x_i| ≤ {divergence_bound:g} (or became non-finite) at t = "
                        f"{context.get_time():.6g} s")
@@ -197,6 +318,10 @@ def simulate_closed_loop(
         "integrator_steps": int(stats.get_num_steps_taken()),
         "derivative_evaluations": int(stats.get_num_derivative_evaluations()),
         "wall_time_s": wall_time, "simulator": "drake", "requested_duration": duration,
+        "log_period": log_period, "too_stiff": bool(too_stiff),
+        # Read by qtoolkit.sim.metrics.summarize_run instead of the log's samples.
+        "step_figures": {name: float(figures[name]) for name in ("peak_abs_u", "peak_abs_x3", "peak_abs_x4",
+                                                                 "integral_u_squared")} | {"steps": figures["steps"]},
     })
     return ClosedLoopRun(
         t=t, x=x, u=u, controller=controller.name, plant=plant.name, integrator=description,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 __all__ = ["float_list", "non_negative_int", "positive_float", "positive_int"]
 
@@ -50,8 +51,12 @@ def float_list(count: int | None = None, *, name: str = "values"):
             raise argparse.ArgumentTypeError(f"{name}: expected comma-separated numbers, got {text!r}") from None
         if count is not None and len(values) != count:
             raise argparse.ArgumentTypeError(f"{name}: expected {count} comma-separated numbers, got {len(values)}")
-        if not all(math.isfinite(value) for value in values):
-            raise argparse.ArgumentTypeError(f"{name}: every value must be finite, got {text!r}")
+        for position, (part, value) in enumerate(zip(parts, values), start=1):
+            if not math.isfinite(value):
+                overflow = math.isinf(value) and part.lower().lstrip("+-") not in ("inf", "infinity")
+                beyond = f", beyond the largest float {sys.float_info.max:.4g}" if overflow else ""
+                raise argparse.ArgumentTypeError(
+                    f"{name}: every value must be finite, got {part} (entry {position} of {text!r}{beyond})")
         return values
 
     return parse

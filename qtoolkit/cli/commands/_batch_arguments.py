@@ -1,5 +1,6 @@
 """Options shared by ``qtoolkit doa``, ``tune`` and ``robustness`` (argparse types give one-line errors),
-and the way the three commands finish: files, then JSON or tables."""
+the checks every one of them makes before computing (work, memory, the ``--out`` set), and the way
+the three commands finish: files, then JSON or tables."""
 
 from __future__ import annotations
 
@@ -9,7 +10,10 @@ from collections.abc import Callable
 
 from qtoolkit.cli.commands._arguments import non_negative_int, positive_float
 
-__all__ = ["add_common", "axes_pair", "finish", "grid_size", "interval", "limits_list", "print_json", "runner"]
+__all__ = [
+    "add_common", "axes_pair", "budget", "check_out", "finish", "grid_size", "interval", "limits_list", "print_json",
+    "runner",
+]
 
 
 def grid_size(text: str) -> tuple[int, int]:
@@ -70,14 +74,28 @@ def limits_list(text: str) -> tuple[float, ...]:
 
 
 def add_common(parser: argparse.ArgumentParser, *, default_seed: int = 0) -> None:
-    """--step, --duration, --out, --figure-format, --scheduler, --seed, --json, --no-progress."""
-    from qtoolkit.studies.batch.study import DEFAULT_DURATION, DEFAULT_STEP
+    """--step, --duration, --max-work, --max-memory, --out, --figure-format, --scheduler, --seed, --json,
+    --no-progress."""
+    from qtoolkit.studies.batch.study import (
+        BENCHMARK_STATE_STEPS_PER_SECOND, BYTES_PER_RUN, DEFAULT_DURATION, DEFAULT_STEP, MAX_MEMORY_BYTES,
+        MAX_STATE_STEPS,
+    )
 
     parser.add_argument("--step", type=positive_float, default=DEFAULT_STEP, metavar="H",
                         help=f"RK4 step [s] (default {DEFAULT_STEP:g}, justified by the step-halving study)")
     parser.add_argument("--duration", type=positive_float, default=DEFAULT_DURATION, metavar="T",
                         help=f"horizon of every run [s] (default {DEFAULT_DURATION:g})")
-    parser.add_argument("--out", metavar="DIR", help="write the data (npz) and the figures to this folder")
+    minutes = MAX_STATE_STEPS / BENCHMARK_STATE_STEPS_PER_SECOND / 60
+    parser.add_argument("--max-work", type=positive_float, default=MAX_STATE_STEPS, metavar="STATE_STEPS",
+                        help=f"refuse, before starting, a study estimated above this many state-steps (runs × "
+                             f"duration/step; default {MAX_STATE_STEPS:.0e}, about {minutes:.0f} min on 2 cores); "
+                             f"raise it deliberately for a larger study")
+    parser.add_argument("--max-memory", type=positive_float, default=MAX_MEMORY_BYTES / 2**30, metavar="GIB",
+                        help=f"refuse, before starting, a study estimated above this much memory [GiB] "
+                             f"(default {MAX_MEMORY_BYTES / 2**30:g}; {BYTES_PER_RUN} bytes per run held at once)")
+    parser.add_argument("--out", metavar="DIR",
+                        help="write the data (npz) and the figures to this folder, checked before computing; the "
+                             "set replaces the previous one whole or not at all, keeping the files' permissions")
     parser.add_argument("--figure-format", choices=("pdf", "svg", "png"), default="pdf",
                         help="format of the figures written to --out (default pdf)")
     parser.add_argument("--scheduler", metavar="ADDRESS",
@@ -95,6 +113,21 @@ def runner(args: argparse.Namespace):
     return Runner(scheduler=args.scheduler, progress=not args.no_progress)
 
 
+def budget(args: argparse.Namespace):
+    """The :class:`~qtoolkit.studies.batch.study.Budget` of ``--max-work`` and ``--max-memory``."""
+    from qtoolkit.studies.batch.study import Budget
+
+    return Budget(state_steps=args.max_work, memory_bytes=args.max_memory * 2**30)
+
+
+def check_out(args: argparse.Namespace, *, stem: str, figure_names) -> None:
+    """Before any computation: ``--out`` (if given) can take ``<stem>.npz`` and every figure (one line if not)."""
+    from qtoolkit.studies.batch.study import check_output_set
+
+    if args.out:
+        check_output_set(args.out, stem=stem, figure_names=figure_names, figure_format=args.figure_format)
+
+
 def print_json(data) -> None:
     """One JSON object on stdout, non-finite numbers as null."""
     import json
@@ -110,12 +143,14 @@ def finish(args: argparse.Namespace, *, stem: str, outputs: Callable[[], tuple[d
 
     ``outputs()`` gives the (arrays, figures) to write; it is called only with ``--out``.
     """
-    from qtoolkit.studies.batch.study import write_outputs
+    from qtoolkit.studies.batch.study import memory_guard, write_outputs
 
     written = []
     if args.out:
-        arrays, figures = outputs()
-        written = write_outputs(args.out, arrays=arrays, figures=figures, stem=stem, figure_format=args.figure_format)
+        with memory_guard():
+            arrays, figures = outputs()
+            written = write_outputs(args.out, arrays=arrays, figures=figures, stem=stem,
+                                    figure_format=args.figure_format)
     if args.json:
         print_json({**record, "written": [str(path) for path in written]})
         return 0

@@ -80,11 +80,12 @@ def run(args: argparse.Namespace) -> int:
     if args.report is not None:
         from pathlib import Path
 
+        from qtoolkit.core.files import check_output_file
+
         target = Path(args.report)
         if target.suffix.lower() != ".pdf":
             raise InputError(f"--report {args.report}: the report is a PDF; give a path ending in .pdf")
-        if not target.parent.is_dir():
-            raise InputError(f"--report {args.report}: folder {target.parent} does not exist")
+        check_output_file(target, "--report")
     from qtoolkit.checks.derivation_check import run_check
     from qtoolkit.checks.derivation_display import format_check_table
     from qtoolkit.derivations.document import load_derivation

@@ -22,10 +22,13 @@ PARAMS = ("table1", "drake", "drake_undamped")
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``qtoolkit eig``."""
     choice = parser.add_mutually_exclusive_group()
+    from qtoolkit.control.registry import MAX_GAIN
+
     choice.add_argument("--gains", type=float_list(4, name="--gains"), default=None, metavar="K1,K2,K3,K4",
-                        help="gains to analyse (default the paper's 10,1,1,1)")
+                        help=f"gains to analyse, each positive and at most {MAX_GAIN:g} (default the paper's 10,1,1,1)")
     choice.add_argument("--place", type=float_list(4, name="--place"), default=None, metavar="E1,E2,E3,E4",
-                        help="design gains for these closed-loop eigenvalues (E_i is set by k_i), then analyse them")
+                        help="design gains for these closed-loop eigenvalues (E_i is set by k_i), then analyse them; "
+                        f"the gains must come out at most {MAX_GAIN:g}")
     parser.add_argument("--params", choices=PARAMS, default="table1",
                         help="plant and design parameters: Table I (default), Drake's defaults (damping 0.1), "
                         "or Drake's without damping")
@@ -38,13 +41,19 @@ def run(args: argparse.Namespace) -> int:
 
     from qtoolkit.checks.eigenvalues import compare_eigenvalues
     from qtoolkit.checks.linearization import place_gains, symbolic_linearization
-    from qtoolkit.method.backward import check_gains
+    from qtoolkit.control.registry import check_gain_limit
+    from qtoolkit.core.errors import InputError
     from qtoolkit.paper.section4 import GAINS_AS_PRINTED
     from qtoolkit.robots.registry import named_plant
 
     params = named_plant(args.params).params
     placed = None if args.place is None else place_gains(args.place, params)
-    gains = placed or check_gains(GAINS_AS_PRINTED if args.gains is None else args.gains)
+    if placed is not None:
+        try:
+            check_gain_limit(placed)
+        except InputError as error:
+            raise InputError(f"--place {','.join(f'{value:g}' for value in args.place)}: {error}") from None
+    gains = placed or check_gain_limit(GAINS_AS_PRINTED if args.gains is None else args.gains)
     comparison = compare_eigenvalues(params, gains)
     linearization = symbolic_linearization()
     result = {

@@ -10,7 +10,8 @@ from qtoolkit.cli.commands._arguments import non_negative_int, positive_int
 if TYPE_CHECKING:
     from qtoolkit.lie.involutivity import InvolutivityStudy
 
-__all__ = ["HELP", "NAME", "ORDER", "SYSTEM_CHOICES", "add_arguments", "render_text", "run"]
+__all__ = ["HELP", "MAX_SAMPLES", "NAME", "ORDER", "SECONDS_PER_SAMPLE", "SYSTEM_CHOICES", "add_arguments",
+           "render_text", "run"]
 
 NAME = "involutivity"
 HELP = (
@@ -20,6 +21,13 @@ HELP = (
 ORDER = 40
 
 SYSTEM_CHOICES = ("acrobot", "pendubot", "cartpole")
+#: Largest ``--samples`` [states]: the symbolic engine evaluates every bracket at each state (13 ms
+#: a state), the numeric one keeps Taylor jets of each (0.65 ms and 55 kB a state), so 2 000 states
+#: take about 30 s with both engines on this project's 2-core machine (20 000 ran past 200 s and
+#: needed 1.2 GB); the rank decisions have long settled (the default is 20).
+MAX_SAMPLES = 2_000
+#: Wall time per state [s] of both engines together, to say in the refusal what a count would cost.
+SECONDS_PER_SAMPLE = 1.4e-2
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,7 +38,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a two-DOF serial-chain URDF with one <transmission> (numeric method only)")
     parser.add_argument("--method", choices=("symbolic", "numeric", "both"),
                         help="engine(s) to run (default: both for --system, numeric for --urdf)")
-    parser.add_argument("--samples", type=positive_int, default=20, help="seeded sample states (default 20)")
+    parser.add_argument("--samples", type=positive_int, default=20,
+                        help=f"seeded sample states (default 20, at most {MAX_SAMPLES})")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="random seed (default 0)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
 
@@ -38,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import json
 
+    from qtoolkit.core.sampling import check_sample_request
+
+    check_sample_request(args.samples, args.seed, limit=MAX_SAMPLES, seconds_per_sample=SECONDS_PER_SAMPLE)
     from qtoolkit.lie.involutivity import run_study
 
     methods = None

@@ -13,6 +13,8 @@ ORDER = 0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = ("Ctrl-C (exit code 130) or SIGTERM (143) stops the build at once: nothing is written, an existing "
+                     "report is kept, and the figure worker stops with it (also when qtoolkit is killed).")
     parser.add_argument("--out", type=Path, default=Path("reports/out/validation-report.pdf"),
                         help="PDF to write, atomically (default: reports/out/validation-report.pdf)")
     parser.add_argument("--quick", action="store_true",

@@ -3,6 +3,12 @@
 Exit codes: 0 when the run finished (converged or not: not converging is a result), 1 when it
 diverged or the integrator failed (the summary and any ``--out`` file hold what was computed up
 to then), 2 on bad input.
+
+Everything that can be refused is refused before the law is compiled: an initial state beyond
+the divergence bound, gains past :data:`qtoolkit.control.registry.MAX_GAIN`, a horizon past
+:data:`qtoolkit.sim.simulation.MAX_DURATION`, a step so small that the run alone would need more
+than ``--max-steps-per-second`` steps, and output files that cannot be written. A closed loop too
+stiff for the integrator stops at that step allowance (exit 1, partial output kept).
 """
 
 from __future__ import annotations
@@ -21,15 +27,19 @@ ORDER = 50
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of ``qtoolkit simulate``."""
-    from qtoolkit.control.registry import PLANT_DESIGNED_CONTROLLERS
+    from qtoolkit.control.registry import MAX_GAIN, PLANT_DESIGNED_CONTROLLERS
     from qtoolkit.method.backward import ANGLE_TREATMENTS
     from qtoolkit.paper.section4 import GAINS_AS_PRINTED, SIMULATION_DURATION
     from qtoolkit.robots.registry import PLANT_NAMES
-    from qtoolkit.sim.simulation import DEFAULT_ACCURACY, DEFAULT_INTEGRATOR, DEFAULT_MAX_STEP
+    from qtoolkit.sim.simulation import (
+        DEFAULT_ACCURACY, DEFAULT_INTEGRATOR, DEFAULT_LOG_PERIOD, DEFAULT_MAX_STEP, DIVERGENCE_BOUND, MAX_DURATION,
+        MAX_STEPS_PER_SECOND,
+    )
 
     parser.add_argument("--x0", type=float_list(4, name="--x0"), required=True, metavar="X1,X2,X3,X4",
                         help="initial state in the paper's coordinates (x1 from the upward vertical; "
-                        "hanging is 3.14159,0,0,0) [rad, rad, rad/s, rad/s]")
+                        "hanging is 3.14159,0,0,0) [rad, rad, rad/s, rad/s]; each component within "
+                        f"±{DIVERGENCE_BOUND:g}, the bound at which a run stops as diverged")
     parser.add_argument("--controller", choices=PLANT_DESIGNED_CONTROLLERS, default="quotient",
                         help="quotient (default) or spong (the energy swing-up re-implemented on the plant's parameters)")
     plant = parser.add_mutually_exclusive_group()
@@ -41,17 +51,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="angle treatment of the quotient law: unwrapped (continuous ζ, no wrapping; "
                         "the default) or wrapped (angles wrapped to (−π, π], principal-branch ζ)")
     parser.add_argument("--gains", type=float_list(4, name="--gains"), default=None, metavar="K1,K2,K3,K4",
-                        help=f"quotient gains k1..k4 (default the paper's {','.join(f'{k:g}' for k in GAINS_AS_PRINTED)})")
+                        help=f"quotient gains k1..k4, each positive and at most {MAX_GAIN:g} "
+                        f"(default the paper's {','.join(f'{k:g}' for k in GAINS_AS_PRINTED)})")
     parser.add_argument("--torque-limit", type=positive_float, default=None, metavar="U",
                         help="saturate the torque to ±U N·m (default: no limit)")
     parser.add_argument("--duration", type=positive_float, default=SIMULATION_DURATION, metavar="T",
-                        help=f"simulated time [s] (default {SIMULATION_DURATION:g})")
+                        help=f"simulated time [s] (default {SIMULATION_DURATION:g}, at most {MAX_DURATION:g})")
     parser.add_argument("--integrator", default=DEFAULT_INTEGRATOR, metavar="NAME",
                         help=f"Drake integration scheme (default {DEFAULT_INTEGRATOR}, error-controlled)")
     parser.add_argument("--accuracy", type=positive_float, default=DEFAULT_ACCURACY, metavar="A",
                         help="target accuracy of an error-controlled integrator (default 1e-9)")
     parser.add_argument("--max-step", type=positive_float, default=DEFAULT_MAX_STEP, metavar="H",
-                        help=f"maximum (or fixed) step [s] (default {DEFAULT_MAX_STEP:g})")
+                        help=f"maximum (or fixed) step [s] (default {DEFAULT_MAX_STEP:g}); a step so small that "
+                        f"the run (logged every {DEFAULT_LOG_PERIOD:g} s) would need more than R steps per simulated "
+                        f"second (--max-steps-per-second; {1 / MAX_STEPS_PER_SECOND:g} s by default) is refused")
+    parser.add_argument("--max-steps-per-second", type=positive_float, default=MAX_STEPS_PER_SECOND, metavar="R",
+                        help=f"integrator steps allowed per simulated second, the first second counted whole "
+                        f"(default {MAX_STEPS_PER_SECOND:g}); a run that needs more is stopped as too stiff (exit 1)")
     parser.add_argument("--out", type=Path, metavar="FILE", help="write t, x, u to FILE.npz or FILE.csv (atomically)")
     parser.add_argument("--html", type=Path, metavar="FILE", help="write a self-contained Meshcat animation")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -66,21 +82,27 @@ def run(args: argparse.Namespace) -> int:
     from qtoolkit.core.errors import ComputationFailed, InputError
     from qtoolkit.robots.registry import named_plant, plant_from_urdf
     from qtoolkit.sim.reference import cross_validate, reference_for
+    from qtoolkit.core.files import check_output_file
     from qtoolkit.sim.run_files import check_run_file, write_run
-    from qtoolkit.sim.simulation import check_integrator, simulate_closed_loop
+    from qtoolkit.sim.simulation import check_initial_state, check_integrator, check_run_size, simulate_closed_loop
 
     # Everything that can be checked is checked before the (slow) law is compiled.
     check_integrator(args.integrator)
     if args.out is not None:
-        check_run_file(args.out)
-    if args.html is not None and not args.html.parent.is_dir():
-        raise InputError(f"folder for the HTML does not exist: {args.html.parent}")
+        check_output_file(check_run_file(args.out), "output file")
+    if args.html is not None:
+        check_output_file(args.html, "HTML")
+    if args.out is not None and args.html is not None and args.out.resolve() == args.html.resolve():
+        raise InputError(f"--out and --html name the same file: {args.out}")
+    check_initial_state(args.x0, name="--x0")
+    check_run_size(duration=args.duration, max_step=args.max_step, max_steps_per_second=args.max_steps_per_second)
     plant = plant_from_urdf(args.urdf) if args.urdf is not None else named_plant(args.plant)
     choice = choice_from_name(args.controller, gains=args.gains, angles=args.angles)
     controller = make_controller(choice, plant.params)
     run_ = simulate_closed_loop(
         plant=plant, controller=controller, x0_paper=args.x0, duration=args.duration,
         integrator=args.integrator, accuracy=args.accuracy, max_step=args.max_step, torque_limit=args.torque_limit,
+        max_steps_per_second=args.max_steps_per_second,
     )
     validation = cross_validate(run_, reference_for(run_, plant=plant, controller=controller))
     summary = validation.drake
@@ -112,7 +134,8 @@ def run(args: argparse.Namespace) -> int:
     for path in written:
         print(f"wrote {path}", file=sys.stderr)
     if run_.status != "ok":
-        raise ComputationFailed(run_.message)
+        hint = "; --max-steps-per-second raises the allowance" if run_.extras.get("too_stiff") else ""
+        raise ComputationFailed(run_.message + hint)
     return 0
 
 

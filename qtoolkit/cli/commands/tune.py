@@ -1,7 +1,8 @@
 """``qtoolkit tune``: the gain search (Pareto front of peak torque, peak velocity, time to upright),
 the domain of attraction of chosen gain sets against k = (10, 1, 1, 1), and the saturation study.
 
-Exit codes: 0 done, 2 bad input (an empty range, no samples, an unreachable scheduler), 130 interrupted.
+Exit codes: 0 done, 1 the Dask cluster was lost mid-run, 2 bad input (an empty range, no samples, a study
+past the work or memory limit, an unwritable ``--out``, a malformed or unreachable scheduler), 130 interrupted.
 """
 
 from __future__ import annotations
@@ -9,13 +10,17 @@ from __future__ import annotations
 import argparse
 
 from qtoolkit.cli.commands._arguments import positive_int
-from qtoolkit.cli.commands._batch_arguments import add_common, finish, interval, limits_list, runner
+from qtoolkit.cli.commands._batch_arguments import add_common, budget, check_out, finish, interval, limits_list, runner
 
 NAME = "tune"
 HELP = "gain search over k1..k4 (Pareto front), DoA of chosen gains, success against the torque limit"
 ORDER = 61
 
-__all__ = ["HELP", "NAME", "ORDER", "add_arguments", "run"]
+__all__ = ["FIGURE_NAMES", "HELP", "NAME", "ORDER", "add_arguments", "run"]
+
+#: The figures written to ``--out`` (:func:`qtoolkit.studies.batch.figures.tune_study_figures`), checked before
+#: computing.
+FIGURE_NAMES = ("pareto", "doa_of_chosen_gains", "saturation")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -25,7 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
     parser.add_argument("--samples", type=positive_int, default=300, metavar="N",
-                        help="gain sets sampled (the paper's included; default 300)")
+                        help="gain sets sampled (the paper's included; default 300); the study (these runs, the "
+                             "DoA maps, the saturation runs) is refused before starting past --max-work or "
+                             "--max-memory")
     parser.add_argument("--angles", choices=("unwrapped", "wrapped"), default="unwrapped",
                         help="angle treatment of the quotient law (default unwrapped)")
     for index, (low, high) in enumerate(DEFAULT_GAIN_RANGES, start=1):
@@ -46,16 +53,26 @@ def run(args: argparse.Namespace) -> int:
     from qtoolkit.studies.batch import tables
     from qtoolkit.studies.batch.claims import claim_records, tune_claims
     from qtoolkit.studies.batch.figures import tune_study_figures
-    from qtoolkit.studies.batch.study import default_settings
-    from qtoolkit.studies.batch.tune import TuneStudy, run_gain_search, run_saturation_study
+    from qtoolkit.studies.batch.study import default_settings, memory_guard
+    from qtoolkit.studies.batch.tune import (
+        TuneStudy, gain_search_estimate, run_gain_search, run_saturation_study, saturation_estimate,
+    )
 
+    study_budget = budget(args)
+    estimate = study_budget.check(
+        gain_search_estimate(samples=args.samples, doa_grid=args.doa_grid, doa_candidates=args.doa_candidates,
+                             doa_screen_grid=args.doa_screen_grid, step=args.step, duration=args.duration)
+        + saturation_estimate(limits=len(args.limits), step=args.step, duration=args.duration),
+        "gain search and saturation study")
+    check_out(args, stem="tune", figure_names=FIGURE_NAMES)
     settings = default_settings(step=args.step, duration=args.duration)
     ranges = (args.k1_range, args.k2_range, args.k3_range, args.k4_range)
-    with runner(args) as batch_runner:
+    with memory_guard(estimate), runner(args) as batch_runner:
         search = run_gain_search(samples=args.samples, seed=args.seed, angles=args.angles, ranges=ranges,
                                  settings=settings, doa_grid=args.doa_grid, doa_candidates=args.doa_candidates,
-                                 doa_screen_grid=args.doa_screen_grid, runner=batch_runner)
-        saturation = run_saturation_study(limits=args.limits, settings=settings, runner=batch_runner)
+                                 doa_screen_grid=args.doa_screen_grid, runner=batch_runner, budget=study_budget)
+        saturation = run_saturation_study(limits=args.limits, settings=settings, runner=batch_runner,
+                                          budget=study_budget)
     study = TuneStudy(search=search, saturation=saturation)
     claims = tune_claims(study)
 

@@ -730,15 +730,33 @@ def _compile_in_a_child(path: Path, module_name: str, family: str) -> None:
     code, so the same inputs give the same bits whether the cache was cold or warm. The child
     loads the generated file by path, so expression families (which only this process has
     registered) compile the same way as the named ones.
+
+    The child never outlives this process (:func:`qtoolkit.core.processes.die_with_parent`, first
+    thing in the child rather than in a ``preexec_fn``, which is unsafe in a process with threads).
+    An exception here (Ctrl-C, SIGTERM) kills it too (``subprocess.run``).
     """
+    import signal
     import subprocess
 
+    child_code = (
+        "import sys\n"
+        "from qtoolkit.core.processes import die_with_parent\n"
+        "die_with_parent(int(sys.argv[3]))\n"
+        "from qtoolkit.studies.batch.simulator import compile_module_file\n"
+        "compile_module_file(sys.argv[1], sys.argv[2])\n"
+    )
     environment = dict(os.environ, **{_COMPILING_CHILD: "1"})
     completed = subprocess.run(
-        [sys.executable, "-c", "import sys; from qtoolkit.studies.batch.simulator import compile_module_file; "
-                               "compile_module_file(sys.argv[1], sys.argv[2])", str(path), module_name],
-        env=environment, capture_output=True, text=True,
+        [sys.executable, "-c", child_code, str(path), module_name, str(os.getpid())],
+        env=environment, capture_output=True, text=True, check=False,
     )
+    if completed.returncode < 0:
+        try:
+            ended_by = signal.Signals(-completed.returncode).name
+        except ValueError:
+            ended_by = f"signal {-completed.returncode}"
+        raise ComputationFailed(f"compiling the {family} batch kernel failed: the compiling process was ended by "
+                                f"{ended_by}")
     if completed.returncode != 0:
         lines = (completed.stderr.strip() or "no message").splitlines()
         raise ComputationFailed(f"compiling the {family} batch kernel failed: {lines[-1]}")

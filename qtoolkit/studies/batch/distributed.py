@@ -12,21 +12,50 @@ its own inputs, including its run index (its noise stream), and chunks are reass
 Interrupts: a Ctrl-C stops between chunks (a chunk is a few seconds at most) and propagates as
 ``KeyboardInterrupt``; nothing is written by this module, and the studies write their files
 atomically only after the last chunk.
+
+Faults: a scheduler address is checked for its form (:func:`check_scheduler_address`) before any
+connection is tried, so a malformed one is one line at once (exit code 2) and an unreachable one
+one line after :data:`CONNECT_TIMEOUT_S`. A scheduler (or its workers) lost mid-run is
+:class:`~qtoolkit.core.errors.ComputationFailed` (one line, exit code 1), and so is a cluster left
+without workers for :data:`WORKERLESS_TIMEOUT_S`. While a client is open,
+``distributed``'s own log lines are held back (:data:`QUIET_LOGGERS`): the one line says it.
 """
 
 from __future__ import annotations
 
+import logging
 import math
+import re
 import sys
+import time
 from collections.abc import Iterator
 
-from qtoolkit.core.errors import InputError
+from qtoolkit.core.errors import ComputationFailed, InputError
 from qtoolkit.studies.batch.simulator import BatchProblem, BatchResult, available_cores, simulate
 
-__all__ = ["CONNECT_TIMEOUT_S", "MINIMUM_CHUNK", "TARGET_CHUNKS", "Runner", "chunk_bounds", "connect", "run_batch"]
+__all__ = [
+    "CLOSE_TIMEOUT_S", "COMPLETION_POLL_S", "CONNECT_TIMEOUT_S", "MINIMUM_CHUNK", "QUIET_LOGGERS", "SCHEDULER_SCHEMES",
+    "TARGET_CHUNKS", "WORKERLESS_TIMEOUT_S", "WORKER_POLL_S", "Runner", "check_scheduler_address", "chunk_bounds",
+    "connect", "run_batch",
+]
 
 #: Seconds to wait for a scheduler before reporting it unreachable.
 CONNECT_TIMEOUT_S = 3.0
+#: Seconds a client may take to close (a lost scheduler cannot acknowledge; the default would wait 6 s more).
+CLOSE_TIMEOUT_S = 1.0
+#: How long a run waits on a cluster without workers before failing [s] (its tasks would wait for
+#: ever): long enough for a nanny to restart a killed worker or an autoscaler to add one.
+WORKERLESS_TIMEOUT_S = 30.0
+#: How often a run that sees no chunk finish asks the scheduler whether it still has workers [s].
+WORKER_POLL_S = 1.0
+#: How often finished chunks are collected [s]: a chunk takes seconds, so this delays nothing.
+COMPLETION_POLL_S = 0.02
+#: Address schemes of ``dask.distributed`` comms that reach a scheduler in another process (and
+#: ``inproc://host/process/number``, a scheduler in this one, is accepted too).
+SCHEDULER_SCHEMES = ("tcp", "tls", "ws", "wss")
+#: Loggers of ``dask.distributed`` silenced (CRITICAL only) while a client is open: on a lost
+#: connection they print tracebacks on stderr, where the command's contract is one line.
+QUIET_LOGGERS = ("distributed", "tornado", "asyncio")
 #: Chunks per problem aimed at (progress granularity), and the smallest chunk [runs].
 TARGET_CHUNKS = 24
 MINIMUM_CHUNK = 64
@@ -54,17 +83,92 @@ def _simulate_on_worker(problem: BatchProblem) -> BatchResult:
     return simulate(problem, threads=1)
 
 
+def check_scheduler_address(scheduler: object) -> str:
+    """``scheme://host:port`` (scheme one of :data:`SCHEDULER_SCHEMES`; ``host:port`` means tcp), or a
+    one-line InputError.
+
+    Checked before any connection: ``dask.distributed`` given a malformed address fails inside
+    its client's constructor and then prints a traceback from the half-made client's ``__del__``.
+    """
+    from distributed.comm.addressing import parse_host_port
+
+    example = "tcp://host:8786"
+    if not isinstance(scheduler, str) or not scheduler.strip():
+        raise InputError(f"the scheduler address must be a non-empty string such as {example}")
+    address = scheduler.strip()
+    scheme, separator, location = address.partition("://")
+    if not separator:
+        scheme, location = "tcp", address
+    if scheme == "inproc":  # a scheduler in this very process (a LocalCluster with processes=False)
+        if not re.fullmatch(r"[^/]+/\d+/\d+", location):
+            raise InputError(f"scheduler address {scheduler!r} is not inproc://host/process/number")
+        return address
+    if scheme not in SCHEDULER_SCHEMES:
+        raise InputError(f"scheduler address {scheduler!r}: unknown scheme {scheme!r} (expected "
+                         f"{', '.join(SCHEDULER_SCHEMES)}, as in {example})")
+    try:
+        host, port = parse_host_port(location)
+    except (ValueError, TypeError) as error:
+        reason = str(error).strip().splitlines()[0] if str(error).strip() else "not host:port"
+        raise InputError(f"scheduler address {scheduler!r} is not scheme://host:port ({reason}), "
+                         f"as in {example}") from None
+    if not host:
+        raise InputError(f"scheduler address {scheduler!r} has no host, as in {example}")
+    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+        raise InputError(f"scheduler address {scheduler!r}: the port must be an integer from 1 to 65535, got {port!r}")
+    return f"{scheme}://{location}"
+
+
+class _QuietLogs:
+    """Hold ``dask.distributed``'s log lines back (CRITICAL only) until :meth:`restore`."""
+
+    def __init__(self) -> None:
+        # distributed's logging configuration gives child loggers levels of their own
+        # ("distributed.client": warning), so every existing descendant is quietened too.
+        import distributed  # noqa: F401  (configures its loggers on import; they must exist first)
+
+        names = {name for name in logging.root.manager.loggerDict
+                 if any(name == prefix or name.startswith(prefix + ".") for prefix in QUIET_LOGGERS)}
+        names.update(QUIET_LOGGERS)
+        self._levels = {name: logging.getLogger(name).level for name in names}
+        for name in names:
+            logging.getLogger(name).setLevel(logging.CRITICAL)
+
+    def restore(self) -> None:
+        for name, level in self._levels.items():
+            logging.getLogger(name).setLevel(level)
+
+
 def connect(scheduler: str, *, timeout: float = CONNECT_TIMEOUT_S):
     """A ``dask.distributed.Client`` of the scheduler at ``scheduler``, or a one-line InputError."""
+    address = check_scheduler_address(scheduler)
     from dask.distributed import Client
 
-    if not isinstance(scheduler, str) or not scheduler.strip():
-        raise InputError("the scheduler address must be a non-empty string such as tcp://host:8786")
     try:
-        return Client(scheduler, timeout=f"{timeout}s", set_as_default=False)
+        return Client(address, timeout=f"{timeout}s", set_as_default=False)
     except (OSError, TimeoutError, ValueError, TypeError) as error:
         reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise InputError(f"cannot reach the Dask scheduler at {scheduler!r}: {reason}") from None
+
+
+def _lost_connection_errors() -> tuple[type[BaseException], ...]:
+    """What a future raises when the scheduler or its workers went away (not what a task raised)."""
+    import asyncio
+    import concurrent.futures
+
+    from distributed.comm.core import CommClosedError
+    from distributed.scheduler import KilledWorker
+
+    return (concurrent.futures.CancelledError, asyncio.CancelledError, CommClosedError, KilledWorker, OSError,
+            TimeoutError)
+
+
+def _close_quietly(client) -> None:
+    """Close a client within :data:`CLOSE_TIMEOUT_S`, whatever state its scheduler is in."""
+    try:
+        client.close(timeout=CLOSE_TIMEOUT_S)
+    except Exception:  # a dead scheduler cannot acknowledge: the client is gone either way
+        pass
 
 
 def _local_chunks(problem: BatchProblem, bounds, bar) -> Iterator[BatchResult]:
@@ -73,17 +177,50 @@ def _local_chunks(problem: BatchProblem, bounds, bar) -> Iterator[BatchResult]:
         bar.update(stop - start)
 
 
+def _workerless_since(client, since: float | None, remaining: int) -> float | None:
+    """When the cluster last had no workers (now, if it has none now), or a ComputationFailed once that
+    has lasted :data:`WORKERLESS_TIMEOUT_S` (tasks would wait for a worker for ever)."""
+    if client.scheduler_info(n_workers=1).get("workers"):
+        return None
+    now = time.monotonic()
+    since = now if since is None else since
+    if now - since >= WORKERLESS_TIMEOUT_S:
+        raise ComputationFailed(f"the Dask cluster has had no workers for {now - since:.0f} s, with {remaining} "
+                                f"chunks still to run; nothing was written")
+    return since
+
+
 def _dask_chunks(problem: BatchProblem, bounds, bar, client) -> list[BatchResult]:
     from dask.distributed import as_completed
 
     chunks = [problem.subset(start, stop) for start, stop in bounds]
-    futures = client.map(_simulate_on_worker, chunks, pure=False)
+    futures = []
     try:
-        for future in as_completed(futures, loop=client.loop):
-            bar.update(future.result().size)
+        futures = client.map(_simulate_on_worker, chunks, pure=False)
+        completed = as_completed(futures, loop=client.loop)
+        workerless, last_progress = None, time.monotonic()
+        while not completed.is_empty():
+            batch = completed.next_batch(block=False)
+            for future in batch:
+                bar.update(future.result().size)
+            if batch:
+                workerless, last_progress = None, time.monotonic()
+            elif time.monotonic() - last_progress >= WORKER_POLL_S:  # nothing finished: is anyone working?
+                workerless = _workerless_since(client, workerless, completed.count())
+                last_progress = time.monotonic()
+            else:
+                time.sleep(COMPLETION_POLL_S)
         return [future.result() for future in futures]
+    except _lost_connection_errors() as error:
+        text = str(error).strip()
+        reason = getattr(error, "reason", None) or (text.splitlines()[0] if text else "no message")
+        raise ComputationFailed(f"the Dask cluster was lost mid-run ({type(error).__name__}: {reason}); "
+                                f"nothing was written") from None
     finally:
-        client.cancel(futures)
+        try:
+            client.cancel(futures)
+        except Exception:  # the scheduler is gone: nothing left to cancel
+            pass
 
 
 def run_batch(problem: BatchProblem, *, scheduler: str | None = None, client=None, chunk_size: int | None = None,
@@ -110,9 +247,14 @@ def run_batch(problem: BatchProblem, *, scheduler: str | None = None, client=Non
     bounds = chunk_bounds(problem.size, chunk_size)
     if not bounds:
         raise InputError("the problem has no runs")
-    own_client = None
+    own_client = quiet = None
     if scheduler is not None:
-        own_client = client = connect(scheduler)
+        quiet = _QuietLogs()
+        try:
+            own_client = client = connect(scheduler)
+        except BaseException:
+            quiet.restore()
+            raise
     try:
         with _progress_bar(problem.size, description, progress) as bar:
             if client is None:
@@ -121,7 +263,9 @@ def run_batch(problem: BatchProblem, *, scheduler: str | None = None, client=Non
                 parts = _dask_chunks(problem, bounds, bar, client)
     finally:
         if own_client is not None:
-            own_client.close()
+            _close_quietly(own_client)
+        if quiet is not None:
+            quiet.restore()
     return BatchResult.concatenate(parts)
 
 
@@ -136,7 +280,15 @@ class Runner:
         self.scheduler = scheduler
         self.progress = progress
         self.chunk_size = chunk_size
-        self._client = connect(scheduler) if scheduler is not None else None
+        self._client = self._quiet = None
+        if scheduler is not None:
+            self._quiet = _QuietLogs()
+            try:
+                self._client = connect(scheduler)
+            except BaseException:
+                self._quiet.restore()
+                self._quiet = None
+                raise
 
     def __enter__(self) -> "Runner":
         return self
@@ -145,10 +297,13 @@ class Runner:
         self.close()
 
     def close(self) -> None:
-        """Close the Dask client, if any."""
+        """Close the Dask client, if any (within :data:`CLOSE_TIMEOUT_S`, even if its scheduler is gone)."""
         if self._client is not None:
-            self._client.close()
+            _close_quietly(self._client)
             self._client = None
+        if self._quiet is not None:
+            self._quiet.restore()
+            self._quiet = None
 
     @property
     def where(self) -> str:

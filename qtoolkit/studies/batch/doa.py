@@ -42,14 +42,16 @@ from qtoolkit.studies.batch.simulator import (
     choice_problem,
 )
 from qtoolkit.studies.batch.study import (
-    STUDIED_CONTROLLERS, Progress, announce, check_grid_size, check_range, default_settings, study_runner,
+    DEFAULT_BUDGET, STUDIED_CONTROLLERS, Budget, Progress, WorkEstimate, announce, check_grid_size, check_range,
+    default_settings, steps_per_run, study_runner,
 )
 
 __all__ = [
     "AT_REST_SPEED", "CHAOS_RATIO", "ENDED_AT_TOLERANCE", "JACOBIAN_STEP", "ROOT_RESIDUAL",
     "ROOT_STEP_TOLERANCE", "SAME_EQUILIBRIUM", "SEED_DECIMALS", "SENSITIVITY_OFFSET", "STATE_NAMES",
     "STATE_UNITS", "UPRIGHT_DISTANCE", "DoaMap", "DoaStudy", "HangingRun", "SpuriousEquilibrium",
-    "StateSlice", "StepHalving", "doa_map", "find_spurious_equilibria", "hanging_outcome", "run_doa_study",
+    "StateSlice", "StepHalving", "doa_map", "doa_map_estimate", "find_spurious_equilibria", "hanging_outcome",
+    "run_doa_study",
     "step_halving_study"
 ]
 
@@ -318,14 +320,29 @@ class DoaMap:
                 "wall_seconds": self.wall_seconds, "state_steps": self.result.state_steps}
 
 
+def doa_map_estimate(sizes: tuple[int, int], *, step: float, duration: float) -> WorkEstimate:
+    """The work and memory of a map of ``sizes`` cells (:class:`~qtoolkit.studies.batch.study.WorkEstimate`),
+    from the numbers alone (nothing is allocated: a refused request costs nothing)."""
+    first, second = (int(size) for size in sizes)
+    runs = float(first) * float(second)
+    return WorkEstimate(f"{first}×{second} runs over {duration:g} s at h = {step:g} s",
+                        runs * steps_per_run(step, duration), runs)
+
+
 def doa_map(
     *, controller: ControllerChoice, state_slice: StateSlice, params: AcrobotParams | None = None,
     settings: IntegrationSettings | None = None, runner: Runner | None = None, find_equilibria: bool = True,
-    description: str = "",
+    description: str = "", budget: Budget = DEFAULT_BUDGET,
 ) -> DoaMap:
-    """Simulate every point of the slice with ``controller`` designed on and simulating ``params``."""
+    """Simulate every point of the slice with ``controller`` designed on and simulating ``params``.
+
+    The map's work and memory (:func:`doa_map_estimate`) are checked against ``budget`` before
+    any state is made (one-line InputError past it).
+    """
     params = params or AcrobotParams.table1()
     settings = settings or default_settings()
+    budget.check(doa_map_estimate(state_slice.sizes, step=settings.step, duration=settings.duration),
+                 "domain-of-attraction map")
     runner = runner or Runner()
     problem = choice_problem(controller, design=params, initial_states=state_slice.states(), settings=settings)
     started = time.perf_counter()

@@ -40,13 +40,14 @@ from qtoolkit.paper.section4 import GAINS_AS_PRINTED
 from qtoolkit.studies.batch.distributed import Runner
 from qtoolkit.studies.batch.simulator import IntegrationSettings, choice_problem, plant_parameter_row
 from qtoolkit.studies.batch.study import (
-    DEFAULT_DURATION, DEFAULT_STEP, STUDIED_CONTROLLERS, Progress, announce, check_grid_size, study_runner,
+    DEFAULT_BUDGET, DEFAULT_DURATION, DEFAULT_STEP, STUDIED_CONTROLLERS, Budget, Progress, WorkEstimate, announce,
+    check_grid_size, steps_per_run, study_runner,
 )
 from qtoolkit.studies.batch.tune import upright_eigenvalues
 
 __all__ = [
     "DEFAULT_SCALES", "INITIAL_OFFSET_STD", "INITIAL_STATE_STREAM", "MODEL_PARAMETERS", "Perturbation",
-    "RobustnessStudy", "default_perturbations", "initial_states", "mismatch_eigenvalues",
+    "RobustnessStudy", "default_perturbations", "initial_states", "mismatch_eigenvalues", "robustness_estimate",
     "run_robustness_study"
 ]
 
@@ -107,6 +108,15 @@ def default_perturbations(*, quick: bool = False) -> tuple[Perturbation, ...]:
         family("torque limit", "torque_limit", "N·m", (np.inf, 20.0),
                (np.inf, 1e4, 3e3, 1e3, 300.0, 100.0, 50.0, 20.0, 10.0), np.inf),
     )
+
+
+def robustness_estimate(*, repeats: int, levels: int, controllers: int = len(STUDIED_CONTROLLERS), step: float,
+                        duration: float) -> WorkEstimate:
+    """The work and memory of :func:`run_robustness_study`: ``levels`` perturbation levels in all (summed
+    over the perturbations) × ``repeats`` runs, one batch per controller, from the numbers alone."""
+    runs_per_controller = float(levels) * float(repeats)
+    return WorkEstimate(f"{controllers}×{levels}×{repeats} runs over {duration:g} s at h = {step:g} s",
+                        controllers * runs_per_controller * steps_per_run(step, duration), runs_per_controller)
 
 
 def initial_states(repeats: int, *, seed: int) -> NDArray[np.float64]:
@@ -212,11 +222,15 @@ def run_robustness_study(
     *, repeats: int, seed: int, perturbations: tuple[Perturbation, ...] | None = None,
     controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS, params: AcrobotParams | None = None,
     step: float = DEFAULT_STEP, duration: float = DEFAULT_DURATION, runner: Runner | None = None,
-    progress: Progress = False,
+    progress: Progress = False, budget: Budget = DEFAULT_BUDGET,
 ) -> RobustnessStudy:
-    """Every (perturbation, level, repeat) for each controller, one batch per controller."""
+    """Every (perturbation, level, repeat) for each controller, one batch per controller; the work and
+    memory (:func:`robustness_estimate`) are checked against ``budget`` before any run is set up."""
     nominal = params or AcrobotParams.table1()
     perturbations = perturbations or default_perturbations()
+    repeats = check_grid_size("repeats", repeats)
+    budget.check(robustness_estimate(repeats=repeats, levels=sum(len(p.levels) for p in perturbations),
+                                     controllers=len(controllers), step=step, duration=duration), "robustness study")
     settings = IntegrationSettings(step=step, duration=duration, control="zero_order_hold", seed=seed)
     starts = initial_states(repeats, seed=seed)
     levels = [(p, l, _rows_for(perturbation, level, nominal))

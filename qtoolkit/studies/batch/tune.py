@@ -39,14 +39,15 @@ from qtoolkit.studies.batch.simulator import (
     IntegrationSettings, choice_problem, make_problem, plant_parameter_row, quotient_controller_parameters,
 )
 from qtoolkit.studies.batch.study import (
-    STUDIED_CONTROLLERS, Progress, announce, check_grid_size, check_range, default_settings, study_runner,
+    DEFAULT_BUDGET, STUDIED_CONTROLLERS, Budget, Progress, WorkEstimate, announce, check_grid_size, check_range,
+    default_settings, steps_per_run, study_runner,
 )
 
 __all__ = [
     "COMPLEX_STEP", "DEFAULT_DOA_CANDIDATES", "DEFAULT_DOA_GRID", "DEFAULT_DOA_SCREEN_GRID",
-    "DEFAULT_GAIN_RANGES", "DEFAULT_TORQUE_LIMITS", "SCREENING_SEED_OFFSET", "ChosenGains", "GainSearch",
-    "SaturationStudy", "TuneStudy", "pareto_front", "run_gain_search", "run_saturation_study", "sample_gains",
-    "upright_eigenvalues", "upright_jacobian"
+    "DEFAULT_GAIN_RANGES", "DEFAULT_TORQUE_LIMITS", "MAX_CHOSEN_SETS", "SCREENING_SEED_OFFSET", "ChosenGains",
+    "GainSearch", "SaturationStudy", "TuneStudy", "gain_search_estimate", "pareto_front", "run_gain_search",
+    "run_saturation_study", "sample_gains", "saturation_estimate", "upright_eigenvalues", "upright_jacobian"
 ]
 
 #: Default sampling ranges of k1…k4 (log-uniform), around the paper's (10, 1, 1, 1).
@@ -65,6 +66,32 @@ COMPLEX_STEP = 1e-30
 #: ``default_rng(seed + SCREENING_SEED_OFFSET)``: a stream other than the gain samples'
 #: ``default_rng(seed)``, so that the screening order is independent of the samples.
 SCREENING_SEED_OFFSET = 1
+#: Most gain sets measured on the full DoA map (:func:`_choose`: the paper's, the best of each
+#: of the three objectives and a balanced one; then the widest screened one).
+MAX_CHOSEN_SETS = 6
+
+
+def gain_search_estimate(*, samples: int, doa_grid: int, doa_candidates: int, doa_screen_grid: int, step: float,
+                         duration: float) -> WorkEstimate:
+    """The work and memory of :func:`run_gain_search`, every sampled set assumed stable (an upper bound):
+    the runs from hanging, the screening maps and the chosen sets' maps."""
+    steps = steps_per_run(step, duration)
+    screened = float(min(doa_candidates, max(samples - 1, 0))) * float(doa_screen_grid) ** 2
+    chosen = float(min(MAX_CHOSEN_SETS, samples)) * float(doa_grid) ** 2
+    runs = float(samples) + screened + chosen
+    return WorkEstimate(
+        f"{samples} gain sets, {min(doa_candidates, max(samples - 1, 0))} screening maps of {doa_screen_grid}² and up "
+        f"to {min(MAX_CHOSEN_SETS, samples)} maps of {doa_grid}², over {duration:g} s at h = {step:g} s",
+        runs * steps, max(float(samples), float(doa_screen_grid) ** 2, float(doa_grid) ** 2))
+
+
+def saturation_estimate(*, limits: int, controllers: int = len(STUDIED_CONTROLLERS), step: float,
+                        duration: float) -> WorkEstimate:
+    """The work and memory of :func:`run_saturation_study` with ``limits`` torque limits."""
+    runs_per_controller = float(len(INITIAL_STATES_AS_PRINTED)) * float(limits)
+    return WorkEstimate(f"{controllers}×{runs_per_controller:.0f} saturation runs over {duration:g} s at "
+                        f"h = {step:g} s",
+                        controllers * runs_per_controller * steps_per_run(step, duration), runs_per_controller)
 
 
 @lru_cache(maxsize=None)
@@ -131,12 +158,27 @@ def sample_gains(count: int, *, seed: int, ranges=DEFAULT_GAIN_RANGES) -> NDArra
 
 
 def pareto_front(objectives: NDArray[np.float64]) -> NDArray[np.bool_]:
-    """Non-dominated rows of (n, m) objectives, all minimised (no other row ≤ everywhere, < somewhere)."""
+    """Non-dominated rows of (n, m) objectives, all minimised (no other row ≤ everywhere, < somewhere).
+
+    A row that dominates another precedes it in lexicographic order, and a dominated row is
+    dominated by some row of the front (dominance is a strict partial order on finitely many
+    rows), so the rows are taken in that order and each is compared with the front found so far
+    only: O(n · front) instead of all pairs (2e4 sets: 0.03 s instead of 21 s).
+    """
     objectives = np.asarray(objectives, dtype=float)
-    front = np.ones(len(objectives), bool)
-    for index, row in enumerate(objectives):
-        dominated = np.all(objectives <= row, axis=1) & np.any(objectives < row, axis=1)
-        front[index] = not dominated.any()
+    front = np.zeros(len(objectives), bool)
+    if len(objectives) == 0:
+        return front
+    objectives = objectives.reshape(len(objectives), -1)
+    members = np.empty_like(objectives)
+    count = 0
+    for index in np.lexsort(objectives.T[::-1]):
+        row = objectives[index]
+        kept = members[:count]
+        if not np.any(np.all(kept <= row, axis=1) & np.any(kept < row, axis=1)):
+            members[count] = row
+            count += 1
+            front[index] = True
     return front
 
 
@@ -237,24 +279,30 @@ def run_gain_search(
     params: AcrobotParams | None = None, settings: IntegrationSettings | None = None,
     doa_grid: int = DEFAULT_DOA_GRID, doa_candidates: int = DEFAULT_DOA_CANDIDATES,
     doa_screen_grid: int = DEFAULT_DOA_SCREEN_GRID, runner: Runner | None = None, progress: Progress = False,
+    budget: Budget = DEFAULT_BUDGET,
 ) -> GainSearch:
     """Sample gains, filter by linear stability, simulate from hanging, find the front, compare DoAs.
 
     ``doa_candidates`` other feasible sets (a seeded random order) are screened on a
     ``doa_screen_grid``² map; the widest joins the chosen sets, all of which are then measured on a
-    ``doa_grid``² map.
+    ``doa_grid``² map. The work and memory (:func:`gain_search_estimate`) are checked against
+    ``budget`` before any gain is drawn.
     """
     params = params or AcrobotParams.table1()
     settings = settings or default_settings()
+    check_grid_size("number of gain samples", samples)
     check_grid_size("DoA grid", doa_grid)
     check_grid_size("DoA screening grid", doa_screen_grid)
     check_grid_size("DoA candidates", doa_candidates)
+    budget.check(gain_search_estimate(samples=samples, doa_grid=doa_grid, doa_candidates=doa_candidates,
+                                      doa_screen_grid=doa_screen_grid, step=settings.step, duration=settings.duration),
+                 "gain search")
     gains = sample_gains(samples, seed=seed, ranges=ranges)
 
     def doa_fraction(index: int, grid: int, description: str) -> float:
         return doa_map(controller=ControllerChoice.quotient(angles, gains[index]), state_slice=StateSlice.angles(grid),
                        params=params, settings=settings, runner=batch_runner, find_equilibria=False,
-                       description=description).fraction
+                       description=description, budget=budget).fraction
 
     with study_runner(runner, progress) as batch_runner:
         announce(progress, f"gain search: eigenvalues of {len(gains)} gain sets")
@@ -356,14 +404,17 @@ class SaturationStudy:
 def run_saturation_study(
     *, limits=DEFAULT_TORQUE_LIMITS, controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS,
     params: AcrobotParams | None = None, settings: IntegrationSettings | None = None, runner: Runner | None = None,
-    progress: Progress = False,
+    progress: Progress = False, budget: Budget = DEFAULT_BUDGET,
 ) -> SaturationStudy:
-    """The paper's three initial states × ``limits`` for each controller (one batch per controller)."""
+    """The paper's three initial states × ``limits`` for each controller (one batch per controller),
+    checked against ``budget`` first (:func:`saturation_estimate`)."""
     params = params or AcrobotParams.table1()
     settings = settings or default_settings()
     limits = np.asarray(limits, dtype=float).reshape(-1)
     if len(limits) == 0 or np.any(np.isnan(limits)) or np.any(limits <= 0):
         raise InputError("torque limits must be a non-empty list of positive numbers (inf for none)")
+    budget.check(saturation_estimate(limits=len(limits), controllers=len(controllers), step=settings.step,
+                                     duration=settings.duration), "saturation study")
     states = tuple((name, tuple(state)) for name, state in INITIAL_STATES_AS_PRINTED.items())
     success = np.zeros((len(controllers), len(states), len(limits)), bool)
     time_to_upright = np.full(success.shape, np.nan)

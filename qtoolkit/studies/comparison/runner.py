@@ -220,14 +220,27 @@ def run_comparison(*, duration: float = DEFAULT_DURATION, plants: Sequence[str] 
             record(index, run_case(*case))
     else:
         import multiprocessing
+        import os
         from concurrent.futures import ProcessPoolExecutor, as_completed
+        from multiprocessing import resource_tracker
+
+        from qtoolkit.core.processes import interrupts_held, start_pool_worker
 
         # spawn, not fork: the parent holds Drake and compiled-law state that a fork would copy
-        # half-initialised into the children.
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        # half-initialised into the children. The workers die with this process, however it ends,
+        # and on an error or an interrupt the queued cases are dropped, not waited for.
+        resource_tracker.ensure_running()  # before the held section: starting it unblocks signals
+        with interrupts_held():
+            pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                       initializer=start_pool_worker, initargs=(os.getpid(),))
             futures = {pool.submit(run_case, *case): index for index, case in enumerate(cases)}
+        try:
             for future in as_completed(futures):
                 record(futures[future], future.result())
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True)
     rows = [outcome[0] for outcome in results]
     runs = {(row.plant, row.initial_state, row.controller): outcome[1] for row, outcome in zip(rows, results)}
     return ComparisonResult(
