@@ -343,7 +343,7 @@ def test_kind_field_values_fill_defaults_and_refuse_missing_names() -> None:
 
 
 def test_a_missing_file_is_named(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="cannot read"):
+    with pytest.raises(InputError, match="derivation file not found: .*absent.toml"):
         load_derivation(tmp_path / "absent.toml")
 
 

@@ -15,6 +15,7 @@ checks the folder and every target before a long computation, without creating a
 
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 import stat
@@ -27,6 +28,7 @@ from qtoolkit.core.errors import InputError
 
 __all__ = [
     "atomic_output_path", "atomic_output_set", "check_output_directory", "check_output_file", "check_output_targets",
+    "check_regular_file", "read_regular_file",
     "check_writable_directory", "write_atomically", "write_figure",
 ]
 
@@ -271,3 +273,73 @@ def check_output_file(path: str | Path, what: str) -> Path:
     except OSError as error:
         raise InputError(f"cannot write the {what} in {folder}: {error.strerror or error}") from None
     return path
+
+
+def check_regular_file(path: str | Path, *, what: str) -> Path:
+    """``path`` if it names a regular file (through any symbolic links), else a one-line InputError
+    that says what it is instead: missing, a broken or looping symbolic link, a directory, a FIFO,
+    a socket, a device, or unreachable. Nothing is opened. ``what`` names the file in messages
+    (``"URDF"``: "URDF path is a directory, not a file: …")."""
+    path = Path(path)
+    try:
+        status = path.stat()
+    except OSError as error:
+        raise InputError(_unusable_path_message(path, error, what)) from None
+    if not stat.S_ISREG(status.st_mode):
+        raise InputError(_not_regular_message(path, status.st_mode, what))
+    return path
+
+
+def read_regular_file(path: str | Path, *, what: str, max_bytes: int) -> bytes:
+    """The bytes of a regular file of at most ``max_bytes``, or a one-line InputError.
+
+    The path is checked before opening (:func:`check_regular_file`), opened without blocking and
+    checked again on the open descriptor, and at most ``max_bytes + 1`` bytes are read: a FIFO, a
+    device or a file swapped for one in between is refused, never waited on.
+    """
+    path = check_regular_file(path, what=what)
+    try:
+        descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as error:
+        raise InputError(_unusable_path_message(path, error, what)) from None
+    with os.fdopen(descriptor, "rb") as stream:
+        try:
+            status = os.fstat(descriptor)
+            if not stat.S_ISREG(status.st_mode):
+                raise InputError(_not_regular_message(path, status.st_mode, what))
+            if status.st_size > max_bytes:
+                raise InputError(f"{what} file too large ({status.st_size} bytes > {max_bytes}): {path}")
+            data = stream.read(max_bytes + 1)
+        except OSError as error:
+            raise InputError(f"{what} file could not be read: {path}: {error.strerror}") from None
+    if len(data) > max_bytes:
+        raise InputError(f"{what} file too large (more than {max_bytes} bytes): {path}")
+    return data
+
+
+def _not_regular_message(path: Path, mode: int, what: str) -> str:
+    if stat.S_ISDIR(mode):
+        return f"{what} path is a directory, not a file: {path}"
+    if stat.S_ISFIFO(mode):
+        return f"{what} path is a named pipe (FIFO), not a regular file (refused unread: reading it could block): {path}"
+    kind = "a socket" if stat.S_ISSOCK(mode) else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a special file"
+    return f"{what} path is {kind}, not a regular file: {path}"
+
+
+def _unusable_path_message(path: Path, error: OSError, what: str) -> str:
+    """What is wrong with ``path``, given the error that stat or open raised on it."""
+    if error.errno == errno.ENOENT:
+        try:
+            target = os.readlink(path)
+        except OSError:  # not a symbolic link (or no longer one)
+            return f"{what} file not found: {path}"
+        return f"{what} path is a broken symbolic link (its target {target!r} does not exist): {path}"
+    if error.errno == errno.ELOOP:
+        return f"{what} path is a symbolic link loop (too many levels of symbolic links): {path}"
+    if error.errno == errno.ENOTDIR:
+        return f"{what} path goes through something that is not a directory: {path}"
+    if error.errno in (errno.EACCES, errno.EPERM):
+        return f"{what} file is not readable (permission denied): {path}"
+    if error.errno == errno.ENAMETOOLONG:
+        return f"{what} path is too long: {str(path)[:80]}…"
+    return f"{what} file could not be read: {path}: {error.strerror or type(error).__name__}"

@@ -542,9 +542,13 @@ def derivation_from_text(text: str, *, path: str | Path | None = None) -> Deriva
 
 def load_derivation(path: str | Path) -> Derivation:
     """Read and validate the derivation file ``path`` (see :func:`derivation_from_text`)."""
+    from qtoolkit.core.files import check_regular_file
+
     file = Path(path)
+    check_regular_file(file, what="derivation")  # a folder, a FIFO (never opened), a looping link: named
     try:
-        with file.open("rb") as stream:
+        descriptor = os.open(file, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+        with os.fdopen(descriptor, "rb") as stream:
             data = stream.read(MAX_FILE_BYTES + 1)
     except OSError as error:
         raise InputError(f"{file}: cannot read the derivation file ({error.strerror or error})") from None

@@ -11,10 +11,7 @@ dynamics); which joints it actuates is read here too
 
 from __future__ import annotations
 
-import errno
 import math
-import os
-import stat
 import xml.etree.ElementTree as ElementTree
 import xml.parsers.expat
 from dataclasses import dataclass
@@ -23,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from qtoolkit.core.errors import InputError
+from qtoolkit.core.files import check_regular_file, read_regular_file
 
 __all__ = [
     "INERTIA_TRIANGLE_SLACK", "MAX_URDF_BYTES", "ONE_DOF_JOINT_KINDS", "ChainJoint", "UrdfDocument", "check_inertials",
@@ -66,27 +64,12 @@ class UrdfDocument:
 def read_urdf(path: str | Path) -> UrdfDocument:
     """Read and parse a URDF, raising :class:`InputError` with one line on any problem.
 
-    The path's type is checked before the file is opened (:func:`check_urdf_path`), and it is
-    opened without blocking and checked again on the open file, so that a FIFO (or a file
-    swapped for one in between) is refused instead of waiting forever for a writer.
+    The path's type is checked before the file is opened, and it is opened without blocking and
+    checked again on the open file (:func:`qtoolkit.core.files.read_regular_file`), so that a FIFO
+    (or a file swapped for one in between) is refused instead of waiting forever for a writer.
     """
-    path = check_urdf_path(path)
-    try:
-        descriptor = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
-    except OSError as error:
-        raise InputError(_unusable_path_message(path, error)) from None
-    with os.fdopen(descriptor, "rb") as stream:
-        try:
-            status = os.fstat(descriptor)
-            if not stat.S_ISREG(status.st_mode):
-                raise InputError(_not_regular_message(path, status.st_mode))
-            if status.st_size > MAX_URDF_BYTES:
-                raise InputError(f"URDF file too large ({status.st_size} bytes > {MAX_URDF_BYTES}): {path}")
-            data = stream.read(MAX_URDF_BYTES + 1)
-        except OSError as error:
-            raise InputError(f"URDF file could not be read: {path}: {error.strerror}") from None
-    if len(data) > MAX_URDF_BYTES:
-        raise InputError(f"URDF file too large (more than {MAX_URDF_BYTES} bytes): {path}")
+    path = Path(path)
+    data = read_regular_file(path, what="URDF", max_bytes=MAX_URDF_BYTES)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
@@ -96,44 +79,8 @@ def read_urdf(path: str | Path) -> UrdfDocument:
 
 def check_urdf_path(path: str | Path) -> Path:
     """``path`` if it names a regular file (through any symbolic links), else a one-line InputError
-    that says what it is instead: missing, a broken or looping symbolic link, a directory, a FIFO,
-    a socket, a device, or unreachable. Nothing is opened."""
-    path = Path(path)
-    try:
-        status = path.stat()
-    except OSError as error:
-        raise InputError(_unusable_path_message(path, error)) from None
-    if not stat.S_ISREG(status.st_mode):
-        raise InputError(_not_regular_message(path, status.st_mode))
-    return path
-
-
-def _not_regular_message(path: Path, mode: int) -> str:
-    if stat.S_ISDIR(mode):
-        return f"URDF path is a directory, not a file: {path}"
-    if stat.S_ISFIFO(mode):
-        return f"URDF path is a named pipe (FIFO), not a regular file (refused unread: reading it could block): {path}"
-    kind = "a socket" if stat.S_ISSOCK(mode) else "a device" if stat.S_ISCHR(mode) or stat.S_ISBLK(mode) else "a special file"
-    return f"URDF path is {kind}, not a regular file: {path}"
-
-
-def _unusable_path_message(path: Path, error: OSError) -> str:
-    """What is wrong with ``path``, given the error that stat or open raised on it."""
-    if error.errno == errno.ENOENT:
-        try:
-            target = os.readlink(path)
-        except OSError:  # not a symbolic link (or no longer one)
-            return f"URDF file not found: {path}"
-        return f"URDF path is a broken symbolic link (its target {target!r} does not exist): {path}"
-    if error.errno == errno.ELOOP:
-        return f"URDF path is a symbolic link loop (too many levels of symbolic links): {path}"
-    if error.errno == errno.ENOTDIR:
-        return f"URDF path goes through something that is not a directory: {path}"
-    if error.errno in (errno.EACCES, errno.EPERM):
-        return f"URDF file is not readable (permission denied): {path}"
-    if error.errno == errno.ENAMETOOLONG:
-        return f"URDF path is too long: {str(path)[:80]}…"
-    return f"URDF file could not be read: {path}: {error.strerror or type(error).__name__}"
+    that says what it is instead (:func:`qtoolkit.core.files.check_regular_file`). Nothing is opened."""
+    return check_regular_file(path, what="URDF")
 
 
 def parse_urdf_text(text: str, *, path: Path | str = "<string>") -> UrdfDocument:

@@ -156,10 +156,11 @@ def check_run_size(*, duration: float, max_step: float, log_period: float = DEFA
     (:data:`MAX_DURATION`) or when the log would exceed :data:`MAX_LOG_SAMPLES`. Returns the
     minimum step count.
     """
-    minimum_steps = math.ceil(duration / min(max_step, log_period))
+    least = duration / min(max_step, log_period)  # a float: it may be huge (or inf) before the refusal
     if duration > max_duration:
         raise InputError(f"duration {duration:g} s is longer than the limit of {max_duration:g} s for one run "
-                         f"(it would take at least {minimum_steps:.3g} integrator steps)")
+                         f"(it would take at least {least:.3g} integrator steps)")
+    minimum_steps = math.ceil(least)
     samples = math.floor(duration / log_period) + 2
     if samples > MAX_LOG_SAMPLES:
         raise InputError(f"a {duration:g} s run logged every {log_period:g} s needs {samples:.3g} samples, "

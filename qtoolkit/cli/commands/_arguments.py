@@ -6,16 +6,28 @@ import argparse
 import math
 import sys
 
-__all__ = ["float_list", "non_negative_int", "positive_float", "positive_int"]
+__all__ = ["MAX_INTEGER_ARGUMENT", "float_list", "non_negative_int", "positive_float", "positive_int"]
+
+
+#: Largest integer any count or seed argument accepts: far above every limit a command enforces
+#: (the largest, --max-work, is ~1e10), and below 2^53, so that a work estimate in floating
+#: point is exact and never overflows.
+MAX_INTEGER_ARGUMENT = 10**15
 
 
 def _integer_at_least(text: str, minimum: int, kind: str) -> int:
+    stripped = text.strip().lstrip("+-")
+    if len(stripped) > 30:  # parsed only when short: int() of a huge digit string is itself work
+        raise argparse.ArgumentTypeError(f"expected a {kind} integer of at most {MAX_INTEGER_ARGUMENT:.0e}, got a "
+                                         f"{len(stripped)}-character value")
     try:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a {kind} integer, got {text!r}") from None
     if value < minimum:
         raise argparse.ArgumentTypeError(f"expected a {kind} integer, got {value}")
+    if value > MAX_INTEGER_ARGUMENT:
+        raise argparse.ArgumentTypeError(f"expected a {kind} integer of at most {MAX_INTEGER_ARGUMENT:.0e}, got {value}")
     return value
 
 

@@ -8,7 +8,7 @@ import argparse
 import math
 from collections.abc import Callable
 
-from qtoolkit.cli.commands._arguments import non_negative_int, positive_float
+from qtoolkit.cli.commands._arguments import non_negative_int, positive_float, positive_int
 
 __all__ = [
     "add_common", "axes_pair", "budget", "check_out", "finish", "grid_size", "interval", "limits_list", "print_json",
@@ -21,12 +21,15 @@ def grid_size(text: str) -> tuple[int, int]:
     parts = [part.strip() for part in text.split(",")]
     if len(parts) not in (1, 2):
         raise argparse.ArgumentTypeError(f"grid: expected N or N1,N2, got {text!r}")
-    try:
-        values = [int(part) for part in parts]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"grid: expected integers, got {text!r}") from None
-    if any(value < 1 for value in values):
-        raise argparse.ArgumentTypeError(f"grid: every size must be at least 1, got {text!r} (a grid of zero size)")
+    values = []
+    for part in parts:
+        try:
+            values.append(positive_int(part))
+        except argparse.ArgumentTypeError as error:
+            if part.lstrip("+-").isdigit() and len(part) < 30 and int(part) < 1:
+                raise argparse.ArgumentTypeError(
+                    f"grid: every size must be at least 1, got {text!r} (a grid of zero size)") from None
+            raise argparse.ArgumentTypeError(f"grid: {error} (in {text[:40]!r})") from None
     return (values[0], values[-1])
 
 
