@@ -199,6 +199,7 @@ def test_bad_problem_inputs_are_input_errors(options, message):
         ({"step": 0.0, "duration": 1.0}, "positive"),
         ({"step": 0.002, "duration": 1.0, "hold": 2.0}, "longer than the duration"),
         ({"step": 0.002, "duration": 1.0, "control": "sampled"}, "control mode"),
+        ({"step": 1e-300, "duration": 1e300}, "beyond any number of steps"),
     ],
 )
 def test_bad_settings_are_input_errors(settings, message):

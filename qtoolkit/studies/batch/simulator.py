@@ -119,6 +119,8 @@ class IntegrationSettings:
         if not (isinstance(self.seed, (int, np.integer)) and self.seed >= 0):
             raise InputError(f"seed must be a non-negative integer, got {self.seed!r}")
         steps = self.duration / self.step
+        if not math.isfinite(steps):  # 1e300 s in steps of 1e-300 s: no integer to round to
+            raise InputError(f"duration {self.duration:g} s in steps of {self.step:g} s is beyond any number of steps")
         if abs(steps - round(steps)) > WHOLE_STEPS_TOLERANCE * max(1.0, steps) or round(steps) < 1:
             raise InputError(f"duration {self.duration:g} s is not a whole number of steps of {self.step:g} s")
         if self.hold > self.duration:
