@@ -25,10 +25,10 @@ DURATION = 1.5
 #: The fine reference's RK4 step [s]: a hundredth of the spike's width.
 FINE_STEP = 1e-4
 #: Relative agreement of the Drake run's figures with the fine reference [-]: both resolve the
-#: spike; RK3 at 1e-9 and RK4 at 0.1 ms differ by their discretisation of a 3e4 N·m peak (the
-#: peaks are maxima over different grids of times, so they differ by the curvature at the peak
-#: times the grid spacing squared: below 1e-3 here).
-AGREEMENT = 1e-3
+#: spike; the peaks are maxima over different grids of times (RK3's adaptive steps, RK4's 0.1 ms),
+#: so they differ by the curvature at the peak times the grid spacing squared. Measured: 2.6e-6
+#: (|u|), 7.6e-5 (|x3|), 1.0e-4 (|x4|), 9.5e-8 (∫u²); this allows 3× the largest.
+AGREEMENT = 3e-4
 #: The 10 ms log misses the spike by more than this [-] (the issue measured 3.37e4 against 3.61e4).
 LOG_MISSES_BY = 0.02
 

@@ -40,7 +40,7 @@ from qtoolkit.model.stability import CENTRAL_DIFFERENCE_JACOBIAN_TOLERANCE, EXAC
 
 __all__ = [
     "EIGENVALUE_RELATIVE_TOLERANCE", "EQUILIBRIUM_TOLERANCE", "FINITE_DIFFERENCE_STEP", "ClaimLoop", "ClaimResult",
-    "angle_coordinates", "check_claims", "claim_run", "distance_to", "run_spec", "stays_within",
+    "SAMPLE_TIME_ROUNDING", "angle_coordinates", "check_claims", "claim_run", "distance_to", "run_spec", "stays_within",
 ]
 
 #: An equilibrium's residual |ẋ| must be at most this [rad/s², m/s², or rad/s] (rounding of
@@ -491,10 +491,10 @@ def _distributions(loop: ClaimLoop, depth: int, *, seed: int) -> dict[str, dict[
     """{engine: {k: (rank, involutive)}} for k ≤ depth + 1 (involutivity for k ≤ depth), from the
     file's f, g (exact) and the URDF (jets). Computed once per file, to the depth its deepest
     involutivity or feedback-linearizability claim needs, and read off for each claim."""
-    deepest = max([2 * loop.n - 2] + [int(claim.fields["order"]) for claim in claims_of(loop.derivation)
-                                      if claim.kind == "involutive"])
-    key = ("distributions", deepest, seed)
+    key = ("distributions", seed)
     if key not in loop.cache:
+        deepest = max([2 * loop.n - 2] + [int(claim.fields["order"]) for claim in claims_of(loop.derivation)
+                                          if claim.kind == "involutive"])
         loop.cache[key] = _all_distributions(loop, deepest, seed=seed)
     return {engine: {k: (rank, involutive if k <= depth else None) for k, (rank, involutive) in rows.items()
                      if k <= depth + 1}
@@ -570,6 +570,8 @@ def _lie_verdict(claim, text: str, truth, own, claimed: bool, evidence) -> Claim
 #: Drake and scipy agree on a run when their times to reach differ by at most this [s] (or the
 #: longest step of either run, whichever is longer) and their final states by at most
 #: :data:`RUN_AGREEMENT_STATE` (both integrate to ~1e-8 relative).
+#: Sample times are compared with ``within`` up to this [s]: the rounding of a time summed from steps.
+SAMPLE_TIME_ROUNDING = 1e-12
 RUN_AGREEMENT_TIME = 0.05
 RUN_AGREEMENT_STATE = 1e-4
 
@@ -585,7 +587,7 @@ def distance_to(loop: ClaimLoop, states: np.ndarray, target: np.ndarray) -> np.n
 def stays_within(loop: ClaimLoop, times: np.ndarray, states: np.ndarray, target: np.ndarray, within: float,
                  tolerance: float) -> bool:
     """The ``reaches`` criterion: within ``tolerance`` of ``target`` at every sample from ``within`` on."""
-    late = times >= within - 1e-12
+    late = times >= within - SAMPLE_TIME_ROUNDING
     return bool(np.all(distance_to(loop, states[late], target) <= tolerance)) if np.any(late) else False
 
 

@@ -18,6 +18,7 @@ file's name is predictable, so a file planted in a cache folder would run. Two r
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import hmac
 import os
@@ -69,6 +70,7 @@ def _owned_private(path: Path, *, directory: bool) -> str | None:
     return None
 
 
+@functools.lru_cache(maxsize=1)
 def installation_key() -> bytes | None:
     """The installation's cache key, created on first use; None (with one warning) when it cannot
     be created or is not private to this user — the caches are then not used."""

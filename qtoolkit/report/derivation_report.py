@@ -137,6 +137,10 @@ def _equations(result) -> list:
     return blocks
 
 
+def _has_eigenvalue_figure(claim) -> bool:
+    return claim.kind == "eigenvalues" and bool(claim.evidence.get("computed"))
+
+
 def eigenvalue_figure(claim, *, caption: str) -> Figure:
     """A claim's eigenvalues in the complex plane: claimed (×) and computed, each method its marker."""
     from matplotlib.figure import Figure as MatplotlibFigure
@@ -204,7 +208,7 @@ def _claims(result) -> list:
         polynomial = (claim.evidence.get("exact") or {}).get("characteristic_polynomial_latex")
         if polynomial:
             blocks += [Text("The exact characteristic polynomial of the closed loop's Jacobian:"), Math(polynomial)]
-        if claim.kind == "eigenvalues" and claim.evidence.get("computed"):
+        if _has_eigenvalue_figure(claim):
             figures += 1
             blocks.append(eigenvalue_figure(claim, caption=f"Figure {figures}. Claim {_escape(claim.id)}: the claimed "
                                                            "eigenvalues (×) and those computed three ways."))
@@ -245,7 +249,7 @@ def derivation_report_pdf(result, *, doa=None) -> tuple[bytes, int]:
     figures = 0
     if result.claims:
         sections.append(("Claims", _claims(result)))
-        figures = sum(1 for claim in result.claims if claim.kind == "eigenvalues" and claim.evidence.get("computed"))
+        figures = sum(1 for claim in result.claims if _has_eigenvalue_figure(claim))
     if doa is not None:
         sections.append(("Domain of attraction", _domain_of_attraction(doa, figures + 1)))
     pdf, layout = renderer.render(front=_front(result), summary=_summary(result, doa), sections=sections)

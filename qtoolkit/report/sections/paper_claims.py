@@ -12,6 +12,8 @@ section's verdict to theirs (:func:`run_verdicts`). The quick report leaves the 
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
 
@@ -23,6 +25,7 @@ PAPER_FILE = "quotient_paper_section2"
 QUICK_SAMPLES = 20
 
 
+@lru_cache(maxsize=1)
 def _file():
     from qtoolkit.derivations.document import load_bundled_derivation
 

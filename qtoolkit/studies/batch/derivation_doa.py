@@ -94,8 +94,7 @@ class DerivationDoa:
     target: list[float]
     start: list[float]
     axis_values: tuple[np.ndarray, np.ndarray]
-    status: np.ndarray  # (n_a, n_b) kernel status at h
-    step: float
+    status: np.ndarray  # (n_a, n_b) kernel status at h = settings.step
     settings: IntegrationSettings
     changed_at_half_step: int
     fraction_at_half_step: float
@@ -161,7 +160,7 @@ class DerivationDoa:
             ("criterion", self.criterion()),
             ("the other cells", f"{counts['not_converged']} stay away, {counts['diverged']} diverge, "
                                 f"{counts['non_finite']} become non-finite"),
-            ("step halving", f"at h = {self.step / 2:g} s, {self.changed_at_half_step} verdict(s) change "
+            ("step halving", f"at h = {self.settings.step / 2:g} s, {self.changed_at_half_step} verdict(s) change "
                              f"({100 * self.changed_fraction:.2f} %; {100 * self.fraction_at_half_step:.1f} % reach at h/2)"
                              + (": chaotic, the fraction depends on the integration" if self.chaotic else "")),
             ("Drake runs", f"the claim's diagram agrees at {agree} of {samples} sampled cells"
@@ -180,7 +179,7 @@ class DerivationDoa:
         return {
             "claim": self.claim_id, "coordinates": list(self.coordinates), "angles": list(self.angles),
             "target": self.target, "from": self.start, "grid": list(self.status.shape), "ranges": self.ranges(),
-            "fraction": self.fraction, "criterion": self.criterion(), "step": self.step,
+            "fraction": self.fraction, "criterion": self.criterion(), "step": self.settings.step,
             "counts": {name: int(np.sum(self.status == code)) for code, name in enumerate(STATUS_NAMES)},
             "step_halving": {"changed": self.changed_at_half_step, "changed_fraction": self.changed_fraction,
                              "fraction_at_half_step": self.fraction_at_half_step, "chaotic": self.chaotic,
@@ -289,9 +288,9 @@ def kernel_plan(loop: ClaimLoop, target: np.ndarray) -> KernelPlan:
 
     _, params, choice = loop.builtin()
     matrix = np.asarray(loop.map.a, dtype=float)
-    signed_permutation = np.allclose(np.abs(matrix) @ np.ones(2), 1.0) and np.allclose(np.abs(matrix).T @ np.ones(2), 1.0) \
-        and set(np.abs(matrix).ravel().tolist()) <= {0.0, 1.0}
-    if not signed_permutation:
+    magnitudes = np.abs(matrix)
+    if not (set(magnitudes.ravel().tolist()) <= {0.0, 1.0} and np.all(magnitudes.sum(axis=0) == 1)
+            and np.all(magnitudes.sum(axis=1) == 1)):  # not a signed permutation
         raise InputError(f"{where}: the builtin law's kernel measures distance in joint angles, and this file's joint map "
                          f"mixes coordinates ({matrix.tolist()}); its distances would not be the claim's")
     jacobian = np.block([[matrix, np.zeros((2, 2))], [np.zeros((2, 2)), matrix]])
@@ -434,8 +433,7 @@ def derivation_doa(
     axis_values = tuple(values + target[index] for index, values in enumerate(state_slice.axis_values()))
     return DerivationDoa(
         claim_id=claim.id, coordinates=tuple(str(symbol) for symbol in derivation.q), angles=tuple(angles),
-        target=target.tolist(), start=start.tolist(), axis_values=axis_values, status=status, step=step,
-        settings=settings, changed_at_half_step=int(np.sum(coarse.converged != fine.converged)),
+        target=target.tolist(), start=start.tolist(), axis_values=axis_values, status=status, settings=settings, changed_at_half_step=int(np.sum(coarse.converged != fine.converged)),
         fraction_at_half_step=fine.success_fraction, drake_samples=samples, kernel_rate_difference=difference,
         wall_seconds=time.perf_counter() - began, state_steps=coarse.state_steps + fine.state_steps,
         where=where_run, family=plan.family, torque_limit=limit, kernel_description=plan.description)
