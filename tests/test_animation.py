@@ -59,3 +59,47 @@ def test_html_is_written_self_contained(tmp_path):
 def test_missing_folder_is_input_error(tmp_path):
     with pytest.raises(InputError, match="does not exist"):
         write_run_html(_run(), AcrobotParams.table1(), tmp_path / "missing" / "run.html")
+
+
+# -- the still drawings of a run (qtoolkit.studies.paper_runs: filmstrip and time series) --------------------
+
+
+def test_filmstrip_poses_are_the_kinematics():
+    from qtoolkit.studies.paper_runs.filmstrip import filmstrip_figure
+
+    run, params = _run(duration=4.0), AcrobotParams.table1()
+    figure = filmstrip_figure(run, params, entry=None, swing_end=2.0)
+    frames = [axis for axis in figure.axes if axis.get_visible()]
+    assert len(frames) >= 8
+    for axis in frames:
+        time = float(axis.get_title().split("t = ")[1].split(" s")[0])
+        index = int(np.argmin(np.abs(run.t - time)))
+        arm = axis.lines[1].get_xydata()  # shoulder, elbow, tip in the x–z plane
+        elbow, tip = joint_positions(run.x[index], params)
+        np.testing.assert_allclose(arm, [[0.0, 0.0], elbow[[0, 2]], tip[[0, 2]]], rtol=0, atol=1e-12)
+        assert np.linalg.norm(arm[2] - arm[1]) == pytest.approx(params.l2, rel=1e-12)
+
+
+def test_filmstrip_times_show_the_spike_and_the_balancing():
+    from qtoolkit.studies.paper_runs.filmstrip import filmstrip_times
+
+    t = np.linspace(0.0, 20.0, 2001)
+    u = np.exp(-((t - 1.09) / 0.01) ** 2)
+    times = filmstrip_times(t, u, entry=12.0, swing_end=3.0, frames=12)
+    assert t[np.argmax(u)] in times
+    assert np.all(np.diff(times) > 0) and times[0] == 0.0 and times[-1] == pytest.approx(13.0)
+    assert np.sum(times <= 3.0) == 6  # half the frames over the swing
+
+
+def test_wrapped_angles_are_broken_where_they_wrap_and_the_zoom_holds_the_spike():
+    from qtoolkit.studies.paper_runs.figures import ZOOM_AFTER_PEAK, broken_at_wraps, zoom_window
+
+    t = np.arange(5.0)
+    angle = np.array([3.0, 3.1, -3.1, -3.0, 3.1])
+    times, values = broken_at_wraps(t, angle)
+    assert np.isnan(values).sum() == 2 and np.isnan(times).sum() == 2
+    np.testing.assert_array_equal(values[~np.isnan(values)], angle)
+    t = np.linspace(0.0, 30.0, 3001)
+    u = np.where(np.abs(t - 5.0) < 0.01, 1e4, 1.0)
+    start, end = zoom_window(t, u)
+    assert start == 0.0 and end == pytest.approx(5.0 + ZOOM_AFTER_PEAK, abs=0.02)

@@ -60,3 +60,14 @@ def test_usage_errors_are_one_line_with_exit_code_2(arguments: tuple[str, ...]) 
 )
 def test_negative_values_are_attached_to_their_option(argv: list[str], expected: list[str]) -> None:
     assert attach_negative_values(argv) == expected
+
+
+def test_no_option_is_abbreviated() -> None:
+    """``--sample`` is refused, not taken for ``--samples`` (every command's parser, in process)."""
+    parser = build_parser()
+    for arguments in (["crosscheck", "--sample", "3"], ["simulate", "--x0", "0,0,0,0", "--dur", "1"]):
+        with pytest.raises(SystemExit) as raised:
+            parser.parse_args(arguments)
+        assert raised.value.code == 2
+    subparsers = parser._subparsers._group_actions[0].choices  # noqa: SLF001 - argparse has no public API
+    assert all(not subparser.allow_abbrev for subparser in subparsers.values())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import signal
 import subprocess
 import sys
 
@@ -15,7 +16,8 @@ ROW_KEYS = {
     "plant", "initial_state", "x0", "controller", "kind", "angles", "design", "torque_limit", "status",
     "message", "converged", "time_to_upright", "peak_abs_u", "integral_u_squared", "peak_abs_x3",
     "peak_abs_x4", "wrap_crossings", "final_state", "final_state_wrapped", "cross_validation", "start",
-    "departure_time", "integrator", "wall_time_s",
+    "departure_time", "integrator", "wall_time_s", "outcome",
+    "spong_parameters",
 }
 
 
@@ -48,7 +50,8 @@ def test_text_table_and_figures(tmp_path):
     result = _compare("--duration", "0.3", "--plants", "drake", "--controllers", "drake_spong",
                       f"--x0={DRAKE_TEST_X0}", "--figures", str(tmp_path / "figures"))
     assert result.returncode == 0, result.stderr
-    assert result.stdout.splitlines()[0].split()[:3] == ["plant", "initial", "state"]
+    header = result.stdout.splitlines()[0].split()
+    assert header[:2] == ["plant", "initial"] and "controller" in header and "outcome" in header
     assert "Drake spong" in result.stdout and "runge_kutta5" in result.stdout
     assert (tmp_path / "figures" / "effort.svg").is_file()
 
@@ -79,3 +82,33 @@ def test_unwritable_figures_directory_fails_before_running(tmp_path):
     result = _compare("--figures", str(blocker / "sub"))
     assert result.returncode == 2 and "cannot write to" in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1
+
+
+def test_workers_default_to_every_available_core():
+    from qtoolkit.cli.main import build_parser
+    from qtoolkit.studies.batch.simulator import available_cores
+
+    assert build_parser().parse_args(["compare"]).workers == available_cores()
+
+
+@pytest.mark.parametrize(("signal_number", "workers", "exit_code"),
+                         [(signal.SIGINT, "1", 130), (signal.SIGTERM, "2", 143)])
+def test_an_interrupt_keeps_the_runs_already_finished(signal_number, workers, exit_code):
+    # Eight 10-s runs (quotient in both angle treatments, both Spongs, from two states) of about a
+    # second or more each: the signal is sent when the first has finished, while the others run.
+    arguments = ["--duration", "10", "--plants", "drake", "--controllers", "spong,drake_spong,quotient",
+                 f"--x0={DRAKE_TEST_X0}", "--x0=0.3,0.2,0,0", "--workers", workers, "--json"]
+    process = subprocess.Popen([sys.executable, "-m", "qtoolkit", "compare", *arguments], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        for line in process.stderr:
+            if line.startswith("[1/8]"):
+                break
+        process.send_signal(signal_number)
+        stdout, stderr = process.communicate(timeout=120)
+    finally:
+        process.kill()
+    assert process.returncode == exit_code, stderr
+    rows = json.loads(stdout)
+    assert 1 <= len(rows) < 8 and all(set(row) == ROW_KEYS for row in rows)
+    assert "interrupted: printing the" in stderr and "Traceback" not in stderr

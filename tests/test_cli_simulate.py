@@ -11,7 +11,7 @@ import pytest
 
 JSON_KEYS = {
     "final_state", "converged", "time_to_upright", "peak_abs_u", "peak_abs_x3", "peak_abs_x4",
-    "integral_u_squared", "integrator", "wrap_crossings", "cross_validation",
+    "integral_u_squared", "integrator", "wrap_crossings", "cross_validation", "outcome",
 }
 #: 0.05 rad from the upright: a gentle, quick run (see tests/test_closed_loop.py).
 GENTLE = "0.05,-0.03,0.02,0"
@@ -46,6 +46,7 @@ def test_readable_output_csv_and_html(tmp_path):
     assert result.returncode == 0, result.stderr
     assert "converged:" in result.stdout and "cross-validation with solve_ivp" in result.stdout
     assert "±50 N·m" in result.stdout
+    assert any(line.startswith("outcome: no_equilibrium — ") for line in result.stdout.splitlines())  # ±50 N·m: it swings
     rows = [line for line in csv.read_text(encoding="utf-8").splitlines() if not line.startswith("#")]
     assert rows[0].startswith("t [s],x1 [rad]") and len(rows) > 100
     assert html.stat().st_size > 10_000
@@ -60,9 +61,11 @@ def test_spong_controller_runs():
 
 
 def test_diverging_run_exits_1_with_partial_output(tmp_path):
-    out = tmp_path / "partial.csv"
-    result = _simulate("--x0", "3.14159,0,0,0", "--duration", "5", "--integrator", "explicit_euler", "--out", str(out))
+    out, plot = tmp_path / "partial.csv", tmp_path / "partial.png"
+    result = _simulate("--x0", "3.14159,0,0,0", "--duration", "5", "--integrator", "explicit_euler", "--out", str(out),
+                       "--plot", str(plot))
     assert result.returncode == 1
+    assert plot.read_bytes()[:4] == b"\x89PNG"  # the partial run drawn too
     assert "diverged" in result.stderr and "Traceback" not in result.stderr
     rows = [line for line in out.read_text(encoding="utf-8").splitlines() if not line.startswith("#")][1:]
     last_time = float(rows[-1].split(",")[0])
@@ -70,9 +73,44 @@ def test_diverging_run_exits_1_with_partial_output(tmp_path):
     assert '# status: "diverged"' in out.read_text(encoding="utf-8")
 
 
+#: Near the end state of the quotient law's 30-s run from hanging on Drake's damped plant: the
+#: slow decay of that plant's closed loop, still outside the upright ball after 4 s.
+SLOW_DECAY = "-0.08,0.2,0,0"
+
+
+def test_still_approaching_warns_with_a_duration_that_shows_the_arrival():
+    short = _simulate("--plant", "drake", "--x0", SLOW_DECAY, "--duration", "4", "--json")
+    assert short.returncode == 0, short.stderr
+    data = json.loads(short.stdout)
+    assert data["outcome"]["class"] == "no_equilibrium" and data["outcome"]["approach"]["decaying"] is True
+    warnings = [line for line in short.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warnings) == 1 and "--duration 4 is too short" in warnings[0], short.stderr
+    suggested = warnings[0].split("--duration ")[2].split()[0]
+    assert float(suggested) > data["outcome"]["approach"]["estimated_entry_time_s"]
+    text = _simulate("--plant", "drake", "--x0", SLOW_DECAY, "--duration", "4")
+    assert "outcome: no_equilibrium — " in text.stdout and "still approaching the upright" in text.stdout
+    long = _simulate("--plant", "drake", "--x0", SLOW_DECAY, "--duration", suggested, "--json")
+    assert long.returncode == 0 and json.loads(long.stdout)["converged"] is True, "the suggested horizon shows it"
+    assert "warning:" not in long.stderr
+
+
+@pytest.mark.parametrize("suffix", [".png", ".pdf"])
+def test_plot(tmp_path, suffix):
+    path = tmp_path / f"run{suffix}"
+    result = _simulate("--x0", GENTLE, "--duration", "2.5", "--plot", str(path))
+    assert result.returncode == 0, result.stderr
+    assert path.read_bytes()[:4] == (b"\x89PNG" if suffix == ".png" else b"%PDF")
+    assert f"wrote {path}" in result.stderr
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]  # written atomically, nothing left over
+
+
 @pytest.mark.parametrize(
     "arguments",
     [
+        ["--x0", "0,0,0,0", "--plot", "run.txt"],
+        ["--x0", "0,0,0,0", "--plot", "missing/run.png"],
+        ["--x0", "0,0,0,0", "--plot", "."],
+        ["--x0", "0,0,0,0", "--html", "same.png", "--plot", "same.png"],
         ["--x0", "1,2,3"],
         ["--x0", "nan,0,0,0"],
         ["--x0", "0,0,0,0", "--duration", "-1"],

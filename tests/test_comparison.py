@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -16,13 +17,14 @@ from qtoolkit.studies.comparison.figures import comparison_figures, write_figure
 from qtoolkit.studies.comparison.plan import DRAKE_TEST_STATES_THETA, comparison_initial_states, default_controllers
 from qtoolkit.studies.comparison.runner import run_comparison
 from qtoolkit.studies.comparison.start import analyse_start
-from qtoolkit.studies.comparison.text import TABLE_COLUMNS, comparison_notes, format_table, table_cells
+from qtoolkit.studies.comparison.text import TABLE_COLUMNS, comparison_notes, format_table, outcome_text, table_cells
 
 ROW_KEYS = {
     "plant", "initial_state", "x0", "controller", "kind", "angles", "design", "torque_limit", "status",
     "message", "converged", "time_to_upright", "peak_abs_u", "integral_u_squared", "peak_abs_x3",
     "peak_abs_x4", "wrap_crossings", "final_state", "final_state_wrapped", "cross_validation", "start",
-    "departure_time", "integrator", "wall_time_s",
+    "departure_time", "integrator", "wall_time_s", "outcome",
+    "spong_parameters",
 }
 DRAKE_TEST_STATE = drake_theta_to_paper(DRAKE_TEST_STATES_THETA["Drake run_swing_up test"])
 SPONG_EXAMPLE_STATE = drake_theta_to_paper(DRAKE_TEST_STATES_THETA["Drake spong_sim example"])
@@ -58,7 +60,8 @@ def test_table_rows_are_strict_json(reduced):
     assert isinstance(json.loads(text), list)
 
 
-def test_text_table_has_every_column_and_row(reduced):
+def test_text_table_has_every_column_and_row(reduced, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "1000")  # a terminal wide enough that no cell wraps
     result, _ = reduced
     text = format_table(result)
     header = text.splitlines()[0]
@@ -85,7 +88,7 @@ def test_torque_limit_is_respected(reduced):
 def test_figures(reduced, tmp_path):
     result, _ = reduced
     figures = comparison_figures(result)
-    assert set(figures) == {"effort", "trajectories_drake_0"}
+    assert set(figures) == {"effort", "trajectories_drake_0", "energy_drake_0"}
     axes = figures["trajectories_drake_0"].axes
     assert [axis.get_ylabel() for axis in axes][-1] == "u [N·m]" and axes[-1].get_xlabel() == "t [s]"
     written = write_figures(figures, tmp_path)
@@ -208,3 +211,75 @@ def test_controller_choice_labels_and_families():
 def test_make_controller_names_the_controller(name):
     choice = ControllerChoice.quotient("unwrapped") if name == "quotient" else ControllerChoice(name)
     assert make_controller(choice, named_plant("table1").params).name == name
+
+
+def test_default_controllers_take_the_tuned_spong_after_spong():
+    from qtoolkit.control.spong import SpongControllerParameters
+    from qtoolkit.studies.comparison.tuned_spong import TunedSpongChoice
+
+    tuned = TunedSpongChoice("spong", parameters=SpongControllerParameters.drake_default())
+    labels = [choice.label for choice in default_controllers(tuned=tuned)]
+    assert len(labels) == 8 and labels[labels.index("spong (re-impl.)") + 1] == tuned.label
+
+
+def test_an_interrupted_comparison_hands_over_the_finished_runs():
+    kept = []
+
+    def interrupt_after_the_first(line: str) -> None:
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_comparison(duration=0.2, plants=("drake",), initial_states={"drake test": DRAKE_TEST_STATE},
+                       controllers=(ControllerChoice.spong(), ControllerChoice.drake_spong()), cross_validate=False,
+                       progress=interrupt_after_the_first, on_interrupt=kept.append)
+    (partial,) = kept
+    assert partial.interrupted and partial.planned_runs == 2 and [row.controller for row in partial.rows] == [
+        "spong (re-impl.)"]
+    assert "interrupted: 1 of 2 runs" in format_table(partial)
+
+
+def test_a_run_resting_at_hanging_is_a_spurious_equilibrium():
+    # Drake's controller on Drake's own plant cannot leave the exact hanging state (u = 0 there and
+    # its rounding seed is smaller than the re-implementation's): over 0.3 s it rests there.
+    result = run_comparison(duration=0.3, plants=("drake",), initial_states={"hanging": PAPER_HANGING},
+                            controllers=(ControllerChoice.drake_spong(),), cross_validate=False)
+    (row,) = result.rows
+    assert row.summary.outcome.name == "spurious_equilibrium"
+    assert outcome_text(row).startswith("spurious equilibrium at (x1, x2) = (3.14, 0.00) rad")
+    assert row.as_dict()["outcome"]["class"] == "spurious_equilibrium"
+
+
+@pytest.mark.slow
+def test_damped_quotient_runs_are_approaching_and_arrive_by_the_estimate():
+    # Issue 13: on Drake's damped plant the quotient law is not upright at 30 s, but still moving
+    # towards it; the 30-s run's estimated arrival is checked against a 100-s run.
+    options = dict(plants=("drake",), initial_states={"drake test": DRAKE_TEST_STATE},
+                   controllers=(ControllerChoice.quotient("unwrapped"),), cross_validate=False)
+    (short,) = run_comparison(duration=30.0, **options).rows
+    outcome = short.summary.outcome
+    assert not short.summary.converged and outcome.name == "no_equilibrium" and outcome.approach.decaying
+    estimate = outcome.approach.estimated_entry_time
+    assert "approaching the upright" in table_cells(short)[TABLE_COLUMNS.index("outcome")]
+    (long,) = run_comparison(duration=100.0, **options).rows
+    assert long.summary.converged
+    arrival = long.summary.time_to_upright
+    # The estimate decays a distance of the run's last part at the slowest closed-loop rate σ; a
+    # distance off by a factor of 2 (an oscillating slow mode caught at another phase) moves it by
+    # ln 2 / σ, the tolerance.
+    assert arrival > 30.0
+    assert abs(estimate - arrival) <= math.log(2.0) / outcome.approach.decay_rate
+
+
+def test_limited_states_and_select_split_one_comparison():
+    limited = ControllerChoice.quotient("unwrapped", torque_limit=20.0)
+    result = run_comparison(duration=0.2, plants=("drake",), initial_states={"a": DRAKE_TEST_STATE, "b": [0.1, 0, 0, 0]},
+                            controllers=(ControllerChoice.spong(), limited), limited_plants=("drake",),
+                            limited_states=("a",), cross_validate=False)
+    assert [(row.initial_state, row.controller) for row in result.rows] == [
+        ("a", "spong (re-impl.)"), ("a", limited.label), ("b", "spong (re-impl.)")]
+    free, bounded = (result.select(lambda row: row.torque_limit is None),
+                     result.select(lambda row: row.torque_limit is not None))
+    assert [row.initial_state for row in free.rows] == ["a", "b"] and set(free.runs) == {
+        ("drake", "a", "spong (re-impl.)"), ("drake", "b", "spong (re-impl.)")}
+    assert list(bounded.initial_states) == ["a"] and bounded.controllers == (limited,)
+    assert not free.interrupted and not bounded.interrupted

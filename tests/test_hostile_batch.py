@@ -60,8 +60,9 @@ def _one_line(stderr: str) -> str:
 BLOW_UPS = {
     "doa --grid 10000": (("doa", "--grid", "10000"), r"1\.5e\+12 state-steps .*exceed the limit of 3e\+09.*95\.4 GiB"),
     "doa --grid 100000": (("doa", "--grid", "100000"), r"1\.5e\+14 state-steps .*limit of 3e\+09"),
-    "doa --duration 1e9": (("doa", "--duration", "1e9"), r"5e\+15 state-steps .*limit of 3e\+09"),
-    "doa --step 1e-9": (("doa", "--step", "1e-9"), r"3e\+14 state-steps .*limit of 3e\+09"),
+    # 100 × 100 runs and the step check on 625 of them at h/2 (3 × their steps): 11 875 full-length runs.
+    "doa --duration 1e9": (("doa", "--duration", "1e9"), r"5\.94e\+15 state-steps .*limit of 3e\+09"),
+    "doa --step 1e-9": (("doa", "--step", "1e-9"), r"3\.56e\+14 state-steps .*limit of 3e\+09"),
     "doa duration/step overflows": (("doa", "--grid", "2", "--step", "1e-300", "--duration", "1e300"),
                                     r"overflows a float.*limit of 3e\+09"),
     "doa --grid 1,100000000 (memory)": (("doa", "--grid", "1,100000000", "--step", "2", "--duration", "2"),
@@ -111,12 +112,13 @@ def test_a_request_past_a_limit_is_refused_at_once_in_one_line(refusals, name):
     assert seconds < REFUSAL_SECONDS
 
 
-@pytest.mark.parametrize("work, code", [(15, 2), (16, 0)])
+@pytest.mark.parametrize("work, code", [(63, 2), (64, 0)])
 def test_the_work_limit_is_exact_and_can_be_raised_deliberately(work, code, capsys):
-    # 2 × 2 runs of 2 s / 0.5 s = 4 steps each: 16 state-steps.
+    # 2 × 2 runs of 2 s / 0.5 s = 4 steps each: 16 state-steps; the step check runs the 4 again at h/2
+    # (8 steps each) and, if their verdicts disagree, once more at h: 48 more, 64 in all.
     assert main(["doa", *TABLE1_MAP, "--max-work", str(work), "--json"]) == code
     if code == 2:
-        assert "16 state-steps" in _one_line(capsys.readouterr().err)
+        assert "64 state-steps" in _one_line(capsys.readouterr().err)
 
 
 def test_the_estimates_are_the_documented_products():
@@ -125,10 +127,12 @@ def test_the_estimates_are_the_documented_products():
     from qtoolkit.studies.batch.study import BYTES_PER_RUN
 
     estimate = doa_map_estimate((100, 100), step=2e-3, duration=30.0)
-    assert estimate.state_steps == pytest.approx(1.5e8, rel=1e-12)
+    # The map, and its step check: every 4th cell along each axis (625 cells) at h/2 and, at most, again at h.
+    assert estimate.state_steps == pytest.approx(100 * 100 * 15000 + 3 * 625 * 15000, rel=1e-12)
     assert estimate.memory_bytes == 100 * 100 * BYTES_PER_RUN
     robustness = robustness_estimate(repeats=8, levels=145, step=2e-3, duration=30.0)
-    assert robustness.state_steps == pytest.approx(3 * 145 * 8 * 15000, rel=1e-12)
+    # Per controller: the runs, and at most an eighth of them (145) again over four times the horizon.
+    assert robustness.state_steps == pytest.approx(3 * (145 * 8 * 15000 + 4 * 145 * 15000), rel=1e-12)
     assert robustness.peak_runs == 145 * 8
 
 

@@ -97,3 +97,19 @@ def test_as_dict_is_json_ready():
     summary = summarize_run(_run(t, np.zeros((31, 4)), np.zeros(31)))
     data = json.loads(json.dumps(summary.as_dict()))
     assert data["converged"] is True and data["wrap_crossings"] == 0
+    assert data["outcome"]["class"] == "upright"
+
+
+def test_outcome_from_the_samples_alone():
+    # Without a Drake run's recorded ẋ the final acceleration is the last two samples' difference.
+    t = np.linspace(0.0, 5.0, 501)
+    resting = np.tile([0.3, -0.2, 0.0, 0.0], (len(t), 1))
+    summary = summarize_run(_run(t, resting, np.full_like(t, -2.5)))
+    assert summary.outcome.name == "offset_equilibrium" and summary.outcome.holding_torque == -2.5
+    np.testing.assert_allclose(summary.outcome.offset, [0.3, -0.2], rtol=0, atol=1e-15)  # wrapping rounds
+    swinging = np.column_stack([np.sin(t), np.zeros_like(t), np.cos(t), np.zeros_like(t)])
+    moving = summarize_run(_run(t, swinging, np.zeros_like(t)))
+    assert moving.outcome.name == "no_equilibrium" and moving.outcome.approach is None  # no Jacobian: no estimate
+    diverged = summarize_run(_run(t, swinging, np.zeros_like(t), status="diverged"))
+    assert diverged.outcome.name == "diverged"
+    assert summarize_run(_run(t, _decaying(t, [1.0, 0, 0, 0], rate=3.0), np.zeros_like(t))).outcome.name == "upright"

@@ -16,9 +16,11 @@ from pathlib import Path
 import pytest
 from pypdf import PdfReader
 
-from qtoolkit.report import registry
+from qtoolkit.checks.display import readable
 from qtoolkit.core.verdicts import VERDICTS
+from qtoolkit.report import front_matter, registry
 from qtoolkit.report.builder import build_report
+from qtoolkit.report.render import MAX_EMPTY_FRACTION
 
 pytestmark = pytest.mark.slow
 
@@ -44,17 +46,49 @@ def test_every_section_and_claim_is_present_with_a_verdict(two_quick_reports) ->
     for section in registry.SECTIONS:
         assert section.title in text, section.title
     # The summary starts at its count sentence (the table of contents names it too).
-    start = text.index("claims checked:")
+    start = text.index("claims checked.")
     summary = text[start: text.index(registry.SECTIONS[0].title, start)]
     flat = " ".join(summary.split())
     verdict_pattern = "|".join(sorted((re.escape(verdict) for verdict in VERDICTS), key=len, reverse=True))
     assert len(result.claims) >= 40
+    compact = flat.replace(" ", "")
     for claim in result.claims:
-        # pypdf may break a long id inside its table cell; compare without whitespace.
-        compact = flat.replace(" ", "")
-        assert claim.id.replace(" ", "") in compact, claim.id
+        # Rows name a claim by its statement, typeset (subscripts, ℓ); a cell wraps, so compare
+        # without whitespace, on the first words.
+        shown = re.sub(r"<[^>]*>", "", readable(claim.statement)).replace(" ", "")
+        assert shown[:40] in compact, claim.statement
         assert claim.verdict in VERDICTS
     assert len(re.findall(verdict_pattern, flat)) >= len(result.claims)
+
+
+def test_the_findings_page_follows_the_title_and_names_every_topic(two_quick_reports) -> None:
+    result = two_quick_reports[0]
+    pages = [page.extract_text() for page in PdfReader(str(result.path)).pages]
+    assert "Findings" in [line.strip() for line in pages[1].splitlines()[:3]], pages[1][:200]
+    joined = "\n".join(pages[1:])
+    # The findings, before the table of contents, whitespace collapsed (a page reference may wrap).
+    second_page = " ".join(joined[: joined.index("\nContents\n")].split())
+    shown = front_matter.selected_findings(result.findings)
+    assert 6 <= len(shown) <= front_matter.MAX_FINDINGS
+    bands = {finding.rank // front_matter.RANK_BAND for finding in result.findings
+             if finding.rank < front_matter.TOPIC_RANKS_END}
+    assert bands <= {finding.rank // front_matter.RANK_BAND for finding in shown}
+    for finding in shown:
+        assert f"(page {result.pages[finding.anchor]})" in second_page
+
+
+def test_no_page_is_more_than_a_third_empty_except_before_a_major_part(two_quick_reports) -> None:
+    result = two_quick_reports[0]
+    assert len(result.page_fill) == result.page_count
+    empty = [(page.page, round(page.used, 2)) for page in result.page_fill
+             if page.used < 1 - MAX_EMPTY_FRACTION and not page.before_major_part and page.page != result.page_count]
+    assert not empty, empty
+
+
+def test_figures_are_numbered_one_after_another(two_quick_reports) -> None:
+    text = _text(two_quick_reports[0].path)
+    numbers = [int(number) for number in re.findall(r"(?m)^Figure (\d+)\. ", text)]
+    assert numbers and numbers == list(range(1, len(numbers) + 1))
 
 
 def test_the_same_seed_gives_the_same_numbers(two_quick_reports) -> None:

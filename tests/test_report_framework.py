@@ -59,7 +59,7 @@ def test_sections_claims_and_page_references_are_typeset(tmp_path: Path) -> None
     result = build_report(out, sections=[_section("one"), _section("two", "fails")], progress=_quiet, date=DATE)
     text = _text(out)
     assert result.page_count == len(PdfReader(str(out)).pages)
-    for expected in ("Summary of claims", "Contents", "claim_one", "claim_two", "Section one", "fails"):
+    for expected in ("Summary of claims", "Contents", "statement one", "statement two", "Section one", "fails"):
         assert expected in text
     assert f"page 1 of {result.page_count}" in text
 

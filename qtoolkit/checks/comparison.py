@@ -171,10 +171,14 @@ def row_note(
     def label(rows: Sequence[int]) -> str:
         return ", ".join(names[row - 1] if names else f"row {row}" for row in rows)
 
+    def verb(rows: Sequence[int], singular: str, plural: str) -> str:
+        return singular if len(rows) == 1 else plural
+
+    failing, opposite = comparison.failing_rows(), comparison.opposite_sign_rows
     text = (
-        f"{label(comparison.failing_rows())} differ(s) from {reference} "
+        f"{label(failing)} {verb(failing, 'differs', 'differ')} from {reference} "
         f"(max residual {comparison.max_residual:.3g})"
     )
-    if comparison.opposite_sign_rows:
-        text += f"; {label(comparison.opposite_sign_rows)} equal(s) minus {reference} at every sample"
+    if opposite:
+        text += f"; {label(opposite)} {verb(opposite, 'is', 'are')} exactly minus {reference} at every sample"
     return text

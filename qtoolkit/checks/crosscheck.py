@@ -602,8 +602,11 @@ def run_crosscheck(
     robot: str | None = None,
     samples: int = DEFAULT_SAMPLES,
     seed: int = DEFAULT_SEED,
+    progress: Callable[[str], None] | None = None,
 ) -> CrosscheckResult:
     """Cross-check a URDF (or a named robot; default the bundled Table I acrobot). See the module docstring.
+
+    ``progress`` receives one line as each stage starts (engine, with the sample count).
 
     Raises
     ------
@@ -632,6 +635,8 @@ def run_crosscheck(
     if pinocchio_robot.elbow_actuation == "assumed":
         notes.append("the URDF declares no transmission: the elbow is taken as the actuated joint")
 
+    say = progress or (lambda _line: None)
+    say(f"crosscheck: Pinocchio at {samples} states")
     pinocchio_free = evaluate_pinocchio(pinocchio_robot, x, include_damping=False)
     pinocchio_damped = evaluate_pinocchio(pinocchio_robot, x, include_damping=True)
     fit = pinocchio_robot.lumped_fit(x)
@@ -653,6 +658,7 @@ def run_crosscheck(
         ))
 
     # The derived model against each reference.
+    say(f"crosscheck: the toolkit's Lagrangian model at {samples} states")
     derived = evaluate_derived(derived_params, x)
     derived_constants = derived_params.lumped_constants()
     for name in PRINTED_CONSTANTS:
@@ -663,10 +669,12 @@ def run_crosscheck(
     references: dict[str, Evaluation] = {"pinocchio": pinocchio_damped}
     skipped = []
     if pinocchio_robot.model_class.fits:
+        say(f"crosscheck: Drake's AcrobotPlant at {samples} states")
         references["drake_acrobot_plant"] = evaluate_drake_acrobot_plant(derived_params, x)
     else:
         reason = "the URDF is outside the paper's model class"
         skipped.append({"reference": "drake_acrobot_plant", "reason": reason})
+    say(f"crosscheck: Drake's MultibodyPlant at {samples} states")
     references["drake_multibody"] = evaluate_drake_multibody(pinocchio_robot, x)
     for reference_name, reference in references.items():
         for name in DERIVED_TERMS:
@@ -675,6 +683,7 @@ def run_crosscheck(
 
     # Evidence for every printed disagreement, and for a printed constant that agrees only at these
     # parameters: its dependence on them differs from the model's but happens to give the same value.
+    say("crosscheck: evidence for the printed terms that disagree")
     sensitivities = constant_sensitivities(identified)
     for index, term in enumerate(terms):
         if term.source != "printed":

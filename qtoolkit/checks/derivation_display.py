@@ -7,6 +7,7 @@ from typing import TYPE_CHECKING
 
 from qtoolkit.checks.derivation_truth import SAMPLING
 from qtoolkit.checks.derivation_values import RELATIVE_ERROR_DEFINITION, TOLERANCE
+from qtoolkit.core.text_table import format_table
 
 if TYPE_CHECKING:
     from qtoolkit.checks.derivation_check import CheckResult
@@ -72,9 +73,8 @@ def format_check_table(result: CheckResult) -> str:
     if result.claims:
         lines.append("")
         lines.append("Claims (judged on the robot: the engines, a Drake diagram, the exact model where there is one):")
-        width = max(len(claim.id) for claim in result.claims)
-        for claim in result.claims:
-            lines.append(f"  {claim.id:<{width}} {claim.kind:<22} {claim.verdict:<26} {claim.reason}")
+        lines.append(format_table(("claim", "kind", "verdict", "reason"),
+                                  [(claim.id, claim.kind, claim.verdict, claim.reason) for claim in result.claims]))
     summary = result.summary
     lines.append("")
     claims = (f" Claims: {summary['claims_hold']} hold, {summary['claims_fail']} fail, {summary['claims_qualified']} "

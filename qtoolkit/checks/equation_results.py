@@ -7,6 +7,7 @@ the report typesets them (:mod:`qtoolkit.report.sections.sweep`).
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -14,6 +15,7 @@ from qtoolkit.checks.comparison import ATOL, RTOL, Comparison, SymbolicStatus
 from qtoolkit.checks.display import display_string
 from qtoolkit.core.jsonable import finite_or_none, json_ready
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.core.verdicts import Verdict
 
 __all__ = ["EquationCheck", "EquationReport", "EquationVerdict", "Reading", "SelfCheck", "verdict_of"]
 
@@ -71,7 +73,8 @@ class EquationCheck:
     printed_latex : str
         ``sympy.latex`` of it (ζ shown as ζ).
     verdict : {"holds", "fails"}
-        Decided by the numeric residual under ``premise``.
+        Decided by the numeric residual under ``premise``. The verdict on the paper's claim, shown
+        everywhere, is :attr:`claim_verdict` (qualified when another reading fails).
     max_residual : float
         The figure the verdict is decided by (see ``measure``).
     measure : str
@@ -113,12 +116,57 @@ class EquationCheck:
     note: str
     details: dict = field(default_factory=dict)
 
+    @property
+    def failing_readings(self) -> tuple[str, ...]:
+        """The premises of the other readings under which the printed equation fails."""
+        return tuple(reading.premise for reading in self.readings if reading.verdict == "fails")
+
+    @property
+    def claim_verdict(self) -> Verdict:
+        """The verdict on the paper's claim, the one every table and page shows: ``verdict``, except
+        that an equation that holds under its main premise but fails under another reading holds
+        *with qualification*."""
+        if self.verdict == "holds" and self.failing_readings:
+            return "holds with qualification"
+        return self.verdict
+
+    @property
+    def claim_reason(self) -> str:
+        """``note``, and for a qualified verdict the readings under which it fails."""
+        if self.claim_verdict == "holds with qualification":
+            return f"{self.note}; fails under: {'; '.join(self.failing_readings)}"
+        return self.note
+
+    @property
+    def equation_number(self) -> str | None:
+        """The printed equation's number when its place is one (``eq. (6), …`` → ``(6)``), else None."""
+        match = re.match(r"eq\. (\(\d+\))", self.source)
+        return match.group(1) if match else None
+
+    @property
+    def heading(self) -> str:
+        """The check by its place and title, for headings and table rows: "Eq. (6): the quotient
+        dynamics (ż1, ż2, ż3)", or the title alone when the check is not one numbered equation."""
+        number = self.equation_number
+        if number is not None:
+            return f"Eq. {number}: {self.title}"
+        if re.match(r"[a-z]{2,}\b", self.title):  # a word, not a symbol (ζ, y1) whose case means something
+            return self.title[:1].upper() + self.title[1:]
+        return self.title
+
+    @property
+    def short_name(self) -> str:
+        """The check in a few words, for lists: "eq. (6)", or its title."""
+        number = self.equation_number
+        return f"eq. {number}" if number is not None else self.title
+
     def as_dict(self) -> dict:
         return {
             "id": self.id,
             "title": self.title,
             "source": self.source,
             "verdict": self.verdict,
+            "claim_verdict": self.claim_verdict,
             "max_residual": finite_or_none(self.max_residual),
             "measure": self.measure,
             "premise": self.premise,

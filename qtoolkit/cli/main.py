@@ -26,6 +26,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 
 from qtoolkit.cli import commands
+from qtoolkit.core import text_table
 from qtoolkit.core.errors import ComputationFailed, InputError
 
 __all__ = [
@@ -48,7 +49,12 @@ class Terminated(KeyboardInterrupt):
 
 
 class _OneLineParser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line on stderr (and exit code 2)."""
+    """argparse, but a usage error is one line on stderr (and exit code 2), and options are never
+    abbreviated (``--sample`` is refused, not taken for ``--samples``)."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs["allow_abbrev"] = False
+        super().__init__(*args, **kwargs)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message}\n")
@@ -74,6 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
                f"{TERMINATION_GRACE_SECONDS:g} s is cut short).",
     )
     parser.add_argument("--version", action="version", version=f"qtoolkit {__version__}")
+    parser.add_argument("--wide", action="store_true",
+                        help="print tables with every cell on one line (default: wrap wide tables to the terminal)")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_OneLineParser)
     subparsers.required = True
     for module in _command_modules():
@@ -165,6 +173,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``qtoolkit`` console script and of ``python -m qtoolkit``."""
     parser = build_parser()
     args = parser.parse_args(attach_negative_values(sys.argv[1:] if argv is None else argv))
+    text_table.set_wrapping(not args.wide)
     handler = None
     try:
         with _sigterm_handled(args.command) as handler:

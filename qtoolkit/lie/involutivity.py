@@ -23,6 +23,7 @@ involutivity``); their text is the command's and the report's.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -412,6 +413,7 @@ def run_study(
     system: str | None = None, *, urdf: str | Path | None = None, methods: tuple[str, ...] | None = None,
     samples: int = 20, seed: int = 0, rank_tolerance: float = lie.RANK_TOLERANCE,
     include_damping: bool = True, general_parameters: bool = True,
+    progress: Callable[[str], None] | None = None,
 ) -> InvolutivityStudy:
     """The involutivity study of a named system (both methods) or of a URDF (numeric).
 
@@ -433,7 +435,10 @@ def run_study(
     general_parameters : bool
         Whether to decide Δ0 and Δ1 also with the parameters as symbols (named systems,
         symbolic method; seconds of exact algebra).
+    progress : callable, optional
+        Receives one line as each engine starts.
     """
+    say = progress or (lambda _line: None)
     if (system is None) == (urdf is None):
         raise InputError("give exactly one of a system name and a URDF path")
     if isinstance(samples, bool) or not isinstance(samples, int) or samples < 1:
@@ -462,11 +467,13 @@ def run_study(
     problems: list[str] = []
     symbolic_values = numeric_values = None
     if "symbolic" in chosen:
+        say(f"involutivity: the symbolic Lie brackets at {samples} states")
         symbolic_results, symbolic_values, symbolic_problems = _symbolic_results(system, states, rank_tolerance)
         results += symbolic_results
         problems += symbolic_problems
     numeric_model = None
     if body is not None:
+        say(f"involutivity: the numeric Lie brackets (Pinocchio) at {samples} states")
         numeric_results, numeric_values = _numeric_results(body, states, rank_tolerance)
         results += numeric_results
         numeric_model = {

@@ -1,15 +1,22 @@
-"""Build the validation report: run every section, collect the claims, typeset, write atomically.
+"""Build the validation report: run every section, collect the claims and findings, typeset, write atomically.
 
 Every number and figure in the PDF is computed during the run. A section that raises makes the
 whole build fail with the section named (exit 1); nothing is written unless the PDF is complete,
 and an existing report at the output path is replaced only at the very end, atomically.
+
+The document: the title page; the findings (the best-ranked :class:`~qtoolkit.report.blocks.Finding`
+of all sections, each with its page); the contents; the summary of claims (the paper's claims and the
+toolkit's own checks, two tables); the sections; the conclusions, computed from the claims and
+findings, with the reproducibility block (command line, source revision, seed, software, machine).
 """
 
 from __future__ import annotations
 
 import contextlib
 import datetime
+import shlex
 import signal
+import sys
 import tempfile
 import threading
 import time
@@ -17,27 +24,38 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from qtoolkit.core.errors import ComputationFailed, InputError
-from qtoolkit.core.files import write_atomically
+from qtoolkit.core.files import check_output_file, write_atomically
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.report import front_matter, registry
-from qtoolkit.report.blocks import Anchor, Claim, Figure, SectionOutput
+from qtoolkit.report.blocks import Anchor, Claim, Figure, Finding, SectionOutput, Text
 from qtoolkit.report.context import Progress, ReportContext, Section, print_progress
 from qtoolkit.report.figure_pdf import FigurePrinter, figure_style
-from qtoolkit.report.render import PdfRenderer
+from qtoolkit.report.render import PageFill, PdfRenderer
 
-__all__ = ["DEFAULT_OUTPUT", "ReportResult", "build_report", "check_output_path"]
+__all__ = ["DEFAULT_OUTPUT", "ReportResult", "build_report", "check_output_path", "command_line_of"]
 
 DEFAULT_OUTPUT = Path("reports/out/validation-report.pdf")
 
 @dataclass(frozen=True)
 class ReportResult:
-    """What a build produced: the file, its pages, the claims and per-section times [s]."""
+    """What a build produced: the file, its pages, the claims, the findings, per-section times [s],
+    and how full each page is (:class:`~qtoolkit.report.render.PageFill`)."""
 
     path: Path
     page_count: int
     claims: tuple[Claim, ...]
     section_seconds: dict[str, float]
     total_seconds: float
+    findings: tuple[Finding, ...] = ()
+    page_fill: tuple[PageFill, ...] = ()
+    #: The anchors' (and headings') pages.
+    pages: dict[str, int] | None = None
+
+
+def command_line_of(argv: list[str] | None = None) -> str:
+    """The command that runs this build, as a shell line (``qtoolkit report --quick``)."""
+    argv = sys.argv if argv is None else argv
+    return shlex.join(["qtoolkit", *argv[1:]])
 
 
 def check_output_path(out: Path) -> Path:
@@ -59,9 +77,16 @@ def check_output_path(out: Path) -> Path:
 
 def build_report(
     out: Path = DEFAULT_OUTPUT, *, quick: bool = False, seed: int = 0, progress: Progress = print_progress,
-    sections: list[Section] | None = None, date: datetime.date | None = None,
+    sections: list[Section] | None = None, date: datetime.date | None = None, command_line: str | None = None,
+    html: Path | None = None,
 ) -> ReportResult:
     """Compute every section and write the PDF to ``out`` (atomically).
+
+    ``command_line`` is printed in the reproducibility block (the command line passes its own; by
+    default the Python call, without the output path). ``html``: also write the same report as
+    one self-contained HTML file there (:mod:`qtoolkit.report.html`), with a Meshcat animation
+    of each of the paper's runs; both files are checked before any computation and written only
+    when both are complete.
 
     Raises
     ------
@@ -71,6 +96,12 @@ def build_report(
         when a section fails; the message names it. No file is written.
     """
     out = check_output_path(out)
+    if html is not None:
+        html = check_output_file(Path(html), what="--html")
+        if html.suffix.lower() not in (".html", ".htm"):
+            raise InputError(f"--html must end in .html: {html}")
+        if html.resolve() == out.resolve():
+            raise InputError(f"--html and --out name the same file: {html}")
     sections = registry.SECTIONS if sections is None else sections
     context = ReportContext(
         seed=seed, quick=quick, params=AcrobotParams.table1(), date=date or datetime.date.today(), progress=progress
@@ -93,28 +124,81 @@ def build_report(
                     f"report section '{section.title}' failed: {type(error).__name__}: {error}"
                 ) from error
             interrupted.check()
+            _check_figures(section, output)
             seconds[section.key] = time.perf_counter() - section_start
             progress(f"[{number:2d}/{len(sections)}] {section.title:<52s} {seconds[section.key]:7.1f} s")
             outputs.append((section, output))
             figures.submit(block.figure for block in output.blocks if isinstance(block, Figure))
 
         claims = tuple(claim for _section, output in outputs for claim in output.claims)
+        findings = tuple(finding for _section, output in outputs for finding in output.findings)
         _check_claims(claims, outputs)
+        _check_findings(findings, claims, outputs)
+        if command_line is None:
+            command_line = f"python: qtoolkit.report.builder.build_report(quick={quick}, seed={seed})"
         typeset_start = time.perf_counter()
         renderer = PdfRenderer(footer=f"qtoolkit validation report · seed {seed} · {mode}", figures=figures)
+        reproducibility = front_matter.reproducibility(context, command_line)  # asks git once
+
+        def closing(page_layout) -> list:
+            return front_matter.conclusions(claims, findings, page_layout.pages) + reproducibility
+
         pdf, layout = renderer.render(
-            front=front_matter.title_page(context),
+            front=lambda page_layout: front_matter.title_page(context, page_layout),
+            findings=lambda page_layout: front_matter.findings_page(findings, claims, page_layout.pages),
             summary=lambda page_layout: front_matter.summary_of_claims(claims, page_layout.pages),
-            sections=[(section.title, output.blocks) for section, output in outputs],
+            sections=[(section.title, output.blocks) for section, output in outputs] + [("Conclusions", closing)],
         )
         interrupted.check()
         seconds["typesetting"] = time.perf_counter() - typeset_start
         progress(f"[ ✓] typeset {layout.page_count} pages{'':<37s} {seconds['typesetting']:7.1f} s")
+        page = None
+        if html is not None:
+            html_start = time.perf_counter()
+            page = _html_report(context, outputs, claims, findings, layout, reproducibility, closing, mode, seed)
+            interrupted.check()
+            seconds["html"] = time.perf_counter() - html_start
+            progress(f"[ ✓] HTML version{'':<43s} {seconds['html']:7.1f} s")
+    if page is not None:
+        write_atomically(html, page.encode("utf-8"))
+        progress(f"wrote {html}")
     write_atomically(out, pdf)
     total = time.perf_counter() - started
     progress(f"wrote {out} ({layout.page_count} pages, {len(claims)} claims) in {total:.1f} s")
     return ReportResult(
-        path=out, page_count=layout.page_count, claims=claims, section_seconds=seconds, total_seconds=total
+        path=out, page_count=layout.page_count, claims=claims, section_seconds=seconds, total_seconds=total,
+        findings=findings, page_fill=layout.fill, pages=dict(layout.pages),
+    )
+
+
+class _LinkedPages(dict):
+    """The PDF's page of each anchor, as a link to the anchor in the HTML version."""
+
+    def get(self, key, default=None):
+        return f'<a href="#{key}">{self[key]}</a>' if key in self else default
+
+
+def _html_report(context, outputs, claims, findings, layout, reproducibility, closing, mode: str, seed: int) -> str:
+    """The HTML version: the same blocks, page references linked, and the paper's runs animated."""
+    from qtoolkit.report.html import Animation, HtmlRenderer
+    from qtoolkit.sim.animation import run_animation_html
+
+    linked = type(layout)(pages=_LinkedPages(layout.pages), page_count=layout.page_count)
+    runs = context.computed("paper_simulations")  # the simulations section's runs, if it ran
+    animations = []
+    for paper_run in (runs.runs if runs is not None else ()):
+        context.progress(f"      animating {paper_run.label} ({paper_run.angles})")
+        animations.append(Animation(f"{paper_run.label}, angles {paper_run.angles}: {paper_run.summary.outcome.describe()}",
+                                    run_animation_html(paper_run.run, context.params)))
+    note = Text("The page numbers in this file are those of the PDF version; each is a link to its place here.",
+                "small")
+    renderer = HtmlRenderer(title=f"{front_matter.PAPER_TITLE}: validation report")
+    return renderer.render(
+        front=front_matter.title_page(context, linked) + [note],
+        findings=front_matter.findings_page(findings, claims, linked.pages),
+        after_front=front_matter.summary_of_claims(claims, linked.pages),
+        sections=[(section.title, output.blocks) for section, output in outputs] + [("Conclusions", closing(linked))],
+        animations=animations, footer=f"qtoolkit validation report · seed {seed} · {mode}",
     )
 
 
@@ -168,6 +252,28 @@ def _interrupts_remembered():
     finally:
         for number, previous in previous_handlers.items():
             signal.signal(number, previous)
+
+
+def _check_figures(section: Section, output: SectionOutput) -> None:
+    """Every figure of a section has a caption (the renderer numbers it "Figure N.")."""
+    missing = [index for index, block in enumerate(output.blocks) if isinstance(block, Figure) and not block.caption.strip()]
+    if missing:
+        raise ComputationFailed(
+            f"report section '{section.title}': {len(missing)} figure(s) without a caption (block(s) "
+            f"{', '.join(str(index) for index in missing)}); every figure needs one"
+        )
+
+
+def _check_findings(findings: tuple[Finding, ...], claims: tuple[Claim, ...], outputs) -> None:
+    """Every finding points at a placed anchor and names only claims the report has."""
+    anchors = {block.key for _section, output in outputs for block in output.blocks if isinstance(block, Anchor)}
+    ids = {claim.id for claim in claims}
+    for finding in findings:
+        if finding.anchor not in anchors:
+            raise ComputationFailed(f"report: a finding points at a missing anchor {finding.anchor!r}: {finding.text[:60]}")
+        unknown = [claim for claim in finding.claims if claim not in ids]
+        if unknown:
+            raise ComputationFailed(f"report: a finding names unknown claims {unknown}: {finding.text[:60]}")
 
 
 def _check_claims(claims: tuple[Claim, ...], outputs) -> None:

@@ -41,6 +41,10 @@ class ReportContext:
             self._cache[key] = compute()
         return self._cache[key]
 
+    def computed(self, key: str) -> object | None:
+        """What ``cached(key, …)`` computed, or None when no section has asked for it."""
+        return self._cache.get(key)
+
     def choose(self, *, full, quick):
         """The full-report value or the quick one."""
         return quick if self.quick else full

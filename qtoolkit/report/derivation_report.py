@@ -4,7 +4,9 @@ Findings first — the located mistakes and each claim's verdict, with the page 
 then the equations of motion entry by entry (the printed expression, the correction and the
 residual typeset, never as code), then each claim with its evidence and, for eigenvalue claims,
 the eigenvalues in the complex plane. It is typeset by the paper's report renderer
-(:class:`qtoolkit.report.render.PdfRenderer`), so both reports look alike.
+(:class:`qtoolkit.report.render.PdfRenderer`), so both reports look alike (the renderer numbers the
+figures). Formulas that the check gives in code form are typeset for reading
+(:func:`qtoolkit.checks.display.readable`).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import datetime as _datetime
 import math
 
+from qtoolkit.checks.display import readable
 from qtoolkit.report.blocks import Anchor, Figure, Heading, Math, Table, Text
 
 __all__ = ["derivation_report_pdf", "eigenvalue_figure"]
@@ -73,14 +76,14 @@ def _summary(result, doa=None):
         rows = []
         for term in wrong:
             if term.group == "definitions" or term.suggestion:
-                rows.append((term.name, term.group, _escape(term.suggestion or "; ".join(term.located or [])),
+                rows.append((readable(term.name), term.group, readable(term.suggestion or "; ".join(term.located or [])),
                              str(pages.get(f"term-{term.name}", "—"))))
         if rows:
             blocks.append(Table(header=("where", "group", "finding", "page"), rows=tuple(rows),
                                 caption="The mistakes located, each with the edit that makes it agree.",
                                 widths=(1, 1, 6, 0.6), font_size=8))
         if result.claims:
-            claim_rows = tuple((claim.id, claim.kind, claim.verdict, _escape(claim.reason),
+            claim_rows = tuple((claim.id, claim.kind, claim.verdict, readable(claim.reason),
                                 str(pages.get(f"claim-{claim.id}", "—"))) for claim in result.claims)
             highlights = tuple((index, "#fde2e2") for index, claim in enumerate(result.claims) if claim.verdict in _BAD)
             blocks.append(Table(header=("claim", "kind", "verdict", "reason", "page"), rows=claim_rows,
@@ -118,14 +121,14 @@ def _equations(result) -> list:
     for term in result.terms:
         if term.verdict != "disagrees":
             continue
-        blocks += [Anchor(f"term-{term.name}"), Heading(f"{term.name} ({term.group})", level=2)]
+        blocks += [Anchor(f"term-{term.name}"), Heading(f"{readable(_escape(term.name))} ({term.group})", level=2)]
         if term.expression_math:
             blocks += [Text("As written:"), Math(term.expression_math)]
         if term.located:
-            blocks.append(Text("<b>Located:</b> " + _escape("; ".join(term.located))))
+            blocks.append(Text("<b>Located:</b> " + readable(_escape("; ".join(term.located)))))
         if term.suggestion_math:
             description = term.suggestion.split("? (", 1)[-1].rstrip(")") if term.suggestion else ""
-            blocks += [Text(f"<b>Did you mean</b> ({_escape(description)}):"), Math(term.suggestion_math)]
+            blocks += [Text(f"<b>Did you mean</b> ({readable(_escape(description))}):"), Math(term.suggestion_math)]
         if term.residual_math:
             blocks += [Text("Printed − corrected:" if term.suggestion else "Printed − truth:"), Math(term.residual_math)]
         if term.probes:
@@ -201,16 +204,14 @@ def _claims(result) -> list:
         "Claims are judged on the robot — the engines, a Drake diagram of the closed loop cross-validated by scipy, "
         "and the exact symbolic model where there is one — not on the file's own equations."
     )]
-    figures = 0
     for claim in result.claims:
-        blocks += [Anchor(f"claim-{claim.id}"), Heading(f"{claim.id} ({claim.kind})", level=2),
-                   Text(f"<b>{claim.verdict}</b>: {_escape(claim.reason)}")]
+        blocks += [Anchor(f"claim-{claim.id}"), Heading(f"{_escape(claim.id)} ({claim.kind})", level=2),
+                   Text(f"<b>{claim.verdict}</b>: {readable(_escape(claim.reason))}")]
         polynomial = (claim.evidence.get("exact") or {}).get("characteristic_polynomial_latex")
         if polynomial:
             blocks += [Text("The exact characteristic polynomial of the closed loop's Jacobian:"), Math(polynomial)]
         if _has_eigenvalue_figure(claim):
-            figures += 1
-            blocks.append(eigenvalue_figure(claim, caption=f"Figure {figures}. Claim {_escape(claim.id)}: the claimed "
+            blocks.append(eigenvalue_figure(claim, caption=f"Claim {_escape(claim.id)}: the claimed "
                                                            "eigenvalues (×) and those computed three ways."))
         rows = tuple(_flatten(claim.evidence))[:60]
         if rows:
@@ -219,7 +220,7 @@ def _claims(result) -> list:
     return blocks
 
 
-def _domain_of_attraction(doa, number: int) -> list:
+def _domain_of_attraction(doa) -> list:
     from qtoolkit.studies.batch.figures import derivation_doa_figure
 
     limit = "" if not math.isfinite(doa.torque_limit) else f" under |u| ≤ {doa.torque_limit:g}"
@@ -231,7 +232,7 @@ def _domain_of_attraction(doa, number: int) -> list:
              f"{_escape(doa.criterion())}. The kernel's closed-loop rates agree with Pinocchio's to "
              f"{doa.kernel_rate_difference:.1e} (relative) before any run."),
         Figure(derivation_doa_figure(doa), caption=(
-            f"Figure {number}. Where claim {_escape(doa.claim_id)} holds: each cell's verdict; the star is the target, "
+            f"Where claim {_escape(doa.claim_id)} holds: each cell's verdict; the star is the target, "
             "the diamond the claim's start; circles are cells run again in the claim's Drake diagram "
             "(filled where Drake gives the same verdict)."), width=0.8),
         Table(header=("", "finding"), rows=tuple((_escape(what), _escape(finding)) for what, finding in doa.trust_rows()),
@@ -246,11 +247,9 @@ def derivation_report_pdf(result, *, doa=None) -> tuple[bytes, int]:
 
     renderer = PdfRenderer(footer=f"qtoolkit check — {result.derivation['title']}")
     sections = [("Equations of motion", _equations(result))]
-    figures = 0
     if result.claims:
         sections.append(("Claims", _claims(result)))
-        figures = sum(1 for claim in result.claims if _has_eigenvalue_figure(claim))
     if doa is not None:
-        sections.append(("Domain of attraction", _domain_of_attraction(doa, figures + 1)))
+        sections.append(("Domain of attraction", _domain_of_attraction(doa)))
     pdf, layout = renderer.render(front=_front(result), summary=_summary(result, doa), sections=sections)
     return pdf, layout.page_count

@@ -21,12 +21,14 @@ from qtoolkit.core.errors import InputError
 from qtoolkit.core.files import atomic_output_path
 from qtoolkit.core.params import AcrobotParams
 
-__all__ = ["FRAMES_PER_SECOND", "joint_positions", "link_directions", "resample", "write_run_html"]
+__all__ = ["FRAMES_PER_SECOND", "joint_positions", "link_directions", "resample", "run_animation_html", "write_run_html"]
 
 #: Drawn radius of the links [m]: thin against Table I's link lengths (1 m and 2 m).
 _LINK_RADIUS = 0.03
 #: Drawn radius of the elbow sphere [m]; the base and the tip are drawn relative to it.
 _JOINT_RADIUS = 0.06
+#: The view's half-width as a multiple of the arm's reach l1 + l2: the tip never touches the edge.
+_VIEW_MARGIN = 1.1
 #: Default animation rate [frames/s]: smooth playback at real time, small files.
 FRAMES_PER_SECOND = 30.0
 
@@ -59,20 +61,14 @@ def resample(t: ArrayLike, x: ArrayLike, frames_per_second: float) -> tuple[NDAr
     return times, np.column_stack([np.interp(times, t, x[:, column]) for column in range(x.shape[1])])
 
 
-def write_run_html(
-    run, params: AcrobotParams, path: str | Path, *, frames_per_second: float = FRAMES_PER_SECOND
-) -> Path:
-    """Record ``run`` (a :class:`qtoolkit.sim.simulation.ClosedLoopRun`, paper convention) in
-    Meshcat, the arm drawn with ``params.l1`` and ``params.l2``, and write its HTML to ``path``
-    atomically; playback is real time at ``frames_per_second``."""
+def run_animation_html(run, params: AcrobotParams, *, frames_per_second: float = FRAMES_PER_SECOND) -> str:
+    """The self-contained HTML page of a Meshcat recording of ``run`` (paper convention), the arm
+    drawn with ``params.l1`` and ``params.l2``, played in real time at ``frames_per_second``."""
     from pydrake.geometry import Cylinder, Meshcat, MeshcatAnimation, MeshcatParams, Rgba, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
 
     if not (np.isfinite(frames_per_second) and frames_per_second > 0):
         raise InputError(f"frames per second must be positive, got {frames_per_second!r}")
-    path = Path(path)
-    if not path.parent.is_dir():
-        raise InputError(f"folder for the HTML does not exist: {path.parent}")
     finite = np.all(np.isfinite(np.asarray(run.x, dtype=float)), axis=1)
     if not finite.any():
         raise InputError("the run has no finite state to animate")
@@ -102,10 +98,25 @@ def write_run_html(
             animation.SetTransform(frame, "/acrobot/elbow", RigidTransform(elbow[frame]))
             animation.SetTransform(frame, "/acrobot/tip", RigidTransform(tip[frame]))
         meshcat.SetAnimation(animation)
-        html = meshcat.StaticHtml()
+        # An orthographic view of the arm's x–z plane, framed so that the whole arm (reach
+        # l1 + l2) stays in view at every angle.
+        reach = (params.l1 + params.l2) * _VIEW_MARGIN
+        meshcat.Set2dRenderMode(RigidTransform([0.0, -1.0, 0.0]), -reach, reach, -reach, reach)
+        return meshcat.StaticHtml()
     finally:
         del meshcat
         drake_logger.setLevel(previous_level)
+
+
+def write_run_html(
+    run, params: AcrobotParams, path: str | Path, *, frames_per_second: float = FRAMES_PER_SECOND
+) -> Path:
+    """Record ``run`` (a :class:`qtoolkit.sim.simulation.ClosedLoopRun`, paper convention) in
+    Meshcat (:func:`run_animation_html`) and write its HTML to ``path`` atomically."""
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise InputError(f"folder for the HTML does not exist: {path.parent}")
+    html = run_animation_html(run, params, frames_per_second=frames_per_second)
     with atomic_output_path(path) as temporary:
         temporary.write_text(html, encoding="utf-8")
     return path

@@ -88,6 +88,19 @@ class ClosedLoopDiagram:
         theta = self.theta_source.Eval(self.theta_source.get_system().GetMyContextFromRoot(context))
         return drake_theta_to_paper(theta)
 
+    def paper_rate(self, context) -> NDArray[np.float64]:
+        """ẋ of the closed loop at the current state, paper convention (the plant's time
+        derivatives with the torque the diagram applies now, through the same linear maps as
+        :meth:`paper_state`)."""
+        plant_context = self.plant.GetMyContextFromRoot(context)
+        derivatives = np.asarray(self.plant.EvalTimeDerivatives(plant_context).CopyToVector(), dtype=float)
+        if self.plant_spec.kind == "acrobot_plant":
+            theta_rate = derivatives
+        else:
+            matrix, _offset = joint_state_to_drake_theta_affine(self.plant_spec.joint_map)
+            theta_rate = matrix @ self.multibody.selection @ derivatives
+        return drake_theta_to_paper(theta_rate) - drake_theta_to_paper(np.zeros(4))
+
 
 def build_closed_loop_diagram(
     *, plant: PlantSpec, controller: ControllerSpec, torque_limit: float | None = None, log_period: float | None = None

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from qtoolkit.core.conventions import wrap_paper_angles
 from qtoolkit.core.errors import InputError
+from qtoolkit.sim.outcomes import Outcome, classify_outcome
 
 __all__ = [
     "UPRIGHT_BALL", "UPRIGHT_HOLD", "RunSummary", "convergence_criterion", "count_wrap_crossings",
@@ -55,6 +56,12 @@ class RunSummary:
         the samples otherwise.
     wrap_crossings : int
         How many times x1 or x2 crosses an odd multiple of π (where the wrapped law jumps).
+    outcome : Outcome
+        How the run ended, one of :data:`qtoolkit.sim.outcomes.OUTCOME_CLASSES` (``upright``
+        exactly when ``converged``), from the closed loop's ẋ at the last state (a Drake run
+        records it; otherwise the last two samples' difference) and, for a Drake run still moving,
+        its approach to the upright (the closed loop's linearisation there, propagated from the
+        final state: :func:`qtoolkit.sim.outcomes.approach_to_upright`).
     """
 
     converged: bool
@@ -67,6 +74,7 @@ class RunSummary:
     peak_abs_x4: float
     integral_u_squared: float
     wrap_crossings: int
+    outcome: Outcome
 
     def as_dict(self) -> dict:
         """JSON-ready values."""
@@ -81,6 +89,7 @@ class RunSummary:
             "peak_abs_x4": float(self.peak_abs_x4),
             "integral_u_squared": float(self.integral_u_squared),
             "wrap_crossings": int(self.wrap_crossings),
+            "outcome": self.outcome.as_dict(),
         }
 
 
@@ -153,6 +162,19 @@ def summarize_run(run, *, ball: float = UPRIGHT_BALL, hold: float = UPRIGHT_HOLD
         # is never below a logged value.
         peaks = {name: max(value, float(stepped[name])) if name != "integral_u_squared" else float(stepped[name])
                  for name, value in peaks.items()}
+    extras = getattr(run, "extras", None) or {}
+    final_rate = extras.get("final_rate")
+    if final_rate is not None:
+        final_acceleration = np.asarray(final_rate, dtype=float)[2:]
+    elif len(t) >= 2 and t[-1] > t[-2]:
+        final_acceleration = (x[-1, 2:] - x[-2, 2:]) / (t[-1] - t[-2])
+    else:
+        final_acceleration = np.full(2, np.nan)
+    outcome = classify_outcome(
+        converged=converged, diverged=run.status == "diverged", final_state=x[-1], final_acceleration=final_acceleration,
+        final_torque=float(u[-1]) if len(u) else float("nan"), log=(t[finite], x[finite]),
+        upright_jacobian=extras.get("upright_jacobian"), ball=ball,
+    )
     return RunSummary(
         converged=converged,
         criterion=convergence_criterion(ball=ball, hold=hold),
@@ -161,4 +183,5 @@ def summarize_run(run, *, ball: float = UPRIGHT_BALL, hold: float = UPRIGHT_HOLD
         time_to_upright=float(t[entry]) if converged else None,
         **peaks,
         wrap_crossings=count_wrap_crossings(x[finite]),
+        outcome=outcome,
     )

@@ -313,6 +313,7 @@ def simulate_closed_loop(
     wall_time = time.perf_counter() - started
 
     t, x, u = _collect_log(built, context, status)
+    final_rate, jacobian = _outcome_inputs(built, context)
     stats = simulator.get_integrator()
     extras = dict(getattr(controller, "extras", {}) or {})
     extras.update({
@@ -320,6 +321,8 @@ def simulate_closed_loop(
         "derivative_evaluations": int(stats.get_num_derivative_evaluations()),
         "wall_time_s": wall_time, "simulator": "drake", "requested_duration": duration,
         "log_period": log_period, "too_stiff": bool(too_stiff),
+        # Read by qtoolkit.sim.metrics.summarize_run for the run's outcome class (qtoolkit.sim.outcomes).
+        "final_rate": final_rate, "upright_jacobian": jacobian,
         # Read by qtoolkit.sim.metrics.summarize_run instead of the log's samples.
         "step_figures": {name: float(figures[name]) for name in ("peak_abs_u", "peak_abs_x3", "peak_abs_x4",
                                                                  "integral_u_squared")} | {"steps": figures["steps"]},
@@ -328,6 +331,28 @@ def simulate_closed_loop(
         t=t, x=x, u=u, controller=controller.name, plant=plant.name, integrator=description,
         torque_limit=torque_limit, status=status, message=message, extras=extras,
     )
+
+
+def _outcome_inputs(built: ClosedLoopDiagram, context) -> tuple[list[float], list[list[float]] | None]:
+    """The closed loop's ẋ where the run stopped and its Jacobian at the upright (paper
+    convention), evaluated on a copy of the final context."""
+    from qtoolkit.sim.outcomes import upright_jacobian
+
+    probe = context.Clone()
+    try:
+        final_rate = [float(value) for value in built.paper_rate(probe)]
+    except RuntimeError:
+        final_rate = [float("nan")] * 4
+
+    def rate(x_paper):
+        built.set_paper_state(probe, x_paper)
+        return built.paper_rate(probe)
+
+    try:
+        jacobian = upright_jacobian(rate).tolist()
+    except RuntimeError:
+        jacobian = None
+    return final_rate, jacobian
 
 
 def _collect_log(built: ClosedLoopDiagram, context, status: str):

@@ -115,7 +115,12 @@ def normalised_report_text(text: str) -> str:
 
     header = re.compile(r"^qtoolkit validation report · seed \d+ · .*page \d+ of \d+$")
     lines = [line for line in mask_date(text).splitlines() if not header.match(line.strip())]
-    return " ".join(" ".join(lines).split())
+    collapsed = " ".join(" ".join(lines).split())
+    # The reproducibility block names the build's source revision and machine, which change with
+    # every commit and between machines; what the report says does not.
+    collapsed = re.sub(r"commit [0-9a-f]{40} \((?:working tree as committed|with uncommitted changes in the working "
+                       r"tree)\)|not a git checkout", "<source revision>", collapsed)
+    return re.sub(r"machine .*? \d+ cores? \([^)]*\)", "machine <machine>", collapsed)
 
 
 def report_text(seed: int = REPORT_SEED) -> str:

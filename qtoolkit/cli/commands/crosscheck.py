@@ -52,12 +52,14 @@ def run(args: argparse.Namespace) -> int:
     """Run the cross-check and print its table or its JSON; see the module docstring for exit codes."""
     import json
 
+    from qtoolkit.cli.commands._progress import stage_printer
     from qtoolkit.core.sampling import MAX_SAMPLES, check_sample_request
 
     check_sample_request(args.samples, args.seed, limit=MAX_SAMPLES, seconds_per_sample=SECONDS_PER_SAMPLE)
     from qtoolkit.checks.crosscheck import format_crosscheck_table, result_json_ready, run_crosscheck
 
-    result = run_crosscheck(args.urdf, robot=args.robot, samples=args.samples, seed=args.seed)
+    result = run_crosscheck(args.urdf, robot=args.robot, samples=args.samples, seed=args.seed,
+                            progress=stage_printer(args.samples * SECONDS_PER_SAMPLE))
     if args.json:
         print(json.dumps(result_json_ready(result), indent=2, allow_nan=False))
     else:

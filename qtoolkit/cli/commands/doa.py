@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from qtoolkit.cli.commands._arguments import float_list
+from qtoolkit.cli.commands._arguments import float_list, positive_int
 from qtoolkit.cli.commands._batch_arguments import (
     add_common, axes_pair, budget, check_out, finish, grid_size, interval, runner,
 )
@@ -27,7 +27,7 @@ FIGURE_NAMES = ("map",)
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``[--controller quotient|spong] [--angles A] [--gains K] [--grid N[,M]] [--axes xi,xj] [--range-a LO,HI]
-    [--range-b LO,HI] [--fixed X1,X2,X3,X4] [--equilibria/--no-equilibria]`` plus the common options."""
+    [--range-b LO,HI] [--fixed X1,X2,X3,X4] [--no-equilibria] [--halving-cells N]`` plus the common options."""
     parser.add_argument("--controller", choices=("quotient", "spong"), default="quotient",
                         help="the quotient law (default) or Drake's energy swing-up re-implemented on Table I")
     parser.add_argument("--angles", choices=("unwrapped", "wrapped"),
@@ -47,6 +47,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="X1,X2,X3,X4", help="the other components (paper convention; default all 0)")
     parser.add_argument("--no-equilibria", action="store_true",
                         help="do not search for the closed-loop equilibria where failed runs end")
+    from qtoolkit.studies.batch.doa import CHAOTIC_CHANGE, HALVING_CELLS
+
+    parser.add_argument("--halving-cells", type=positive_int, default=HALVING_CELLS, metavar="N",
+                        help=f"cells of the map run again at h/2, every s-th along each axis (default {HALVING_CELLS}): "
+                             f"the fraction's step check; a map whose verdicts change at more than "
+                             f"{100 * CHAOTIC_CHANGE:g} %% of them is marked chaotic (no domain of attraction)")
     add_common(parser)
 
 
@@ -64,14 +70,14 @@ def run(args: argparse.Namespace) -> int:
     state_slice = StateSlice(axes=args.axes, ranges=(args.range_a, args.range_b), sizes=args.grid,
                              fixed=tuple(args.fixed))
     study_budget = budget(args)
-    estimate = study_budget.check(doa_map_estimate(state_slice.sizes, step=args.step, duration=args.duration),
-                                  "domain-of-attraction map")
+    estimate = study_budget.check(doa_map_estimate(state_slice.sizes, step=args.step, duration=args.duration,
+                                                   halving_cells=args.halving_cells), "domain-of-attraction map")
     stem = f"doa_{controller.family}"
     check_out(args, stem=stem, figure_names=FIGURE_NAMES)
     settings = default_settings(step=args.step, duration=args.duration)
     with memory_guard(estimate), runner(args) as batch_runner:
         result = doa_map(controller=controller, state_slice=state_slice, settings=settings, runner=batch_runner,
-                         find_equilibria=not args.no_equilibria, budget=study_budget)
+                         find_equilibria=not args.no_equilibria, budget=study_budget, halving_cells=args.halving_cells)
 
     def text() -> str:
         lines = [tables.format_table(tables.QUANTITY_HEADER, tables.map_rows(result))]

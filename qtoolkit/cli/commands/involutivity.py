@@ -58,7 +58,10 @@ def run(args: argparse.Namespace) -> int:
     elif args.method is not None:
         methods = (args.method,)
     system = args.system if args.system is not None or args.urdf is not None else "acrobot"
-    study = run_study(system, urdf=args.urdf, methods=methods, samples=args.samples, seed=args.seed)
+    from qtoolkit.cli.commands._progress import stage_printer
+
+    study = run_study(system, urdf=args.urdf, methods=methods, samples=args.samples, seed=args.seed,
+                      progress=stage_printer(args.samples * SECONDS_PER_SAMPLE))
     if args.json:
         print(json.dumps(study.to_json_dict(), indent=2, allow_nan=False))
     else:

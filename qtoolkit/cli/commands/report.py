@@ -20,10 +20,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true",
                         help="the same structure with fewer samples and shorter simulations")
     parser.add_argument("--seed", type=non_negative_int, default=0, help="seed of every random sample (default 0)")
+    parser.add_argument("--html", type=Path, metavar="OUT.html",
+                        help="also write the report as one self-contained HTML file, with a Meshcat animation of "
+                             "each of the paper's runs (no network needed to open it)")
 
 
 def run(args: argparse.Namespace) -> int:
-    from qtoolkit.report.builder import build_report
+    from qtoolkit.report.builder import build_report, command_line_of
 
-    build_report(args.out, quick=args.quick, seed=args.seed)
+    build_report(args.out, quick=args.quick, seed=args.seed, command_line=command_line_of(), html=args.html)
     return 0

@@ -70,11 +70,19 @@ def run(args: argparse.Namespace) -> int:
                                      step=args.step, duration=args.duration, runner=batch_runner, budget=study_budget)
 
     def text() -> str:
+        from qtoolkit.studies.batch.outcomes import EXTENSION_FACTOR
+
+        outcome_rows = tables.robustness_outcome_rows(study)
         return "\n".join([
             f"criterion: {study.settings.criterion()}; {study.repeats} runs per level, seed {study.seed}",
             tables.format_table(tables.robustness_header(study), tables.robustness_rows(study)),
             "\nrobustness score (mean success over the levels that change the closed loop):",
             tables.format_table(tables.SCORE_HEADER, tables.score_rows(study)),
+            "\nmargins (the levels around the nominal one at which every run meets the criterion):",
+            tables.format_table(tables.margin_header(study), tables.margin_rows(study)),
+            f"\nhow the runs that are not upright end (runs still moving near the upright at {study.settings.duration:g} "
+            f"s run again over {EXTENSION_FACTOR * study.settings.duration:g} s):",
+            tables.format_table(tables.ROBUSTNESS_OUTCOME_HEADER, outcome_rows) if outcome_rows else "every run is upright",
         ])
 
     return finish(args, stem="robustness", outputs=lambda: (study.arrays(), {"success_rates": robustness_figure(study)}),

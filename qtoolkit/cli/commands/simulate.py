@@ -4,16 +4,23 @@ Exit codes: 0 when the run finished (converged or not: not converging is a resul
 diverged or the integrator failed (the summary and any ``--out`` file hold what was computed up
 to then), 2 on bad input.
 
+The readable output gives the run's outcome class (:mod:`qtoolkit.sim.outcomes`) with its offset
+and holding torque, or whether a run still moving is approaching the upright; when it is, one
+warning line on stderr says the horizon was too short and which ``--duration`` would show the
+arrival. ``--plot FILE.png|FILE.pdf`` draws the run (:func:`qtoolkit.studies.paper_runs.figures.run_figure`).
+
 Everything that can be refused is refused before the law is compiled: an initial state beyond
 the divergence bound, gains past :data:`qtoolkit.control.registry.MAX_GAIN`, a horizon past
 :data:`qtoolkit.sim.simulation.MAX_DURATION`, a step so small that the run alone would need more
-than ``--max-steps-per-second`` steps, and output files that cannot be written. A closed loop too
+than ``--max-steps-per-second`` steps, and output files that cannot be written (a ``--plot`` that
+is not .png or .pdf, two options naming the same file). A closed loop too
 stiff for the integrator stops at that step allowance (exit 1, partial output kept).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 
 from qtoolkit.cli.commands._arguments import float_list, positive_float
@@ -70,6 +77,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         f"(default {MAX_STEPS_PER_SECOND:g}); a run that needs more is stopped as too stiff (exit 1)")
     parser.add_argument("--out", type=Path, metavar="FILE", help="write t, x, u to FILE.npz or FILE.csv (atomically)")
     parser.add_argument("--html", type=Path, metavar="FILE", help="write a self-contained Meshcat animation")
+    parser.add_argument("--plot", type=Path, metavar="FILE",
+                        help="draw the run to FILE.png or FILE.pdf (angles mod 2π with the upright band, rates, "
+                        "torque over the first seconds and on a log axis, the outcome in the title)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
 
@@ -85,6 +95,7 @@ def run(args: argparse.Namespace) -> int:
     from qtoolkit.core.files import check_output_file
     from qtoolkit.sim.run_files import check_run_file, write_run
     from qtoolkit.sim.simulation import check_initial_state, check_integrator, check_run_size, simulate_closed_loop
+    from qtoolkit.studies.paper_runs.figures import check_plot_file
 
     # Everything that can be checked is checked before the (slow) law is compiled.
     check_integrator(args.integrator)
@@ -92,8 +103,14 @@ def run(args: argparse.Namespace) -> int:
         check_output_file(check_run_file(args.out), "output file")
     if args.html is not None:
         check_output_file(args.html, "HTML")
-    if args.out is not None and args.html is not None and args.out.resolve() == args.html.resolve():
-        raise InputError(f"--out and --html name the same file: {args.out}")
+    if args.plot is not None:
+        check_output_file(check_plot_file(args.plot), "plot")
+    outputs = [(option, path) for option, path in (("--out", args.out), ("--html", args.html), ("--plot", args.plot))
+               if path is not None]
+    for index, (option, path) in enumerate(outputs):
+        for other, other_path in outputs[index + 1:]:
+            if path.resolve() == other_path.resolve():
+                raise InputError(f"{option} and {other} name the same file: {path}")
     check_initial_state(args.x0, name="--x0")
     check_run_size(duration=args.duration, max_step=args.max_step, max_steps_per_second=args.max_steps_per_second)
     plant = plant_from_urdf(args.urdf) if args.urdf is not None else named_plant(args.plant)
@@ -127,12 +144,19 @@ def run(args: argparse.Namespace) -> int:
         from qtoolkit.sim.animation import write_run_html
 
         written.append(write_run_html(run_, plant.params, args.html))
+    if args.plot is not None:
+        from qtoolkit.studies.paper_runs.figures import plot_run
+
+        written.append(plot_run(run_, summary, args.plot, title=_plot_title(result)))
     if args.json:
         print(json.dumps(result, indent=2, allow_nan=False))
     else:
         print(_readable(result, summary))
     for path in written:
         print(f"wrote {path}", file=sys.stderr)
+    warning = _horizon_warning(summary, args.duration)
+    if warning:
+        print(f"warning: {warning}", file=sys.stderr)
     if run_.status != "ok":
         hint = "; --max-steps-per-second raises the allowance" if run_.extras.get("too_stiff") else ""
         raise ComputationFailed(run_.message + hint)
@@ -155,6 +179,7 @@ def _readable(result: dict, summary) -> str:
         + ("" if result["status"] == "ok" else f" — {result['status']}: {result['message']}"),
         f"final state {vector(result['final_state'])} (unwrapped), {vector(result['final_state_wrapped'])} (angles mod 2π)",
         f"converged: {'yes' if result['converged'] else 'no'} ({summary.criterion})",
+        _outcome_line(summary.outcome),
         f"time to upright (enter and stay in the {UPRIGHT_BALL:g} ball): "
         + (f"{result['time_to_upright']:.3f} s" if result["time_to_upright"] is not None else "—"),
         f"peak |x3| = {result['peak_abs_x3']:.4g} rad/s, peak |x4| = {result['peak_abs_x4']:.4g} rad/s, "
@@ -163,3 +188,37 @@ def _readable(result: dict, summary) -> str:
         f"cross-validation with solve_ivp: {result['cross_validation']['explanation']}",
     ]
     return "\n".join(lines)
+
+
+def _outcome_line(outcome) -> str:
+    """The outcome class, with its offset and holding torque or its approach clause."""
+    described = outcome.describe()
+    return f"outcome: {outcome.name}" + ("" if described == outcome.name else f" — {described}")
+
+
+def _plot_title(result: dict) -> str:
+    gains = ", ".join(f"{k:g}" for k in result.get("gains") or ())
+    settings = f"{result['controller']}" + (f" ({result['angles']}, k = {gains})" if "angles" in result else "")
+    limit = f", |u| ≤ {result['torque_limit']:g} N·m" if result["torque_limit"] else ""
+    return (f"{settings} on {result['plant']}{limit}, x0 = ({', '.join(f'{v:.4g}' for v in result['x0'])}), "
+            f"{result['simulated_until']:g} s")
+
+
+def _horizon_warning(summary, duration: float) -> str:
+    """One line when the run ended still approaching the upright: the horizon was too short, and
+    the --duration that would show the arrival (from the outcome's estimate)."""
+    from qtoolkit.sim.metrics import UPRIGHT_HOLD
+    from qtoolkit.sim.simulation import MAX_DURATION
+
+    approach = summary.outcome.approach
+    if summary.outcome.name != "no_equilibrium" or approach is None or not approach.decaying:
+        return ""
+    text = f"the run is still approaching the upright at its end: --duration {duration:g} is too short"
+    needed = approach.duration_to_show_arrival(hold=UPRIGHT_HOLD)
+    if not math.isfinite(needed):
+        return text + f" (its linearisation enters the {approach.ball:g} ball more than {MAX_DURATION:g} s later)"
+    estimate = (f"estimated entry into the {approach.ball:g} ball at t ≈ {approach.estimated_entry_time:.3g} s, "
+                f"then the {UPRIGHT_HOLD:g}-s hold")
+    if needed > MAX_DURATION:
+        return text + f"; the arrival needs more than the longest run, {MAX_DURATION:g} s ({estimate})"
+    return text + f"; --duration {needed:g} would show the arrival ({estimate})"

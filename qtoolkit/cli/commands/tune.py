@@ -24,9 +24,11 @@ FIGURE_NAMES = ("pareto", "doa_of_chosen_gains", "saturation")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``[--samples N] [--angles A] [--k1-range LO,HI] … [--doa-grid N] [--limits L,...]`` plus the common options."""
+    """``[--samples N] [--angles A] [--k1-range LO,HI] … [--doa-grid N] [--doa-halving-cells N] [--limits L,...]``
+    plus the common options."""
     from qtoolkit.studies.batch.tune import (
-        DEFAULT_DOA_CANDIDATES, DEFAULT_DOA_GRID, DEFAULT_DOA_SCREEN_GRID, DEFAULT_GAIN_RANGES, DEFAULT_TORQUE_LIMITS,
+        DEFAULT_DOA_CANDIDATES, DEFAULT_DOA_GRID, DEFAULT_DOA_HALVING_CELLS, DEFAULT_DOA_SCREEN_GRID, DEFAULT_GAIN_RANGES,
+        DEFAULT_TORQUE_LIMITS,
     )
 
     parser.add_argument("--samples", type=positive_int, default=300, metavar="N",
@@ -44,12 +46,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"other feasible gain sets screened for the widest DoA (default {DEFAULT_DOA_CANDIDATES})")
     parser.add_argument("--doa-screen-grid", type=positive_int, default=DEFAULT_DOA_SCREEN_GRID, metavar="N",
                         help=f"grid of the screening maps (default {DEFAULT_DOA_SCREEN_GRID})")
+    parser.add_argument("--doa-halving-cells", type=positive_int, default=DEFAULT_DOA_HALVING_CELLS, metavar="N",
+                        help=f"cells of each chosen set's map run again at h/2, its step check (default "
+                             f"{DEFAULT_DOA_HALVING_CELLS})")
     parser.add_argument("--limits", type=limits_list, default=DEFAULT_TORQUE_LIMITS, metavar="L1,L2,...",
                         help="torque limits of the saturation study [N·m], inf for none")
     add_common(parser)
 
 
 def run(args: argparse.Namespace) -> int:
+    from qtoolkit.sim.outcomes import OUTCOME_CLASSES
     from qtoolkit.studies.batch import tables
     from qtoolkit.studies.batch.claims import claim_records, tune_claims
     from qtoolkit.studies.batch.figures import tune_study_figures
@@ -61,7 +67,8 @@ def run(args: argparse.Namespace) -> int:
     study_budget = budget(args)
     estimate = study_budget.check(
         gain_search_estimate(samples=args.samples, doa_grid=args.doa_grid, doa_candidates=args.doa_candidates,
-                             doa_screen_grid=args.doa_screen_grid, step=args.step, duration=args.duration)
+                             doa_screen_grid=args.doa_screen_grid, step=args.step, duration=args.duration,
+                             doa_halving_cells=args.doa_halving_cells)
         + saturation_estimate(limits=len(args.limits), step=args.step, duration=args.duration),
         "gain search and saturation study")
     check_out(args, stem="tune", figure_names=FIGURE_NAMES)
@@ -70,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
     with memory_guard(estimate), runner(args) as batch_runner:
         search = run_gain_search(samples=args.samples, seed=args.seed, angles=args.angles, ranges=ranges,
                                  settings=settings, doa_grid=args.doa_grid, doa_candidates=args.doa_candidates,
-                                 doa_screen_grid=args.doa_screen_grid, runner=batch_runner, budget=study_budget)
+                                 doa_screen_grid=args.doa_screen_grid, doa_halving_cells=args.doa_halving_cells,
+                                 runner=batch_runner, budget=study_budget)
         saturation = run_saturation_study(limits=args.limits, settings=settings, runner=batch_runner,
                                           budget=study_budget)
     study = TuneStudy(search=search, saturation=saturation)
@@ -81,7 +89,8 @@ def run(args: argparse.Namespace) -> int:
             tables.format_table(tables.QUANTITY_HEADER, tables.gain_search_rows(search)),
             "\nPareto front:", tables.format_table(tables.PARETO_HEADER, tables.pareto_rows(search)),
             "\nchosen gain sets:", tables.format_table(tables.CHOSEN_HEADER, tables.chosen_rows(search)),
-            "\nsaturation study (swings up?):",
+            "\nsaturation study (how each run ends: " + ", ".join(
+                f"{word} = {name.replace('_', ' ')}" for word, name in zip(tables.CLASS_SHORT, OUTCOME_CLASSES)) + "):",
             tables.format_table(tables.saturation_header(saturation), tables.saturation_rows(saturation)),
             "\nclaims:", tables.format_table(tables.CLAIM_HEADER, tables.claim_rows(claims)),
         ])

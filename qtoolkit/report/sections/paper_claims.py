@@ -14,10 +14,14 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, SectionOutput, Table, Text
+from qtoolkit.checks.display import readable
+from qtoolkit.report.blocks import Anchor, Claim, Heading, SectionOutput, Table, Text
 from qtoolkit.report.front_matter import VERDICT_COLOURS
 
-__all__ = ["PAPER_FILE", "QUICK_SAMPLES", "build", "paper_file_check", "run_verdicts", "stated_in_paper_file"]
+__all__ = [
+    "PAPER_FILE", "QUICK_SAMPLES", "build", "paper_file_check", "paper_file_claim_id", "paper_file_verdict",
+    "run_verdicts", "stated_in_paper_file"
+]
 
 #: The bundled derivation file of the paper (:func:`qtoolkit.derivations.document.load_bundled_derivation`).
 PAPER_FILE = "quotient_paper_section2"
@@ -43,20 +47,38 @@ def paper_file_check(context):
                                                                 claim_kinds=kinds))
 
 
-def stated_in_paper_file(*, system: str, property: str, distribution: int | None, expected: bool) -> bool:
-    """Whether the bundled (acrobot) file states this involutivity or feedback-linearizability claim."""
+def _stating_claim(system: str, property: str, distribution: int | None, expected: bool):
     from qtoolkit.derivations.claims import claims_of
 
     if system != "acrobot":
-        return False
+        return None
     for claim in claims_of(_file()):
         if property == "involutive" and claim.kind == "involutive":
             if claim.fields["order"] == distribution and claim.fields["holds"] == expected:
-                return True
+                return claim
         if property == "feedback_linearizable" and claim.kind == "feedback_linearizable":
             if claim.fields["holds"] == expected:
-                return True
-    return False
+                return claim
+    return None
+
+
+def stated_in_paper_file(*, system: str, property: str, distribution: int | None, expected: bool) -> bool:
+    """Whether the bundled (acrobot) file states this involutivity or feedback-linearizability claim."""
+    return _stating_claim(system, property, distribution, expected) is not None
+
+
+def paper_file_verdict(context, claim_id: str) -> str:
+    """The verdict of the bundled file's claim ``claim_id`` (the one verdict the report shows for it)."""
+    for result in paper_file_check(context).claims:
+        if result.id == claim_id:
+            return result.verdict
+    raise KeyError(f"the bundled paper file has no judged claim {claim_id!r}")
+
+
+def paper_file_claim_id(*, system: str, property: str, distribution: int | None, expected: bool) -> str | None:
+    """The id of the bundled file's claim that states this property, if it does."""
+    claim = _stating_claim(system, property, distribution, expected)
+    return None if claim is None else claim.id
 
 
 def run_verdicts(context) -> dict[tuple[float, ...], tuple[str, str]]:
@@ -110,19 +132,20 @@ def build(context) -> SectionOutput:
     rows, highlights = [], []
     for index, item in enumerate(result.claims):
         statement = item.statement or _what(claims[item.id])
-        rows.append((item.id, item.kind.replace("_", " "), statement, item.verdict, item.reason))
+        rows.append((readable(statement), item.kind.replace("_", " "), item.verdict, readable(item.reason)))
         highlights.append((index, VERDICT_COLOURS.get(item.verdict, VERDICT_COLOURS["fails"])))
-    blocks.append(Table(header=("claim", "kind", "the paper says", "verdict", "reason"), rows=tuple(rows),
-                        widths=(1.6, 1.0, 2.6, 0.9, 3.6), font_size=6.5, highlights=tuple(highlights),
-                        caption="Each claim of the file, judged on the robot."))
+    blocks.append(Table(header=("the paper says", "kind", "verdict", "reason"), rows=tuple(rows),
+                        widths=(3.4, 1.2, 1.1, 4.4), font_size=7, highlights=tuple(highlights),
+                        caption="Each claim of the file, judged on the robot (the same verdicts as in the summary)."))
     for item in result.claims:
         if item.kind == "eigenvalues" and item.evidence.get("computed"):
+            statement = readable(item.statement or _what(claims[item.id]))
             blocks.append(eigenvalue_figure(item, caption=(
-                f"Claim {item.id}: the claimed eigenvalues (×) and those computed three ways (exact, Drake "
+                f"{statement}: the claimed eigenvalues (×) and those computed three ways (exact, Drake "
                 "Linearize of the closed-loop diagram, central differences).")))
     report_claims = [
         Claim(id=item.id, statement=item.statement or _what(claims[item.id]), verdict=item.verdict, reason=item.reason,
-              anchor="paper-claims")
+              anchor="paper-claims", origin="paper")
         for item in result.claims if item.kind != "reaches"  # the runs' verdicts join the Section IV claims
     ]
     return SectionOutput(blocks=blocks, claims=report_claims)

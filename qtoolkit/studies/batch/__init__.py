@@ -17,11 +17,16 @@ Layout (imports point down the list, never up):
 ``distributed``
     :func:`run_batch`: local on all cores by default, or chunked over a Dask cluster
     (``scheduler=ADDRESS``), with the same results whatever the chunking.
+``outcomes``
+    The five outcome classes of :mod:`qtoolkit.sim.outcomes` for batch runs, which have no log:
+    the closed loop's accelerations at the final state from the kernel, the linearised approach to
+    the upright of runs still moving, and longer reruns of those runs.
 ``study``
     What every study shares: the step and horizon, the controllers compared, progress, output files.
 ``doa``, ``tune``, ``robustness``
-    The studies, which compute and return data: domain-of-attraction maps and spurious
-    equilibria, the gain search and the saturation study, the RealAIGym-style robustness table.
+    The studies, which compute and return data: domain-of-attraction maps with their step checks
+    and spurious equilibria, the gain search and the saturation study, the RealAIGym-style
+    robustness table with its margins.
 ``claims``, ``tables``, ``figures``
     What is made of a finished study: verdicts on the paper's claims, rows of text for the command
     line and the report, matplotlib figures.

@@ -5,7 +5,8 @@ Each function takes a finished study (:class:`~qtoolkit.studies.batch.doa.DoaStu
 :class:`~qtoolkit.studies.batch.robustness.RobustnessStudy`) and returns
 :class:`qtoolkit.core.verdicts.ClaimCheck` s: the claim as the paper states it (or the toolkit's
 reading of it, said so), the verdict the numbers give, and the numbers as the reason. The
-studies compute; this module only judges.
+studies compute; this module only judges. :data:`CLAIM_ORIGINS` says whose claim each is: the
+paper's, or the toolkit's own check of something the paper does not claim.
 """
 
 from __future__ import annotations
@@ -14,14 +15,14 @@ import numpy as np
 
 from qtoolkit.core.verdicts import ClaimCheck
 from qtoolkit.paper.section4 import GAINS_AS_PRINTED
-from qtoolkit.studies.batch.doa import SENSITIVITY_OFFSET, DoaStudy
+from qtoolkit.studies.batch.doa import CHAOTIC_CHANGE, SENSITIVITY_OFFSET, DoaMap, DoaStudy
 from qtoolkit.studies.batch.robustness import RobustnessStudy
 from qtoolkit.studies.batch.tables import level_text
 from qtoolkit.studies.batch.tune import TuneStudy
 
 __all__ = [
-    "CORRELATION_MINIMUM_SETS", "GAIN_COMPARISON_SLACK", "STEP_HALVING_LIMIT", "claim_records", "doa_claims",
-    "robustness_claims", "tune_claims"
+    "CLAIM_ORIGINS", "CORRELATION_MINIMUM_SETS", "GAIN_COMPARISON_SLACK", "STEP_HALVING_LIMIT", "claim_origin",
+    "claim_records", "doa_claims", "fraction_text", "robustness_claims", "tune_claims"
 ]
 
 #: The step is fine enough when halving it changes fewer than this fraction [-] of the verdicts
@@ -33,11 +34,37 @@ GAIN_COMPARISON_SLACK = 1e-12
 #: The fewest feasible gain sets from which the rank correlation of peak velocity with the gains
 #: (and so the velocity claim) is judged.
 CORRELATION_MINIMUM_SETS = 3
+#: Whose claim each verdict is: ``paper`` (stated in the paper, perhaps in the toolkit's reading,
+#: which the statement says) or ``toolkit`` (the toolkit's own check; the paper claims nothing).
+CLAIM_ORIGINS: dict[str, str] = {
+    "doa_includes_hanging": "paper", "doa_swing_up_without_switching": "paper", "doa_step_justified": "toolkit",
+    "doa_enlarged_by_gains": "paper", "smaller_gains_lower_velocities": "paper", "saturation_large_torques": "paper",
+    "robustness_comparison": "toolkit", "local_stability_needs_exact_model": "paper",
+}
+
+
+def claim_origin(claim_id: str) -> str:
+    """``paper`` or ``toolkit`` (:data:`CLAIM_ORIGINS`)."""
+    return CLAIM_ORIGINS[claim_id]
 
 
 def claim_records(claims: tuple[ClaimCheck, ...]) -> list[dict[str, str]]:
-    """The claims as JSON-ready dictionaries."""
-    return [claim.as_dict() for claim in claims]
+    """The claims as JSON-ready dictionaries, each with its ``origin``."""
+    return [{**claim.as_dict(), "origin": claim_origin(claim.id)} for claim in claims]
+
+
+def fraction_text(item: DoaMap) -> str:
+    """A map's fraction with its grid and its step check, e.g. '93.7 % of a 60×60 grid (99.9 % of
+    900 checked cells unchanged at h/2)'; a map with poor agreement says it is no domain of attraction."""
+    text = f"{100 * item.fraction:.1f} % of a {item.grid_text}"
+    halving = item.halving
+    if halving is None:
+        return text + " (step not checked)"
+    check = f"{100 * halving.agreement:.1f} % of {halving.runs} checked cells unchanged at h/2"
+    if halving.reliable:
+        return f"{text} ({check})"
+    return (f"{text} upright at the horizon, but only {check} — {halving.verdict}, not a domain of attraction "
+            f"(poor agreement: more than {100 * CHAOTIC_CHANGE:g} % change)")
 
 
 def doa_claims(study: DoaStudy) -> tuple[ClaimCheck, ...]:
@@ -60,7 +87,7 @@ def doa_claims(study: DoaStudy) -> tuple[ClaimCheck, ...]:
             verdict=verdict, reason=treatments,
         ))
         fractions = "; ".join(
-            f"{item.controller.angles}: {100 * item.fraction:.1f} % of {item.slice.describe()}"
+            f"{item.controller.angles}: {fraction_text(item)} over {item.slice.describe()}"
             + (f", {len(item.equilibria)} spurious equilibria attract "
                f"{int(np.sum(item.ended_at >= 0))} runs" if item.equilibria else "")
             for item, _ in quotient
@@ -76,20 +103,25 @@ def doa_claims(study: DoaStudy) -> tuple[ClaimCheck, ...]:
                                 "the upright, which the paper does not mention" if spurious else ""),
         ))
     if study.halving:
-        regular = [h for h in study.halving if not h.chaotic]
+        regular = [h for h in study.halving if h.reliable]
         chaotic = [h for h in study.halving if h.chaotic]
+        coarse = [h for h in study.halving if not h.reliable and not h.chaotic]
         worst = max(regular, key=lambda h: h.changed_fraction) if regular else None
         parts = []
         if worst is not None:
             parts.append(f"largest change among reproducible controllers {100 * worst.changed_fraction:.2f} % "
-                         f"({worst.changed} of {worst.runs} runs, {worst.controller.long_label}, "
+                         f"({worst.changed} of {worst.sample_text()}, {worst.controller.long_label}, "
                          f"h = {worst.step:g} → {worst.step / 2:g} s)")
         for h in chaotic:
             parts.append(f"{h.controller.long_label}: {100 * h.changed_fraction:.1f} % change on halving and "
                          f"{h.changed_by_perturbation} of {h.runs} on moving x1(0) by {SENSITIVITY_OFFSET:g} rad "
                          f"at the same step — chaotic, no step makes its single-run verdicts reproducible; its "
-                         f"fraction moves {100 * h.fraction_coarse:.1f} → {100 * h.fraction_fine:.1f} %")
-        fine_enough = worst is None or worst.changed_fraction < STEP_HALVING_LIMIT
+                         f"fraction moves {100 * h.fraction_coarse:.1f} → {100 * h.fraction_fine:.1f} % on the "
+                         f"checked cells")
+        for h in coarse:
+            parts.append(f"{h.controller.long_label}: {100 * h.changed_fraction:.1f} % change on halving, not "
+                         f"explained by a {SENSITIVITY_OFFSET:g} rad perturbation — the step is too coarse")
+        fine_enough = not coarse and (worst is None or worst.changed_fraction < STEP_HALVING_LIMIT)
         verdict = ("holds with qualification" if chaotic else "holds") if fine_enough else "fails"
         claims.append(ClaimCheck(
             id="doa_step_justified",
@@ -114,17 +146,28 @@ def tune_claims(study: TuneStudy) -> tuple[ClaimCheck, ...]:
     if others:
         widest = max(others, key=lambda c: c.doa_fraction)
         larger = widest.doa_fraction > paper.doa_fraction
+        unchecked = [c.name for c in (paper, widest) if not c.doa_reliable]
+
+        def checked(c) -> str:
+            if c.doa_step_halving is None:
+                return ""
+            halving = c.doa_step_halving
+            return (f" ({100 * halving['agreement']:.1f} % of {halving['runs']} checked cells unchanged at h/2"
+                    + ("" if c.doa_reliable else f": {halving['verdict']}") + ")")
+
         claims.append(ClaimCheck(
             id="doa_enlarged_by_gains",
             statement="the domain of attraction can be enlarged by appropriate choice of these gains (Sec. V); "
                       "toolkit reading: some gain set swings up from more of the (x1, x2) box at rest than "
                       "k = (10, 1, 1, 1)",
-            verdict="holds" if larger else "fails",
-            reason=f"{search.angles} treatment, {search.doa_grid}² map: k = (10, 1, 1, 1) swings up "
-                   f"{100 * paper.doa_fraction:.1f} %; the best of the {len(others)} other chosen sets, "
-                   f"'{widest.name}' k = {_gains_text(widest.gains)}, {100 * widest.doa_fraction:.1f} %"
+            verdict=("holds with qualification" if unchecked else "holds") if larger else "fails",
+            reason=f"{search.angles} treatment, {search.doa_grid}×{search.doa_grid} grid: k = (10, 1, 1, 1) swings up "
+                   f"{100 * paper.doa_fraction:.1f} %{checked(paper)}; the best of the {len(others)} other chosen "
+                   f"sets, '{widest.name}' k = {_gains_text(widest.gains)}, {100 * widest.doa_fraction:.1f} %"
+                   f"{checked(widest)}"
                    + ("" if larger else f" — no tested set enlarges it ({int(search.feasible.sum())} feasible of "
-                      f"{len(search.gains)} sampled; a search result, not a proof)"),
+                      f"{len(search.gains)} sampled; a search result, not a proof)")
+                   + (f"; the map of {' and '.join(unchecked)} is not reproducible at h/2" if unchecked else ""),
         ))
     feasible = search.feasible
     if np.isfinite(paper.peak_velocity) and feasible.sum() >= CORRELATION_MINIMUM_SETS:
@@ -172,6 +215,35 @@ def tune_claims(study: TuneStudy) -> tuple[ClaimCheck, ...]:
     return tuple(claims)
 
 
+def _perturbed_endings(study: RobustnessStudy) -> str:
+    """Per controller, how its runs of the perturbed levels that are not upright end (and what the longer runs show)."""
+    from qtoolkit.sim.outcomes import UPRIGHT
+    from qtoolkit.studies.batch.tables import class_counts_text
+
+    if not study.outcomes:
+        return ""
+    parts = []
+    for c, controller in enumerate(study.controllers):
+        outcomes = study.outcomes[c]
+        mask = np.zeros(outcomes.size, bool)
+        for p, perturbation in enumerate(study.perturbations):
+            for l in range(len(perturbation.levels)):
+                if study.changes[p][l]:
+                    mask[study.level_runs(p, l)] = True
+        failed = mask & (outcomes.codes != UPRIGHT)
+        if not failed.any():
+            continue
+        text = f"{controller.long_label}: {class_counts_text(outcomes.counts(failed))}"
+        extension = outcomes.extension
+        if extension is not None and len(extension.indices):
+            rerun = np.isin(extension.indices, np.flatnonzero(failed))
+            upright = int(np.sum(extension.outcomes.codes[rerun] == UPRIGHT))
+            text += (f" ({int(rerun.sum())} still moving near the upright run over {extension.duration:g} s: "
+                     f"{upright} reach it)")
+        parts.append(text)
+    return "; ".join(parts)
+
+
 def robustness_claims(study: RobustnessStudy) -> tuple[ClaimCheck, ...]:
     """The toolkit's robustness findings (the paper makes no robustness claim, but Sec. V states that
     local stability holds for every positive gain set — on the nominal model)."""
@@ -179,6 +251,7 @@ def robustness_claims(study: RobustnessStudy) -> tuple[ClaimCheck, ...]:
     labels = [controller.long_label for controller in study.controllers]
     leaders = [label for label, score in zip(labels, scores) if score == np.max(scores)]
     parts = [f"{label}: score {score:.3f}" for label, score in zip(labels, scores)]
+    endings = _perturbed_endings(study)
     claims = [ClaimCheck(
         id="robustness_comparison",
         statement="toolkit finding (no claim in the paper): success of each controller, designed on the nominal "
@@ -186,7 +259,8 @@ def robustness_claims(study: RobustnessStudy) -> tuple[ClaimCheck, ...]:
         verdict="holds with qualification",
         reason="; ".join(parts) + f" (mean success over the levels that change the closed loop — l2 does not enter "
                f"the dynamics —, {study.repeats} runs per level); most "
-               f"robust: {' and '.join(leaders)}" + (" (tied)" if len(leaders) > 1 else ""),
+               f"robust: {' and '.join(leaders)}" + (" (tied)" if len(leaders) > 1 else "")
+               + (f"; the perturbed runs that miss the criterion: {endings}" if endings else ""),
     )]
     unstable = []
     for perturbation, largest in zip(study.perturbations, study.upright_largest_real_part):

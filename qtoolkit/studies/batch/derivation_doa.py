@@ -22,9 +22,13 @@ limit, tolerance and times:
   ``duration`` (no early stop: the claim says "stays"). Each axis spans the target ± ``span``,
   by default a full turn for an angle and ± :data:`DEFAULT_LINEAR_SPAN` for a length.
 * **its trust**: the map again at h/2 (the fraction of verdicts that change; a map where more than
-  :data:`CHAOTIC_CHANGE` change is marked chaotic and its fraction is not a domain of attraction),
+  :data:`CHAOTIC_CHANGE` change is marked chaotic and its fraction is not a domain of attraction —
+  the same threshold as the toolkit's own maps, :data:`qtoolkit.studies.batch.doa.CHAOTIC_CHANGE`),
   and :data:`DRAKE_SAMPLE_RUNS` seeded cells (half from each verdict where there are both) run in
   the Drake diagram the claim itself is checked with, judged by the claim's criterion.
+
+Every cell is classified into the five outcome classes (:mod:`qtoolkit.studies.batch.outcomes`),
+with the target in place of the upright (lengths are not wrapped).
 
 Work is estimated before it starts (cells × steps, the h/2 map included) and refused past
 :data:`MAX_DOA_STATE_STEPS`.
@@ -45,7 +49,8 @@ from qtoolkit.core.errors import ComputationFailed, InputError
 from qtoolkit.derivations.claims import claims_of
 from qtoolkit.studies.batch.codegen import ExpressionKernel, register_expression_kernel
 from qtoolkit.studies.batch.distributed import Runner
-from qtoolkit.studies.batch.doa import StateSlice
+from qtoolkit.studies.batch.doa import CHAOTIC_CHANGE, StateSlice
+from qtoolkit.studies.batch.outcomes import BatchOutcomes, classify_batch
 from qtoolkit.studies.batch.simulator import (
     STATUS_CONVERGED, STATUS_NAMES, IntegrationSettings, closed_loop_rates, make_problem,
 )
@@ -79,9 +84,6 @@ RATE_CHECK_STATES = 8
 #: Largest relative difference [-] of kernel and Pinocchio rates (‖Δẋ‖∞ / max(1, ‖ẋ‖∞)): both
 #: evaluate the same dynamics in double precision, the kernel with polynomial sin/cos.
 RATE_AGREEMENT = 1e-9
-#: A map whose verdicts change at more than this fraction [-] of the cells when the step is halved
-#: is marked chaotic: its fraction depends on the integration, not only on the closed loop.
-CHAOTIC_CHANGE = 0.05
 
 
 @dataclass
@@ -106,10 +108,27 @@ class DerivationDoa:
     family: str = ""
     torque_limit: float = math.inf
     kernel_description: str = ""
+    outcomes: BatchOutcomes | None = None
 
     @property
     def success(self) -> np.ndarray:
         return self.status == STATUS_CONVERGED
+
+    @property
+    def grid_text(self) -> str:
+        return f"{self.status.shape[0]}×{self.status.shape[1]} grid"
+
+    def outcome_grid(self) -> np.ndarray:
+        """Each cell's class code (index into :data:`qtoolkit.sim.outcomes.OUTCOME_CLASSES`)."""
+        if self.outcomes is None:  # classes from the status alone: converged, or still moving, or diverged
+            return np.select([self.status == STATUS_CONVERGED, self.status >= 2], [0, 4], 3).astype(np.int8)
+        return self.outcomes.grid(self.status.shape)
+
+    def outcome_counts(self) -> dict[str, int]:
+        from qtoolkit.sim.outcomes import OUTCOME_CLASSES
+
+        grid = self.outcome_grid()
+        return {name: int(np.sum(grid == code)) for code, name in enumerate(OUTCOME_CLASSES)}
 
     @property
     def fraction(self) -> float:
@@ -155,11 +174,21 @@ class DerivationDoa:
         disagreements = "; ".join(
             f"({sample['state'][0]:.4g}, {sample['state'][1]:.4g}): batch {sample['batch']}, Drake {sample['drake']}"
             for sample in self.drake_samples if not sample["agree"])
+        from qtoolkit.studies.batch.outcomes import TARGET_CLASS_LABELS
+        from qtoolkit.studies.batch.tables import class_counts_text
+
+        reach = f"from {100 * self.fraction:.1f} % of the cells of the {self.grid_text}"
+        if self.chaotic:
+            reach += " — chaotic (see the step halving): not a domain of attraction"
+        moving = "" if self.outcomes is None or not self.outcomes.near_moving.any() else (
+            f"; {int(self.outcomes.near_moving.sum())} still moving near the target, "
+            f"{int(self.outcomes.approaching.sum())} approaching it (linearised there)")
         return [
-            ("reaches the target", f"from {100 * self.fraction:.1f} % of the cells"),
+            ("reaches the target", reach),
             ("criterion", self.criterion()),
             ("the other cells", f"{counts['not_converged']} stay away, {counts['diverged']} diverge, "
                                 f"{counts['non_finite']} become non-finite"),
+            ("outcome classes", class_counts_text(self.outcome_counts(), TARGET_CLASS_LABELS) + moving),
             ("step halving", f"at h = {self.settings.step / 2:g} s, {self.changed_at_half_step} verdict(s) change "
                              f"({100 * self.changed_fraction:.2f} %; {100 * self.fraction_at_half_step:.1f} % reach at h/2)"
                              + (": chaotic, the fraction depends on the integration" if self.chaotic else "")),
@@ -181,6 +210,8 @@ class DerivationDoa:
             "target": self.target, "from": self.start, "grid": list(self.status.shape), "ranges": self.ranges(),
             "fraction": self.fraction, "criterion": self.criterion(), "step": self.settings.step,
             "counts": {name: int(np.sum(self.status == code)) for code, name in enumerate(STATUS_NAMES)},
+            "outcomes": None if self.outcomes is None else self.outcomes.as_dict(),
+            "outcome_grid": self.outcome_grid().tolist(),
             "step_halving": {"changed": self.changed_at_half_step, "changed_fraction": self.changed_fraction,
                              "fraction_at_half_step": self.fraction_at_half_step, "chaotic": self.chaotic,
                              "chaotic_above": CHAOTIC_CHANGE},
@@ -425,7 +456,8 @@ def derivation_doa(
                             controller_parameters=plan.controller_row, torque_limits=limit, settings=at)
 
     with study_runner(runner, progress) as own:
-        coarse = own.run(problem(settings), description=f"--doa, h = {step:g} s")
+        coarse_problem = problem(settings)
+        coarse = own.run(coarse_problem, description=f"--doa, h = {step:g} s")
         fine = own.run(problem(replace(settings, step=step / 2)), description=f"--doa, h = {step / 2:g} s")
         where_run = own.where
     status = coarse.status.reshape(grid, grid)
@@ -436,7 +468,8 @@ def derivation_doa(
         target=target.tolist(), start=start.tolist(), axis_values=axis_values, status=status, settings=settings, changed_at_half_step=int(np.sum(coarse.converged != fine.converged)),
         fraction_at_half_step=fine.success_fraction, drake_samples=samples, kernel_rate_difference=difference,
         wall_seconds=time.perf_counter() - began, state_steps=coarse.state_steps + fine.state_steps,
-        where=where_run, family=plan.family, torque_limit=limit, kernel_description=plan.description)
+        where=where_run, family=plan.family, torque_limit=limit, kernel_description=plan.description,
+        outcomes=classify_batch(coarse_problem, coarse, angles=tuple(angles)))
 
 
 def _drake_samples(loop, result, starts, target, within, tolerance, duration, limit, count, seed):

@@ -18,7 +18,11 @@ draws around it (each component N(0, 0.05²) [rad, rad/s]), the same draws for e
 controller (common random numbers); noise streams differ per run (seeded from (seed, run index)).
 The success rate of a level is the fraction of its runs that meet the study's criterion; the
 *robustness score* of a controller is the mean success rate over the levels that change the
-closed loop.
+closed loop. Every run is also classified (:mod:`qtoolkit.studies.batch.outcomes`): an offset
+equilibrium with its offset and holding torque, a spurious one, a run still moving, a divergence.
+Runs still moving near the upright at the horizon are run again over
+:data:`~qtoolkit.studies.batch.outcomes.EXTENSION_FACTOR` times it, so that a slow decay is told
+from a failure to stabilise (the success rate stays the horizon's).
 
 The study also linearises the quotient law with the paper's gains, designed on the nominal
 model, on each scaled plant (:func:`mismatch_eigenvalues`): the paper guarantees local stability
@@ -37,7 +41,11 @@ from qtoolkit.core.conventions import PAPER_HANGING
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.paper.section4 import GAINS_AS_PRINTED
+from qtoolkit.sim.outcomes import DIVERGED, LINEAR_RADIUS, NO_EQUILIBRIUM, OFFSET_EQUILIBRIUM, SPURIOUS_EQUILIBRIUM, UPRIGHT
 from qtoolkit.studies.batch.distributed import Runner
+from qtoolkit.studies.batch.outcomes import (
+    CLASS_LABELS, BatchOutcomes, classify_batch, extend_moving_runs, extension_allowance,
+)
 from qtoolkit.studies.batch.simulator import IntegrationSettings, choice_problem, plant_parameter_row
 from qtoolkit.studies.batch.study import (
     DEFAULT_BUDGET, DEFAULT_DURATION, DEFAULT_STEP, STUDIED_CONTROLLERS, Budget, Progress, WorkEstimate, announce,
@@ -115,8 +123,11 @@ def robustness_estimate(*, repeats: int, levels: int, controllers: int = len(STU
     """The work and memory of :func:`run_robustness_study`: ``levels`` perturbation levels in all (summed
     over the perturbations) × ``repeats`` runs, one batch per controller, from the numbers alone."""
     runs_per_controller = float(levels) * float(repeats)
-    return WorkEstimate(f"{controllers}×{levels}×{repeats} runs over {duration:g} s at h = {step:g} s",
-                        controllers * runs_per_controller * steps_per_run(step, duration), runs_per_controller)
+    steps = steps_per_run(step, duration)
+    return WorkEstimate(f"{controllers}×{levels}×{repeats} runs over {duration:g} s at h = {step:g} s (and the "
+                        f"runs still moving near the upright again, longer)",
+                        controllers * (runs_per_controller * steps + extension_allowance(runs_per_controller, steps)),
+                        runs_per_controller)
 
 
 def initial_states(repeats: int, *, seed: int) -> NDArray[np.float64]:
@@ -172,7 +183,9 @@ class RobustnessStudy:
     ``changes[p][l]`` whether level l of perturbation p changes the closed loop at all (a scale of
     l2, which does not enter the dynamics, does not); ``upright_largest_real_part[p]`` the largest
     real part of the upright's eigenvalues at each level of a model-scale perturbation p
-    (:func:`mismatch_eigenvalues`; NaN for the other perturbations).
+    (:func:`mismatch_eigenvalues`; NaN for the other perturbations). ``outcomes[c]`` is controller
+    c's classes, its runs in ``level_keys`` order (level k's runs are k·repeats … (k + 1)·repeats − 1),
+    ``level_keys`` the (perturbation, level) of each level.
     """
 
     controllers: tuple[ControllerChoice, ...]
@@ -183,6 +196,88 @@ class RobustnessStudy:
     settings: IntegrationSettings
     changes: tuple[NDArray[np.bool_], ...] = field(default=())
     upright_largest_real_part: tuple[NDArray[np.float64], ...] = field(default=())
+    outcomes: tuple[BatchOutcomes, ...] = field(default=())
+    level_keys: tuple[tuple[int, int], ...] = field(default=())
+
+    def level_runs(self, p: int, l: int) -> NDArray[np.int64]:
+        """Indices (into ``outcomes[c]``) of the runs of level l of perturbation p."""
+        k = self.level_keys.index((p, l))
+        return np.arange(k * self.repeats, (k + 1) * self.repeats)
+
+    def outcome_counts(self, c: int, p: int, l: int) -> dict[str, int]:
+        """Controller c's runs of level l of perturbation p, per outcome class."""
+        mask = np.zeros(self.outcomes[c].size, bool)
+        mask[self.level_runs(p, l)] = True
+        return self.outcomes[c].counts(mask)
+
+    def level_note(self, c: int, p: int, l: int) -> str:
+        """How controller c's runs of a level that are not upright end, in words ('' when all are upright)."""
+        outcomes, runs = self.outcomes[c], self.level_runs(p, l)
+        parts = []
+        for code, where in ((OFFSET_EQUILIBRIUM, "an offset"), (SPURIOUS_EQUILIBRIUM, "a spurious")):
+            members = runs[outcomes.codes[runs] == code]
+            if len(members):
+                offset = outcomes.deviations[members, :2].mean(axis=0)
+                torque = float(np.mean(outcomes.final_torque[members]))
+                parts.append(f"{len(members)} at {where} equilibrium (x1, x2) ≈ ({offset[0]:.3g}, {offset[1]:.3g}) "
+                             f"rad, held by u ≈ {torque:.3g} N·m")
+        moving = runs[outcomes.codes[runs] == NO_EQUILIBRIUM]
+        near = moving[outcomes.near_moving[moving]]
+        if len(near):
+            parts.append(f"{len(near)} still moving near the upright" + self._extension_note(c, near))
+        if len(moving) - len(near):
+            parts.append(f"{len(moving) - len(near)} still moving farther than {LINEAR_RADIUS:g} from it")
+        diverged = int(np.sum(outcomes.codes[runs] == DIVERGED))
+        if diverged:
+            parts.append(f"{diverged} diverged")
+        return "; ".join(parts)
+
+    def _extension_note(self, c: int, near: NDArray[np.int64]) -> str:
+        extension = self.outcomes[c].extension
+        if extension is None:
+            return ""
+        positions = [position for position in (extension.lookup(int(index)) for index in near) if position is not None]
+        skipped = len(near) - len(positions)
+        if not positions:
+            return f" ({skipped} not run longer: past the share rerun)" if skipped else ""
+        codes = extension.outcomes.codes[positions]
+        upright = np.asarray(positions)[codes == UPRIGHT]
+        text = f" (run over {extension.duration:g} s: "
+        if len(upright):
+            last = float(np.max(extension.time_to_upright[upright]))
+            text += (f"{len(upright)} of {len(positions)} upright, " + ("" if len(upright) == 1 else "the last ")
+                     + f"from t = {last:.3g} s")
+        else:
+            text += f"none of {len(positions)} upright"
+        others = {name: count for name, count in extension.outcomes.counts(np.isin(
+            np.arange(extension.outcomes.size), positions) & (extension.outcomes.codes != UPRIGHT)).items() if count}
+        if others:
+            labels = dict(zip(extension.outcomes.counts(), CLASS_LABELS))
+            text += "; " + ", ".join(f"{count} {labels[name]}" for name, count in others.items())
+        if skipped:
+            text += f"; {skipped} not run longer: past the share rerun"
+        return text + ")"
+
+    def margins(self, c: int) -> list[tuple[float, float] | None]:
+        """Per perturbation: the widest contiguous range of levels around the nominal one, in level
+        order, over which every run of controller c meets the criterion (None when the nominal
+        level itself does not)."""
+        found = []
+        for p, perturbation in enumerate(self.perturbations):
+            levels = np.asarray(perturbation.levels)
+            order = np.argsort(levels)
+            rates = self.success_rate[c][p][order]
+            nominal = np.flatnonzero(levels[order] == perturbation.nominal)
+            if len(nominal) == 0 or rates[nominal[0]] < 1.0:
+                found.append(None)
+                continue
+            low = high = int(nominal[0])
+            while low > 0 and rates[low - 1] == 1.0:
+                low -= 1
+            while high < len(rates) - 1 and rates[high + 1] == 1.0:
+                high += 1
+            found.append((float(levels[order][low]), float(levels[order][high])))
+        return found
 
     def score(self) -> NDArray[np.float64]:
         """Per controller: the mean success rate over the levels that change the closed loop."""
@@ -199,6 +294,10 @@ class RobustnessStudy:
             arrays[f"levels_{key}"] = np.asarray(perturbation.levels)
             arrays[f"success_rate_{key}"] = np.array([self.success_rate[c][p] for c in range(len(self.controllers))])
         arrays["score"] = self.score()
+        for c, controller in enumerate(self.controllers):
+            if c < len(self.outcomes):
+                for name, values in self.outcomes[c].arrays().items():
+                    arrays[f"{name}_{controller.family}"] = values
         return arrays
 
     def as_dict(self) -> dict:
@@ -212,9 +311,21 @@ class RobustnessStudy:
                 {"name": perturbation.name, "unit": perturbation.unit, "changes_closed_loop": self.changes[p].tolist(),
                  "levels": [None if not np.isfinite(level) else level for level in perturbation.levels],
                  "success_rate": {controller.long_label: self.success_rate[c][p].tolist()
-                                  for c, controller in enumerate(self.controllers)}}
+                                  for c, controller in enumerate(self.controllers)},
+                 "outcomes": {controller.long_label: [self.outcome_counts(c, p, l) for l in range(len(perturbation.levels))]
+                              for c, controller in enumerate(self.controllers) if self.outcomes},
+                 "notes": {controller.long_label: [self.level_note(c, p, l) for l in range(len(perturbation.levels))]
+                           for c, controller in enumerate(self.controllers) if self.outcomes}}
                 for p, perturbation in enumerate(self.perturbations)
             ],
+            "margins": {controller.long_label: {perturbation.name: None if margin is None else list(margin)
+                                                for perturbation, margin in zip(self.perturbations, self.margins(c))}
+                        for c, controller in enumerate(self.controllers)},
+            "margin_definition": "widest contiguous range of levels around the nominal one over which every run "
+                                 "meets the criterion",
+            "extension": {controller.long_label: (self.outcomes[c].extension.as_dict()
+                                                  if self.outcomes and self.outcomes[c].extension else None)
+                          for c, controller in enumerate(self.controllers)},
         }
 
 
@@ -242,12 +353,17 @@ def run_robustness_study(
     count = len(levels) * repeats
     inputs = {name: np.repeat(np.array([rows[name] for _, _, rows in levels]), repeats, axis=0) for name in unperturbed}
     inputs["initial_states"] = np.tile(starts, (len(levels), 1))
-    rates = []
+    rates, outcomes = [], []
     with study_runner(runner, progress) as batch_runner:
         for controller in controllers:
             announce(progress, f"robustness: {controller.long_label}, {count} runs")
             problem = choice_problem(controller, design=nominal, settings=settings, **inputs)
             result = batch_runner.run(problem, description=f"robustness {controller.family}")
+            classes = classify_batch(problem, result)
+            announce(progress, f"robustness: {controller.long_label}, {int(np.sum(classes.near_moving))} runs still "
+                               f"moving near the upright, again over a longer horizon")
+            outcomes.append(extend_moving_runs(problem, result, classes, runner=batch_runner,
+                                               description=f"robustness {controller.family}, longer"))
             success = result.converged.reshape(len(levels), repeats).mean(axis=1)
             per_family = [np.zeros(len(perturbation.levels)) for perturbation in perturbations]
             for (p, l, _), rate in zip(levels, success):
@@ -257,7 +373,8 @@ def run_robustness_study(
                     else np.full(len(perturbation.levels), np.nan) for perturbation in perturbations)
     return RobustnessStudy(controllers=tuple(controllers), perturbations=tuple(perturbations),
                            success_rate=tuple(rates), repeats=repeats, seed=seed, settings=settings,
-                           changes=tuple(changes), upright_largest_real_part=largest)
+                           changes=tuple(changes), upright_largest_real_part=largest, outcomes=tuple(outcomes),
+                           level_keys=tuple((p, l) for p, l, _ in levels))
 
 
 def mismatch_eigenvalues(perturbation: Perturbation, nominal: AcrobotParams, gains=GAINS_AS_PRINTED):

@@ -8,7 +8,7 @@ gains, plant perturbations and initial states are all batch dimensions alike: bu
 with :func:`make_problem`, which broadcasts.
 
 Integration is classical RK4 with a fixed step (the step is justified by the verdict-change
-study of :func:`qtoolkit.studies.batch.doa.step_halving_study`). Control is explicit:
+check every map makes, :func:`qtoolkit.studies.batch.doa.halving_check`). Control is explicit:
 
 ``continuous``
     u = sat(law(x)) at every RK4 stage — the closed loop a Drake diagram with a feedthrough
@@ -210,6 +210,14 @@ class BatchProblem:
     def subset(self, start: int, stop: int) -> "BatchProblem":
         """Runs start … stop − 1 (their run indices kept, so their noise streams are unchanged)."""
         return replace(self, **{name: getattr(self, name)[start:stop] for name in _per_run_fields(self)})
+
+    def select(self, indices: ArrayLike, *, settings: IntegrationSettings | None = None) -> "BatchProblem":
+        """The runs at ``indices`` (their run indices kept, so their noise streams are unchanged), with
+        ``settings`` instead of the problem's when given (a longer horizon: the same runs continued)."""
+        indices = np.asarray(indices, dtype=np.int64).reshape(-1)
+        chosen = replace(self, **{name: np.ascontiguousarray(getattr(self, name)[indices])
+                                  for name in _per_run_fields(self)})
+        return chosen if settings is None else replace(chosen, settings=settings)
 
     @property
     def has_noise(self) -> bool:

@@ -39,8 +39,8 @@ __all__ = [
     "steps_per_run", "study_runner", "write_json", "write_outputs"
 ]
 
-#: The RK4 step [s] of every study, justified by :func:`qtoolkit.studies.batch.doa.step_halving_study`,
-#: which the report runs: halving it changes fewer than 1 % of the quotient law's verdicts in either
+#: The RK4 step [s] of every study, justified by every map's own step check
+#: (:func:`qtoolkit.studies.batch.doa.halving_check`): halving it changes fewer than 1 % of the quotient law's verdicts in either
 #: treatment (at twice the step, some runs diverge). Spong's 30-s verdicts change under *any*
 #: perturbation (chaos; see :class:`~qtoolkit.studies.batch.doa.StepHalving`), so no step can make
 #: them reproducible run by run.
@@ -59,7 +59,8 @@ Progress = Union[bool, Callable[[str], None], None]
 #: minutes at :data:`BENCHMARK_STATE_STEPS_PER_SECOND` on this project's 2-core machine, and the
 #: same limit as ``qtoolkit check --doa``
 #: (:data:`qtoolkit.studies.batch.derivation_doa.MAX_DOA_STATE_STEPS`). The default studies need
-#: 1.5e8 (doa), 1.2e8 (tune) and 5.2e7 (robustness). ``--max-work`` raises it.
+#: 1.8e8 (doa, its step check included), 1.8e8 (tune) and 7.8e7 (robustness, its longer reruns
+#: included). ``--max-work`` raises it.
 MAX_STATE_STEPS = 3e9
 #: Peak memory of a batch [bytes per run]: measured 400 B (doa, 1e6 runs), 760 B (robustness,
 #: 1.1e6 runs per controller) and 900 B per gain set (tune's eigenvalue stage, 1e6 sets) on this

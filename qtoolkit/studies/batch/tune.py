@@ -7,7 +7,9 @@ one batch (the gains are a batch dimension) and keeps those that swing up. Among
 front of (peak |u|, peak max(|x3|, |x4|), time to upright) — all three minimised — is the
 trade-off; a few sets are chosen from it (the extreme of each objective and a balanced one) and,
 with the set of largest domain of attraction among sampled feasible sets, compared with the
-paper's gains on the (x1, x2) map at rest.
+paper's gains on the (x1, x2) map at rest. Each chosen set's fraction comes with its grid and
+its step check at h/2 (:func:`qtoolkit.studies.batch.doa.halving_check`); every simulated run
+is classified (:mod:`qtoolkit.studies.batch.outcomes`).
 
 Linearised eigenvalues: the Jacobian of F(x) = f(x) + g(x) u(x) at x = 0 by complex-step
 differentiation (:func:`upright_jacobian`), vectorised over the gain sets. Four eigenvalues near
@@ -33,8 +35,10 @@ from qtoolkit.core.conventions import PAPER_HANGING
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.paper.section4 import GAINS_AS_PRINTED, INITIAL_STATES_AS_PRINTED
+from qtoolkit.sim.outcomes import OUTCOME_CLASSES
 from qtoolkit.studies.batch.distributed import Runner
-from qtoolkit.studies.batch.doa import StateSlice, doa_map
+from qtoolkit.studies.batch.doa import StateSlice, doa_map, halving_estimate
+from qtoolkit.studies.batch.outcomes import BatchOutcomes, classify_batch
 from qtoolkit.studies.batch.simulator import (
     IntegrationSettings, choice_problem, make_problem, plant_parameter_row, quotient_controller_parameters,
 )
@@ -44,7 +48,7 @@ from qtoolkit.studies.batch.study import (
 )
 
 __all__ = [
-    "COMPLEX_STEP", "DEFAULT_DOA_CANDIDATES", "DEFAULT_DOA_GRID", "DEFAULT_DOA_SCREEN_GRID",
+    "COMPLEX_STEP", "DEFAULT_DOA_CANDIDATES", "DEFAULT_DOA_GRID", "DEFAULT_DOA_HALVING_CELLS", "DEFAULT_DOA_SCREEN_GRID",
     "DEFAULT_GAIN_RANGES", "DEFAULT_TORQUE_LIMITS", "MAX_CHOSEN_SETS", "SCREENING_SEED_OFFSET", "ChosenGains",
     "GainSearch", "SaturationStudy", "TuneStudy", "gain_search_estimate", "pareto_front", "run_gain_search",
     "run_saturation_study", "sample_gains", "saturation_estimate", "upright_eigenvalues", "upright_jacobian"
@@ -57,6 +61,11 @@ DEFAULT_GAIN_RANGES: tuple[tuple[float, float], ...] = ((0.5, 50.0), (0.1, 10.0)
 DEFAULT_DOA_GRID = 30
 DEFAULT_DOA_CANDIDATES = 16
 DEFAULT_DOA_SCREEN_GRID = 12
+#: Cells of each chosen set's map run again at h/2 (its step check; every other cell of a 30 × 30
+#: map): the chosen maps are compared with one another on their fractions, so their check asks
+#: only whether the verdicts are reproducible (a change of 0.44 % is resolved), at a quarter of the
+#: cells.
+DEFAULT_DOA_HALVING_CELLS = 225
 #: Torque limits of the saturation study [N·m] (inf: none).
 DEFAULT_TORQUE_LIMITS = (5.0, 10.0, 20.0, 50.0, 100.0, 200.0, 500.0, 1e3, 2e3, 5e3, 1e4, 2e4, 5e4, 1e5, np.inf)
 #: Imaginary step h [rad, rad/s] of the complex-step Jacobian: there is no subtraction, so h can
@@ -72,17 +81,20 @@ MAX_CHOSEN_SETS = 6
 
 
 def gain_search_estimate(*, samples: int, doa_grid: int, doa_candidates: int, doa_screen_grid: int, step: float,
-                         duration: float) -> WorkEstimate:
+                         duration: float, doa_halving_cells: int = DEFAULT_DOA_HALVING_CELLS) -> WorkEstimate:
     """The work and memory of :func:`run_gain_search`, every sampled set assumed stable (an upper bound):
-    the runs from hanging, the screening maps and the chosen sets' maps."""
+    the runs from hanging, the screening maps and the chosen sets' maps with their step checks."""
     steps = steps_per_run(step, duration)
     screened = float(min(doa_candidates, max(samples - 1, 0))) * float(doa_screen_grid) ** 2
-    chosen = float(min(MAX_CHOSEN_SETS, samples)) * float(doa_grid) ** 2
+    maps = float(min(MAX_CHOSEN_SETS, samples))
+    chosen = maps * float(doa_grid) ** 2
     runs = float(samples) + screened + chosen
+    check = halving_estimate((doa_grid, doa_grid), step=step, duration=duration, cells=doa_halving_cells)
     return WorkEstimate(
         f"{samples} gain sets, {min(doa_candidates, max(samples - 1, 0))} screening maps of {doa_screen_grid}² and up "
-        f"to {min(MAX_CHOSEN_SETS, samples)} maps of {doa_grid}², over {duration:g} s at h = {step:g} s",
-        runs * steps, max(float(samples), float(doa_screen_grid) ** 2, float(doa_grid) ** 2))
+        f"to {min(MAX_CHOSEN_SETS, samples)} maps of {doa_grid}² ({check.description}), over {duration:g} s at "
+        f"h = {step:g} s",
+        runs * steps + maps * check.state_steps, max(float(samples), float(doa_screen_grid) ** 2, float(doa_grid) ** 2))
 
 
 def saturation_estimate(*, limits: int, controllers: int = len(STUDIED_CONTROLLERS), step: float,
@@ -184,7 +196,12 @@ def pareto_front(objectives: NDArray[np.float64]) -> NDArray[np.bool_]:
 
 @dataclass(frozen=True)
 class ChosenGains:
-    """A gain set chosen from the search and why, with its domain-of-attraction fraction."""
+    """A gain set chosen from the search and why, with its domain-of-attraction fraction.
+
+    ``doa_grid`` is the map's grid, ``doa_step_halving`` its step check
+    (:meth:`qtoolkit.studies.batch.doa.StepHalving.as_dict`) and ``doa_counts`` its runs per
+    outcome class.
+    """
 
     name: str
     gains: tuple[float, float, float, float]
@@ -193,9 +210,17 @@ class ChosenGains:
     peak_velocity: float
     time_to_upright: float
     doa_fraction: float = float("nan")
+    doa_grid: tuple[int, int] = (0, 0)
+    doa_step_halving: dict | None = None
+    doa_counts: dict | None = None
+
+    @property
+    def doa_reliable(self) -> bool:
+        """The map's verdicts are reproducible at h/2 (its fraction is a domain of attraction)."""
+        return self.doa_step_halving is not None and self.doa_step_halving["verdict"] == "reproducible"
 
     def as_dict(self) -> dict:
-        return {**asdict(self), "gains": list(self.gains)}
+        return {**asdict(self), "gains": list(self.gains), "doa_grid": list(self.doa_grid)}
 
 
 @dataclass(frozen=True)
@@ -208,6 +233,8 @@ class GainSearch:
     eigenvalues : (n, 4) complex
     stable : (n,) — all linearised eigenvalues with negative real part
     swung_up : (n,) — stable and converged from the hanging state (unstable sets are not simulated)
+    outcomes : the classes of the simulated sets' runs from hanging (None when none was simulated),
+        ``simulated`` their indices into ``gains``
     peak_torque, peak_velocity, time_to_upright : (n,) (NaN where not simulated / not converged)
     pareto : (n,) — on the front of the feasible (stable and swung-up) sets
     chosen : the chosen sets (the paper's first), with DoA fractions
@@ -227,6 +254,14 @@ class GainSearch:
     ranges: tuple[tuple[float, float], ...]
     seed: int
     criterion: str
+    outcomes: BatchOutcomes | None = None
+    simulated: NDArray[np.int64] | None = None
+
+    def outcome_counts(self) -> dict[str, int]:
+        """The simulated (stable) sets' runs from hanging, per outcome class."""
+        if self.outcomes is None:
+            return {}
+        return self.outcomes.counts()
 
     @property
     def feasible(self) -> NDArray[np.bool_]:
@@ -239,7 +274,15 @@ class GainSearch:
             "time_to_upright": self.time_to_upright, "pareto": self.pareto,
             "chosen_gains": np.array([c.gains for c in self.chosen]),
             "chosen_doa_fraction": np.array([c.doa_fraction for c in self.chosen]),
+            "outcome_from_hanging": self.outcome_from_hanging(),
         }
+
+    def outcome_from_hanging(self) -> NDArray[np.int8]:
+        """Each set's class from hanging (index into :data:`qtoolkit.sim.outcomes.OUTCOME_CLASSES`; −1: not simulated)."""
+        codes = np.full(len(self.gains), -1, np.int8)
+        if self.outcomes is not None and self.simulated is not None:
+            codes[self.simulated] = self.outcomes.codes
+        return codes
 
     def as_dict(self) -> dict:
         return {
@@ -251,6 +294,8 @@ class GainSearch:
                 for i in np.flatnonzero(self.pareto)
             ],
             "chosen": [c.as_dict() for c in self.chosen], "criterion": self.criterion,
+            "doa_grid": [self.doa_grid, self.doa_grid],
+            "outcomes_from_hanging": None if self.outcomes is None else self.outcomes.as_dict(),
         }
 
 
@@ -278,15 +323,15 @@ def run_gain_search(
     *, samples: int, seed: int, angles: str = "unwrapped", ranges=DEFAULT_GAIN_RANGES,
     params: AcrobotParams | None = None, settings: IntegrationSettings | None = None,
     doa_grid: int = DEFAULT_DOA_GRID, doa_candidates: int = DEFAULT_DOA_CANDIDATES,
-    doa_screen_grid: int = DEFAULT_DOA_SCREEN_GRID, runner: Runner | None = None, progress: Progress = False,
-    budget: Budget = DEFAULT_BUDGET,
+    doa_screen_grid: int = DEFAULT_DOA_SCREEN_GRID, doa_halving_cells: int = DEFAULT_DOA_HALVING_CELLS,
+    runner: Runner | None = None, progress: Progress = False, budget: Budget = DEFAULT_BUDGET,
 ) -> GainSearch:
     """Sample gains, filter by linear stability, simulate from hanging, find the front, compare DoAs.
 
     ``doa_candidates`` other feasible sets (a seeded random order) are screened on a
     ``doa_screen_grid``² map; the widest joins the chosen sets, all of which are then measured on a
-    ``doa_grid``² map. The work and memory (:func:`gain_search_estimate`) are checked against
-    ``budget`` before any gain is drawn.
+    ``doa_grid``² map, checked at h/2 on at most ``doa_halving_cells`` of its cells. The work and
+    memory (:func:`gain_search_estimate`) are checked against ``budget`` before any gain is drawn.
     """
     params = params or AcrobotParams.table1()
     settings = settings or default_settings()
@@ -294,15 +339,17 @@ def run_gain_search(
     check_grid_size("DoA grid", doa_grid)
     check_grid_size("DoA screening grid", doa_screen_grid)
     check_grid_size("DoA candidates", doa_candidates)
+    check_grid_size("DoA step-check cells", doa_halving_cells)
     budget.check(gain_search_estimate(samples=samples, doa_grid=doa_grid, doa_candidates=doa_candidates,
-                                      doa_screen_grid=doa_screen_grid, step=settings.step, duration=settings.duration),
+                                      doa_screen_grid=doa_screen_grid, step=settings.step, duration=settings.duration,
+                                      doa_halving_cells=doa_halving_cells),
                  "gain search")
     gains = sample_gains(samples, seed=seed, ranges=ranges)
 
-    def doa_fraction(index: int, grid: int, description: str) -> float:
+    def gain_map(index: int, grid: int, description: str, halving_cells: int = 0):
         return doa_map(controller=ControllerChoice.quotient(angles, gains[index]), state_slice=StateSlice.angles(grid),
                        params=params, settings=settings, runner=batch_runner, find_equilibria=False,
-                       description=description, budget=budget).fraction
+                       description=description, budget=budget, halving_cells=halving_cells)
 
     with study_runner(runner, progress) as batch_runner:
         announce(progress, f"gain search: eigenvalues of {len(gains)} gain sets")
@@ -312,6 +359,7 @@ def run_gain_search(
         peak_torque, peak_velocity, time_to_upright = (np.full(count, np.nan) for _ in range(3))
         swung_up = np.zeros(count, bool)
         indices = np.flatnonzero(stable)
+        outcomes = None
         if len(indices):
             announce(progress, f"gain search: {len(indices)} stable sets from the hanging state")
             # One problem for every stable set: the gains are its batch dimension.
@@ -321,6 +369,7 @@ def run_gain_search(
                 controller_parameters=quotient_controller_parameters(params, gains[indices]), settings=settings,
             )
             result = batch_runner.run(problem, description="gain sets")
+            outcomes = classify_batch(problem, result)
             swung_up[indices] = converged = result.converged
             peak_torque[indices] = np.where(converged, result.peak_torque, np.nan)
             peak_velocity[indices] = np.where(converged, result.peak_velocity, np.nan)
@@ -335,7 +384,7 @@ def run_gain_search(
         picked = {index for _, index, _ in picks}
         order = np.random.default_rng(seed + SCREENING_SEED_OFFSET).permutation(np.flatnonzero(feasible))
         others = [int(i) for i in order if i not in picked]
-        screened = {index: doa_fraction(index, doa_screen_grid, f"DoA screen {index}")
+        screened = {index: gain_map(index, doa_screen_grid, f"DoA screen {index}").fraction
                     for index in others[:doa_candidates]}
         if screened:
             widest = max(screened, key=lambda index: (screened[index], -index))
@@ -344,17 +393,19 @@ def run_gain_search(
         chosen = []
         for name, index, reason in picks:
             announce(progress, f"gain search: DoA of the {name!r} set on a {doa_grid}×{doa_grid} map")
+            item = gain_map(index, doa_grid, f"DoA {name}", halving_cells=doa_halving_cells)
             chosen.append(ChosenGains(
                 name=name, gains=tuple(float(k) for k in gains[index]), reason=reason,
                 peak_torque=float(peak_torque[index]), peak_velocity=float(peak_velocity[index]),
-                time_to_upright=float(time_to_upright[index]),
-                doa_fraction=doa_fraction(index, doa_grid, f"DoA {name}"),
+                time_to_upright=float(time_to_upright[index]), doa_fraction=item.fraction,
+                doa_grid=tuple(item.slice.sizes), doa_step_halving=item.halving.as_dict(),
+                doa_counts=item.outcomes.counts(),
             ))
     return GainSearch(
         angles=angles, gains=gains, eigenvalues=eigenvalues, stable=stable, swung_up=swung_up,
         peak_torque=peak_torque, peak_velocity=peak_velocity, time_to_upright=time_to_upright, pareto=pareto,
         chosen=tuple(chosen), doa_grid=doa_grid, ranges=tuple(tuple(pair) for pair in ranges), seed=seed,
-        criterion=settings.criterion(),
+        criterion=settings.criterion(), outcomes=outcomes, simulated=indices,
     )
 
 
@@ -362,7 +413,9 @@ def run_gain_search(
 class SaturationStudy:
     """Success of each controller from each initial state against the torque limit.
 
-    ``success[c, s, l]`` for controller c, initial state s, limit l.
+    ``success[c, s, l]`` for controller c, initial state s, limit l; ``outcome_codes[c, s, l]``
+    the run's class (index into :data:`qtoolkit.sim.outcomes.OUTCOME_CLASSES`) and
+    ``outcomes[c]`` controller c's classes with their figures (runs in (state, limit) order).
     """
 
     controllers: tuple[ControllerChoice, ...]
@@ -371,6 +424,12 @@ class SaturationStudy:
     success: NDArray[np.bool_]
     time_to_upright: NDArray[np.float64]
     criterion: str
+    outcome_codes: NDArray[np.int8] | None = None
+    outcomes: tuple[BatchOutcomes, ...] = ()
+
+    def describe(self, c: int, s: int, l: int) -> str:
+        """The class of run (c, s, l) with its figures."""
+        return self.outcomes[c].describe(s * len(self.limits) + l)
 
     def smallest_limit(self) -> NDArray[np.float64]:
         """Per (controller, state): the smallest limit from which every larger one succeeds (NaN: none)."""
@@ -384,8 +443,11 @@ class SaturationStudy:
         return out
 
     def arrays(self) -> dict[str, NDArray]:
-        return {"limits": self.limits, "success": self.success, "time_to_upright": self.time_to_upright,
-                "initial_states": np.array([state for _, state in self.initial_states])}
+        arrays = {"limits": self.limits, "success": self.success, "time_to_upright": self.time_to_upright,
+                  "initial_states": np.array([state for _, state in self.initial_states])}
+        if self.outcome_codes is not None:
+            arrays["outcome"] = self.outcome_codes
+        return arrays
 
     def as_dict(self) -> dict:
         smallest = self.smallest_limit()
@@ -395,6 +457,8 @@ class SaturationStudy:
             "rows": [
                 {"controller": controller.long_label, "initial_state": name,
                  "success": self.success[c, s].tolist(),
+                 "outcome": [OUTCOME_CLASSES[int(code)] for code in self.outcome_codes[c, s]]
+                 if self.outcome_codes is not None else None,
                  "smallest_sufficient_limit": float(smallest[c, s]) if np.isfinite(smallest[c, s]) else None}
                 for c, controller in enumerate(self.controllers) for s, (name, _) in enumerate(self.initial_states)
             ],
@@ -418,6 +482,8 @@ def run_saturation_study(
     states = tuple((name, tuple(state)) for name, state in INITIAL_STATES_AS_PRINTED.items())
     success = np.zeros((len(controllers), len(states), len(limits)), bool)
     time_to_upright = np.full(success.shape, np.nan)
+    codes = np.zeros(success.shape, np.int8)
+    outcomes = []
     initial = np.repeat(np.array([state for _, state in states]), len(limits), axis=0)
     per_run_limits = np.tile(limits, len(states))
     with study_runner(runner, progress) as batch_runner:
@@ -428,8 +494,11 @@ def run_saturation_study(
             result = batch_runner.run(problem, description=f"saturation {controller.family}")
             success[c] = result.converged.reshape(len(states), len(limits))
             time_to_upright[c] = result.time_to_upright.reshape(len(states), len(limits))
+            outcomes.append(classify_batch(problem, result))
+            codes[c] = outcomes[-1].codes.reshape(len(states), len(limits))
     return SaturationStudy(controllers=tuple(controllers), initial_states=states, limits=limits, success=success,
-                           time_to_upright=time_to_upright, criterion=settings.criterion())
+                           time_to_upright=time_to_upright, criterion=settings.criterion(), outcome_codes=codes,
+                           outcomes=tuple(outcomes))
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,8 @@ compared), :mod:`~qtoolkit.studies.comparison.start` (whether a controller can l
 state at all), :mod:`~qtoolkit.studies.comparison.runner` (the runs, cross-validated, and their
 result), :mod:`~qtoolkit.studies.comparison.text` (the result in words),
 :mod:`~qtoolkit.studies.comparison.spong_equality` (the re-implemented Spong controller equals
-Drake's on Drake's defaults) and :mod:`~qtoolkit.studies.comparison.figures`.
+Drake's on Drake's defaults), :mod:`~qtoolkit.studies.comparison.tuned_spong` (the Spong controller
+tuned for the Table I arm by a seeded batch search) and :mod:`~qtoolkit.studies.comparison.figures`.
 """
 
 __all__: list[str] = []

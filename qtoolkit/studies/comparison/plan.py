@@ -6,7 +6,8 @@ x: the three of Section IV (:data:`qtoolkit.paper.section4.INITIAL_STATES_AS_PRI
 Drake's own (:data:`DRAKE_TEST_STATES_THETA`, converted from θ by
 :func:`qtoolkit.core.conventions.drake_theta_to_paper`). Controllers: the quotient law with the
 paper's gains in both angle treatments and behind torque limits, the re-implemented Spong
-controller and Drake's own (:mod:`qtoolkit.control.registry`).
+controller (with Drake's gains, and tuned for Table I by
+:mod:`qtoolkit.studies.comparison.tuned_spong`) and Drake's own (:mod:`qtoolkit.control.registry`).
 """
 
 from __future__ import annotations
@@ -56,11 +57,13 @@ COMPARISON_ACCURACY = DEFAULT_ACCURACY
 COMPARISON_MAX_STEP = DEFAULT_MAX_STEP
 
 
-def default_controllers(*, torque_limits: Sequence[float] = QUOTIENT_TORQUE_LIMITS) -> tuple[ControllerChoice, ...]:
-    """The comparison's controllers: quotient (unwrapped, wrapped, limited), spong, Drake's spong."""
+def default_controllers(*, torque_limits: Sequence[float] = QUOTIENT_TORQUE_LIMITS,
+                        tuned: ControllerChoice | None = None) -> tuple[ControllerChoice, ...]:
+    """The comparison's controllers: quotient (unwrapped, wrapped, limited), spong, the ``tuned``
+    Spong choice if given (:func:`qtoolkit.studies.comparison.tuned_spong.tuned_spong_choice`), Drake's spong."""
     choices = [ControllerChoice.quotient("unwrapped"), ControllerChoice.quotient("wrapped")]
     choices += [ControllerChoice.quotient("unwrapped", torque_limit=float(limit)) for limit in torque_limits]
-    choices += [ControllerChoice.spong(), ControllerChoice.drake_spong()]
+    choices += [ControllerChoice.spong(), *([] if tuned is None else [tuned]), ControllerChoice.drake_spong()]
     return tuple(choices)
 
 

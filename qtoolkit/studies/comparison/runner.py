@@ -6,6 +6,10 @@ summarised by :func:`qtoolkit.sim.metrics.summarize_run`, and cross-validated ag
 independent ``solve_ivp`` integration (:mod:`qtoolkit.sim.reference`). Before each run,
 :func:`qtoolkit.studies.comparison.start.analyse_start` asks whether the controller can leave the
 initial state at all.
+
+A :class:`~qtoolkit.studies.comparison.tuned_spong.TunedSpongChoice` (the Spong controller with
+searched parameters) runs on the plant it was tuned for only. An interrupted comparison (Ctrl-C,
+SIGTERM) hands the runs already finished to ``on_interrupt`` before the interrupt goes on.
 """
 
 from __future__ import annotations
@@ -45,7 +49,8 @@ class ComparisonRow:
     the :class:`qtoolkit.sim.reference.CrossValidation` against ``solve_ivp``;
     ``departure_time`` (rows that cannot start in exact arithmetic) the observed time at which
     the Drake run got :data:`~qtoolkit.studies.comparison.start.ESCAPE_SIZE` away from the
-    equilibrium or the invariant set.
+    equilibrium or the invariant set. ``spong_parameters`` are a Spong controller's gains, LQR
+    weights, threshold and bound (None for the quotient law).
     """
 
     plant: str
@@ -64,6 +69,7 @@ class ComparisonRow:
     wall_time: float
     integrator: str = ""
     departure_time: float | None = None
+    spong_parameters: dict[str, Any] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready values (one row object of ``qtoolkit compare --json``)."""
@@ -79,15 +85,21 @@ class ComparisonRow:
             "wrap_crossings": int(summary.wrap_crossings),
             **{name: [finite_or_none(value) for value in getattr(summary, name)]
                for name in ("final_state", "final_state_wrapped")},
+            "outcome": summary.outcome.as_dict(),
             "cross_validation": self.cross_validation.as_dict() if self.cross_validation is not None else None,
             "start": self.start.as_dict(), "departure_time": finite_or_none(self.departure_time),
             "integrator": self.integrator, "wall_time_s": float(self.wall_time),
+            "spong_parameters": self.spong_parameters,
         }
 
 
 @dataclass
 class ComparisonResult:
-    """The comparison: rows in run order, the logged runs, and what the table needs to say."""
+    """The comparison: rows in run order, the logged runs, and what the table needs to say.
+
+    ``planned_runs`` is how many runs the comparison was to make: more than ``len(rows)`` when it
+    was interrupted (:attr:`interrupted`) and these are the runs that had finished.
+    """
 
     rows: list[ComparisonRow]
     runs: dict[tuple[str, str, str], Any] = field(repr=False)
@@ -97,6 +109,28 @@ class ComparisonResult:
     plants: tuple[str, ...]
     initial_states: dict[str, NDArray[np.float64]]
     controllers: tuple[ControllerChoice, ...]
+    planned_runs: int = 0
+
+    @property
+    def interrupted(self) -> bool:
+        """Whether runs are missing because the comparison was interrupted."""
+        return len(self.rows) < self.planned_runs
+
+    def select(self, keep: Callable[[ComparisonRow], bool]) -> ComparisonResult:
+        """The rows for which ``keep`` is true, as a comparison of their own (their runs, and the
+        plants, states and controllers they use, in the same order)."""
+        rows = [row for row in self.rows if keep(row)]
+        used = {(row.plant, row.initial_state, row.controller) for row in rows}
+        return ComparisonResult(
+            rows=rows, runs={key: run for key, run in self.runs.items() if key in used}, duration=self.duration,
+            integrator=self.integrator, criterion=self.criterion,
+            plants=tuple(plant for plant in self.plants if any(row.plant == plant for row in rows)),
+            initial_states={name: x for name, x in self.initial_states.items()
+                            if any(row.initial_state == name for row in rows)},
+            controllers=tuple(choice for choice in self.controllers if any(row.controller == choice.label
+                                                                            for row in rows)),
+            planned_runs=len(rows) if not self.interrupted else self.planned_runs,
+        )
 
     def table_rows(self) -> list[dict[str, Any]]:
         """One JSON-ready dict per row."""
@@ -125,6 +159,25 @@ class ComparisonResult:
         return {"drake": pairs}
 
 
+def _make_controller(choice: ControllerChoice, params):
+    """:func:`qtoolkit.control.registry.make_controller`, and a tuned Spong choice with its own parameters."""
+    parameters = getattr(choice, "parameters", None)
+    if choice.name == "spong" and parameters is not None:
+        from qtoolkit.control.spong import SpongControllerSpec
+
+        return SpongControllerSpec(params, controller_parameters=parameters)
+    return make_controller(choice, params)
+
+
+def _runs_on(choice: ControllerChoice, plant_name: str, state_name: str, limited_plants: Sequence[str],
+             limited_states: Sequence[str] | None) -> bool:
+    """Whether the comparison runs ``choice`` on the plant from the state: a torque-limited choice
+    on the limited plants (and states, if named) only, a tuned choice on its own plant only."""
+    tuned_for = getattr(choice, "tuned_for", None)
+    limited = plant_name in limited_plants and (limited_states is None or state_name in limited_states)
+    return (choice.torque_limit is None or limited) and tuned_for in (None, plant_name)
+
+
 def _run_case(plant_name: str, state_name: str, x0: tuple[float, ...], choice: ControllerChoice, *,
               duration: float, integrator: str, accuracy: float, max_step: float,
               check_with_solve_ivp: bool) -> tuple[ComparisonRow, Any]:
@@ -132,7 +185,7 @@ def _run_case(plant_name: str, state_name: str, x0: tuple[float, ...], choice: C
     started = time.perf_counter()
     plant = named_plant(plant_name)
     x0 = np.array(x0, dtype=float)
-    controller = make_controller(choice, plant.params)
+    controller = _make_controller(choice, plant.params)
     start = analyse_start(controller, plant.params, x0, torque_limit=choice.torque_limit)
     run = simulate_closed_loop(
         plant=plant, controller=controller, x0_paper=x0, duration=duration, integrator=integrator,
@@ -147,6 +200,7 @@ def _run_case(plant_name: str, state_name: str, x0: tuple[float, ...], choice: C
         status=run.status, message=run.message, summary=summarize_run(run), cross_validation=check,
         start=start, wall_time=time.perf_counter() - started, integrator=run.integrator,
         departure_time=departure_time(run, start),
+        spong_parameters=(getattr(controller, "extras", None) or {}).get("spong_parameters"),
     )
     return row, run
 
@@ -156,8 +210,10 @@ def run_comparison(*, duration: float = DEFAULT_DURATION, plants: Sequence[str] 
                    controllers: Sequence[ControllerChoice] | None = None,
                    integrator: str = COMPARISON_INTEGRATOR, accuracy: float = COMPARISON_ACCURACY,
                    max_step: float = COMPARISON_MAX_STEP, cross_validate: bool = True,
-                   limited_plants: Sequence[str] = LIMITED_PLANTS, workers: int = 1,
-                   progress: Callable[[str], None] | None = None) -> ComparisonResult:
+                   limited_plants: Sequence[str] = LIMITED_PLANTS, limited_states: Sequence[str] | None = None,
+                   workers: int = 1,
+                   progress: Callable[[str], None] | None = None,
+                   on_interrupt: Callable[[ComparisonResult], None] | None = None) -> ComparisonResult:
     """Run every (plant, initial state, controller) of the comparison.
 
     Parameters
@@ -175,11 +231,18 @@ def run_comparison(*, duration: float = DEFAULT_DURATION, plants: Sequence[str] 
     limited_plants : names
         The plants on which controllers with a ``torque_limit`` are run
         (:data:`~qtoolkit.studies.comparison.plan.LIMITED_PLANTS`).
+    limited_states : names, optional
+        The initial states from which they are run (default: all), so that one comparison (one
+        pool of workers) can hold both the full runs and a few torque-limited ones; split them
+        with :meth:`ComparisonResult.select`.
     workers : int
-        Processes to spread the runs over (1: in this process). The rows come back in the same
-        order and with the same numbers whatever the count.
+        Processes to spread the runs over (1: in this process), at most one per run. The rows come
+        back in the same order and with the same numbers whatever the count.
     progress : callable, optional
         Called with one line after each run.
+    on_interrupt : callable, optional
+        On Ctrl-C or SIGTERM (a ``KeyboardInterrupt``), called with the result of the runs already
+        finished (``interrupted`` true) when there are any; the interrupt is then raised again.
     """
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise InputError(f"duration must be positive and finite, got {duration!r} s")
@@ -201,10 +264,10 @@ def run_comparison(*, duration: float = DEFAULT_DURATION, plants: Sequence[str] 
                        max_step=float(max_step), check_with_solve_ivp=cross_validate)
     cases = [(plant.name, state_name, tuple(float(value) for value in x0), choice)
              for plant in plant_specs for state_name, x0 in states.items() for choice in choices
-             if choice.torque_limit is None or plant.name in limited_plants]
+             if _runs_on(choice, plant.name, state_name, limited_plants, limited_states)]
     if not cases:
-        raise InputError("nothing to compare: every chosen controller is torque-limited and no chosen plant is "
-                         f"among the limited plants {tuple(limited_plants)}")
+        raise InputError("nothing to compare: every chosen controller is torque-limited or tuned for another plant "
+                         f"and no chosen plant is among the limited plants {tuple(limited_plants)}")
     results: list[tuple[ComparisonRow, Any] | None] = [None] * len(cases)
     done = 0
 
@@ -215,6 +278,29 @@ def run_comparison(*, duration: float = DEFAULT_DURATION, plants: Sequence[str] 
         if progress is not None:
             progress(progress_line(done, len(cases), outcome[0]))
 
+    def assemble() -> ComparisonResult:
+        finished = [outcome for outcome in results if outcome is not None]
+        rows = [outcome[0] for outcome in finished]
+        return ComparisonResult(
+            rows=rows, runs={(row.plant, row.initial_state, row.controller): run for row, run in finished},
+            duration=float(duration), integrator=finished[0][1].integrator if finished else "",
+            criterion=convergence_criterion(ball=UPRIGHT_BALL, hold=UPRIGHT_HOLD),
+            plants=tuple(plant.name for plant in plant_specs),
+            initial_states={name: np.array(x, dtype=float) for name, x in states.items()}, controllers=choices,
+            planned_runs=len(cases),
+        )
+
+    try:
+        _run_cases(cases, run_case, record, min(workers, len(cases)))  # no idle worker is started
+    except KeyboardInterrupt:
+        if on_interrupt is not None and done:
+            on_interrupt(assemble())
+        raise
+    return assemble()
+
+
+def _run_cases(cases: list, run_case: Callable, record: Callable[[int, tuple], None], workers: int) -> None:
+    """Run every case, in this process or in ``workers`` processes, recording each as it finishes."""
     if workers == 1:
         for index, case in enumerate(cases):
             record(index, run_case(*case))
@@ -241,11 +327,3 @@ def run_comparison(*, duration: float = DEFAULT_DURATION, plants: Sequence[str] 
             pool.shutdown(wait=False, cancel_futures=True)
             raise
         pool.shutdown(wait=True)
-    rows = [outcome[0] for outcome in results]
-    runs = {(row.plant, row.initial_state, row.controller): outcome[1] for row, outcome in zip(rows, results)}
-    return ComparisonResult(
-        rows=rows, runs=runs, duration=float(duration), integrator=results[0][1].integrator,
-        criterion=convergence_criterion(ball=UPRIGHT_BALL, hold=UPRIGHT_HOLD),
-        plants=tuple(plant.name for plant in plant_specs),
-        initial_states={name: np.array(x, dtype=float) for name, x in states.items()}, controllers=choices,
-    )

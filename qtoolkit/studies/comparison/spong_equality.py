@@ -22,8 +22,8 @@ from qtoolkit.sim.simulation import simulate_closed_loop
 from qtoolkit.studies.comparison.plan import COMPARISON_ACCURACY, COMPARISON_INTEGRATOR, DRAKE_TEST_STATES_THETA
 
 __all__ = [
-    "EQUALITY_HORIZON", "EQUALITY_SEED", "EQUALITY_STATES", "SpongEquality", "equality_sample_states_theta",
-    "spong_equality_study"
+    "EQUALITY_HORIZON", "EQUALITY_SEED", "EQUALITY_STATES", "LAW_RELATIVE_TOLERANCE", "TRAJECTORY_TOLERANCE",
+    "SpongEquality", "equality_sample_states_theta", "spong_equality_study"
 ]
 
 #: Default seed of the compared states; fixed so that the study repeats exactly (any seed would
@@ -34,6 +34,15 @@ EQUALITY_SEED = 20240607
 EQUALITY_STATES = 4000
 #: Horizon of the closed-loop comparison [s]: the horizon of Drake's run_swing_up test.
 EQUALITY_HORIZON = 10.0
+#: Largest |u_mine − u_drake| / (1 + |u_p| + |u_e|) for the laws to count as equal: the two
+#: evaluate the same formulas in a different order (sympy's common subexpressions vs Drake's
+#: C++), so they differ by the rounding of the swing-up terms, which can be ~1e3 N·m and cancel to
+#: |u| ≤ 20 N·m; observed 1.3e-14, while a wrong term (a sign, a missing damping) is O(1).
+LAW_RELATIVE_TOLERANCE = 1e-13
+#: Largest ‖x_mine(t) − x_drake(t)‖₂ [rad, rad/s] over the closed-loop comparison: the laws' rounding
+#: differences steer the error-controlled integrator (accuracy 1e-9) to other steps, so the paths
+#: differ at its accuracy, amplified by the swing-up's growth over the horizon; observed 1.1e-8.
+TRAJECTORY_TOLERANCE = 1e-7
 #: Half-widths of the uniform box of the "global" half of the states, in Drake's θ [rad, rad,
 #: rad/s, rad/s]: angles over three turns either way (so that the wrapping is exercised), rates
 #: beyond those of a swing-up.
@@ -80,6 +89,12 @@ class SpongEquality:
     max_trajectory_deviation: float
     final_deviation: float
     integrator: str
+
+    @property
+    def holds(self) -> bool:
+        """Equal laws (:data:`LAW_RELATIVE_TOLERANCE`) and the same path (:data:`TRAJECTORY_TOLERANCE`)."""
+        return bool(self.max_relative_du <= LAW_RELATIVE_TOLERANCE
+                    and self.max_trajectory_deviation <= TRAJECTORY_TOLERANCE)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready values."""

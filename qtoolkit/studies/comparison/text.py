@@ -6,11 +6,12 @@ rows and return strings; nothing here computes a number of the study.
 
 from __future__ import annotations
 
+from qtoolkit.core.text_table import format_table as format_text_table
 from qtoolkit.studies.comparison.plan import DRAKE_TEST_STATES_SOURCE
 from qtoolkit.studies.comparison.start import ESCAPE_SIZE, ROUNDING_SIZE
 
 __all__ = [
-    "TABLE_COLUMNS", "comparison_notes", "cross_validation_text", "format_table", "progress_line",
+    "TABLE_COLUMNS", "comparison_notes", "cross_validation_text", "format_table", "outcome_text", "progress_line",
     "table_cells"
 ]
 
@@ -20,24 +21,29 @@ TABLE_COLUMNS = ("plant", "initial state", "controller", "design", "outcome", "t
 
 def progress_line(index: int, total: int, row) -> str:
     """One line after run ``index`` of ``total``: where, which controller, the outcome, the check."""
-    outcome = _outcome_text(row)
+    outcome = outcome_text(row)
+    if row.summary.converged:
+        outcome = f"upright at {row.summary.time_to_upright:.2f} s"
     check = "" if row.cross_validation is None else f", solve_ivp: {cross_validation_text(row.cross_validation)}"
     return f"[{index}/{total}] {row.plant} | {row.initial_state} | {row.controller}: {outcome}{check} ({row.wall_time:.1f} s)"
 
 
-def _outcome_text(row) -> str:
-    if row.summary.converged:
-        return f"upright at {row.summary.time_to_upright:.2f} s"
-    return row.status if row.status != "ok" else "not upright"
+def outcome_text(row) -> str:
+    """The run's outcome class (:mod:`qtoolkit.sim.outcomes`) with its figures, in a few words.
+
+    A run still moving at the end says whether it is approaching the upright and by when it
+    would be inside the ball (an extrapolation from the closed loop's slowest decay there); a
+    run stopped by the simulator says why.
+    """
+    if row.status not in ("ok", "diverged"):
+        return row.status.replace("_", " ")
+    return row.summary.outcome.cell()
 
 
 def table_cells(row) -> tuple[str, ...]:
     """The row as strings, in :data:`TABLE_COLUMNS` order."""
     summary = row.summary
-    outcome = "upright"
-    if not summary.converged:
-        ended = ", ".join(f"{value:.2f}" for value in summary.final_state_wrapped)
-        outcome = f"{_outcome_text(row)} (ends at ({ended}) wrapped)"
+    outcome = outcome_text(row)
     efforts = (summary.peak_abs_u, summary.integral_u_squared, summary.peak_abs_x3, summary.peak_abs_x4)
     return (
         row.plant, row.initial_state, row.controller, row.design, outcome,
@@ -112,11 +118,11 @@ def comparison_notes(result) -> list[str]:
 
 
 def format_table(result) -> str:
-    """The comparison as a plain-text table, with the criterion, integrator and notes below."""
-    cells = [TABLE_COLUMNS] + [table_cells(row) for row in result.rows]
-    widths = [max(len(line[column]) for line in cells) for column in range(len(TABLE_COLUMNS))]
-    lines = ["  ".join(text.ljust(width) for text, width in zip(line, widths)).rstrip() for line in cells]
-    lines.insert(1, "  ".join("-" * width for width in widths))
+    """The comparison as a plain-text table fitted to the terminal (:mod:`qtoolkit.core.text_table`),
+    with the criterion, integrator and notes below; an interrupted comparison says how many runs it kept."""
+    lines = [format_text_table(TABLE_COLUMNS, [table_cells(row) for row in result.rows])]
+    if result.interrupted:
+        lines += ["", f"interrupted: {len(result.rows)} of {result.planned_runs} runs had finished; these are they."]
     lines += [
         "",
         f"horizon {result.duration:g} s; integrator {result.integrator}; {result.criterion}.",

@@ -5,7 +5,9 @@ per module: :mod:`~qtoolkit.studies.paper_runs.runs` (the runs, summarised and c
 :mod:`~qtoolkit.studies.paper_runs.crossings` (where an angle passes an odd multiple of π, the
 ``wrapped`` law's jumps), :mod:`~qtoolkit.studies.paper_runs.observations` (Section IV's three
 observations as computed verdicts), :mod:`~qtoolkit.studies.paper_runs.text` (the runs in words and
-table rows) and :mod:`~qtoolkit.studies.paper_runs.figures` (Figs. 2 and 3 plus u(t)).
+table rows), :mod:`~qtoolkit.studies.paper_runs.figures` (Figs. 2 and 3 redrawn, phase portraits,
+the torque-limited runs, the wrapped law's jump, and any one run for ``qtoolkit simulate --plot``)
+and :mod:`~qtoolkit.studies.paper_runs.filmstrip` (the arm's poses at chosen times).
 """
 
 __all__: list[str] = []

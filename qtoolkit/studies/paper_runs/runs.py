@@ -23,7 +23,13 @@ from qtoolkit.studies.paper_runs.crossings import WrapCrossing, locate_wrap_cros
 from qtoolkit.studies.paper_runs.observations import ObservationVerdict, judge_observations
 from qtoolkit.studies.paper_runs.text import run_line
 
-__all__ = ["PaperRun", "PaperSimulations", "reproduce_paper_simulations", "reproduce_run"]
+__all__ = [
+    "LIMITED_RUN_START", "PaperRun", "PaperSimulations", "reproduce_limited_runs", "reproduce_paper_simulations",
+    "reproduce_run"
+]
+
+#: The initial state of the torque-limited runs: the paper's first, hanging (its largest torques).
+LIMITED_RUN_START = "swing-up from hanging"
 
 
 @dataclass(frozen=True)
@@ -81,12 +87,13 @@ class PaperSimulations:
 
 def reproduce_run(label: str, x0, *, angles: AngleTreatment, params: AcrobotParams, gains, duration: float,
                   plant: PlantSpec | None = None, integrator: str = DEFAULT_INTEGRATOR,
-                  accuracy: float = DEFAULT_ACCURACY) -> PaperRun:
-    """One initial state in one treatment: Drake run, reference run, comparison, crossings."""
+                  accuracy: float = DEFAULT_ACCURACY, torque_limit: float | None = None) -> PaperRun:
+    """One initial state in one treatment (behind ``torque_limit`` [N·m] if given): Drake run,
+    reference run, comparison, crossings."""
     plant = plant or plant_from_params(params, name="table1")
     controller = make_controller(ControllerChoice.quotient(angles, gains), params)
     run = simulate_closed_loop(plant=plant, controller=controller, x0_paper=x0, duration=duration,
-                               integrator=integrator, accuracy=accuracy)
+                               integrator=integrator, accuracy=accuracy, torque_limit=torque_limit)
     reference = reference_for(run, plant=plant, controller=controller)
     return PaperRun(label=label, x0=tuple(float(v) for v in x0), angles=angles, run=run, reference=reference,
                     summary=summarize_run(run), cross_validation=cross_validate(run, reference),
@@ -120,3 +127,22 @@ def reproduce_paper_simulations(*, params: AcrobotParams | None = None, gains=GA
                     for angles in treatments}
     return PaperSimulations(params=params, gains=tuple(float(k) for k in gains), duration=float(duration),
                             runs=tuple(runs), observations=observations)
+
+
+def reproduce_limited_runs(*, limits, params: AcrobotParams | None = None, gains=GAINS_AS_PRINTED,
+                           duration: float = SIMULATION_DURATION, angles: AngleTreatment = "unwrapped",
+                           integrator: str = DEFAULT_INTEGRATOR, accuracy: float = DEFAULT_ACCURACY,
+                           progress=None) -> tuple[PaperRun, ...]:
+    """The run from :data:`LIMITED_RUN_START` behind each torque limit of ``limits`` [N·m]
+    (Table I, the paper's gains unless given), each cross-validated like the paper's runs."""
+    params = params or AcrobotParams.table1()
+    x0 = INITIAL_STATES_AS_PRINTED[LIMITED_RUN_START]
+    runs = []
+    for limit in limits:
+        reproduced = reproduce_run(f"{LIMITED_RUN_START}, |u| ≤ {limit:g} N·m", x0, angles=angles, params=params,
+                                   gains=gains, duration=duration, integrator=integrator, accuracy=accuracy,
+                                   torque_limit=float(limit))
+        runs.append(reproduced)
+        if progress is not None:
+            progress(run_line(reproduced))
+    return tuple(runs)

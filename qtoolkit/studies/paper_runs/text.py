@@ -1,10 +1,16 @@
-"""The runs of Section IV in words: one line per run, and flat rows for CSV or Markdown tables."""
+"""The runs of Section IV in words: one line per run, its outcome in a few words, and flat rows for
+CSV or Markdown tables."""
 
 from __future__ import annotations
 
 from qtoolkit.sim.metrics import UPRIGHT_BALL
 
-__all__ = ["run_line", "table_rows"]
+__all__ = ["outcome_cell", "run_line", "table_rows"]
+
+
+def outcome_cell(summary) -> str:
+    """A run's outcome class in a few words, for a table cell (:meth:`qtoolkit.sim.outcomes.Outcome.cell`)."""
+    return summary.outcome.cell()
 
 
 def run_line(run) -> str:
@@ -13,7 +19,8 @@ def run_line(run) -> str:
     outcome = (
         f"converged, in the {UPRIGHT_BALL:g} ball from t = {summary.time_to_upright:.2f} s"
         if summary.converged
-        else f"NOT converged, ends at x = ({', '.join(f'{v:.4g}' for v in summary.final_state)})"
+        else f"NOT converged, ends at x = ({', '.join(f'{v:.4g}' for v in summary.final_state)}): "
+        f"{summary.outcome.describe()}"
     )
     return (
         f"[{run.angles}] {run.label} x0 = ({', '.join(f'{v:.4g}' for v in run.x0)}): {outcome}; "
@@ -36,6 +43,8 @@ def table_rows(simulations) -> list[dict]:
                 "initial state": run.label,
                 "x0": "(" + ", ".join(f"{v:.4g}" for v in run.x0) + ")",
                 "converged": summary.converged,
+                "outcome": summary.outcome.name,
+                "outcome detail": summary.outcome.describe(),
                 "time to upright [s]": summary.time_to_upright,
                 "final state (wrapped)": "(" + ", ".join(f"{v:.3g}" for v in summary.final_state_wrapped) + ")",
                 "peak |x3| [rad/s]": summary.peak_abs_x3,

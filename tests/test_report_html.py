@@ -1,0 +1,40 @@
+"""The HTML version of the report (qtoolkit.report.html): the same blocks, self-contained, safe."""
+
+from __future__ import annotations
+
+import re
+
+import matplotlib.pyplot as plt
+
+from qtoolkit.report.blocks import Anchor, Figure, Heading, Math, Table, Text
+from qtoolkit.report.html import Animation, HtmlRenderer, markup_to_html
+
+
+def test_markup_keeps_the_blocks_tags_and_escapes_everything_else() -> None:
+    assert markup_to_html("<b>bold</b> x<sub>1</sub> 10<super>3</super>") == "<b>bold</b> x<sub>1</sub> 10<sup>3</sup>"
+    assert markup_to_html("<script>alert(1)</script> a < b & c") == "&lt;script&gt;alert(1)&lt;/script&gt; a &lt; b &amp; c"
+    assert markup_to_html("&nbsp;&lt;") == "\xa0&lt;"
+    # Links to places in the document pass; links elsewhere do not.
+    assert markup_to_html('page <a href="#claim-eq6">12</a>') == 'page <a href="#claim-eq6">12</a>'
+    assert "&lt;a href" in markup_to_html('<a href="https://example.org">x</a>')
+
+
+def test_document_numbers_headings_and_figures_like_the_pdf_and_needs_no_other_file() -> None:
+    figure, axes = plt.subplots()
+    axes.plot([0, 1], [1, 0])
+    blocks = [Heading("Findings", numbered=False), Heading("First"), Anchor("here"), Text("x = <i>1</i>"), Math(r"\frac{a}{b} = \zeta", label="(1)"),
+              Table(header=("a", "b"), rows=(("1", "<b>2</b>"),), highlights=((0, "#e3f4e3"),), caption="A table."),
+              Heading("Sub", level=2), Figure(figure, caption="A line."), Heading("Second"),
+              Figure(figure, caption="Another.")]
+    page = HtmlRenderer(title="T").render(front=[Text("Report", "title")], sections=[("s", blocks)],
+                                          animations=[Animation("run 1", "<html><body>meshcat</body></html>")])
+    plt.close(figure)
+    assert "<h1>Findings</h1>" in page
+    assert '<h1 id="heading-1">1&nbsp;&nbsp;First</h1>' in page
+    assert '<h2 id="heading-1.1">1.1&nbsp;&nbsp;Sub</h2>' in page
+    assert "<b>Figure 1.</b> A line." in page and "<b>Figure 2.</b> Another." in page
+    assert page.count("<svg") >= 3  # two figures and the formula, inline
+    assert 'id="here"' in page and 'style="background:#e3f4e3"' in page
+    assert "3&nbsp;&nbsp;Animations of the runs" in page and "srcdoc=\"&lt;html&gt;" in page
+    # Self-contained: no script, image or stylesheet fetched from elsewhere.
+    assert not re.search(r"""(src|href)=["']?(https?:)?//""", page)
