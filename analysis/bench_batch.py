@@ -124,9 +124,11 @@ def bench_trajectories(kind: str, params: AcrobotParams, *, count: int, duration
 def bench_doa(params: AcrobotParams) -> dict:
     controller = ControllerChoice.quotient("unwrapped", GAINS_AS_PRINTED)
     settings = default_settings()
-    doa_map(controller=controller, state_slice=StateSlice.angles(2), params=params, settings=settings)
+    doa_map(controller=controller, state_slice=StateSlice.angles(2), params=params, settings=settings, halving_cells=0)
     started = time.perf_counter()
-    result = doa_map(controller=controller, state_slice=StateSlice.angles(100), params=params, settings=settings)
+    # The map alone (its step check, 3 × up to 900 more runs, is measured by the report, not here).
+    result = doa_map(controller=controller, state_slice=StateSlice.angles(100), params=params, settings=settings,
+                     halving_cells=0)
     wall = time.perf_counter() - started
     return {"wall_s": wall, "simulation_wall_s": result.wall_seconds, "fraction": result.fraction,
             "state_steps": result.result.state_steps, "equilibria": len(result.equilibria)}

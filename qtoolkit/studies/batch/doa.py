@@ -590,16 +590,10 @@ class DoaStudy:
 def run_doa_study(
     *, grid: int, halving_cells: int = HALVING_CELLS, params: AcrobotParams | None = None,
     controllers: tuple[ControllerChoice, ...] = STUDIED_CONTROLLERS, settings: IntegrationSettings | None = None,
-    runner: Runner | None = None, progress: Progress = False, halving_grid: int | None = None,
+    runner: Runner | None = None, progress: Progress = False,
 ) -> DoaStudy:
     """Maps over (x1, x2) at rest for each controller, each checked at h/2 on at most
-    ``halving_cells`` of its cells, and the runs from hanging.
-
-    ``halving_grid`` (older callers: the side of a separate check grid) stands for
-    ``halving_cells = halving_grid²``: the check is on the map's own cells now.
-    """
-    if halving_grid is not None:
-        halving_cells = check_grid_size("halving grid", halving_grid) ** 2
+    ``halving_cells`` of its cells, and the runs from hanging."""
     params = params or AcrobotParams.table1()
     settings = settings or default_settings()
     maps, hanging = [], []
