@@ -103,3 +103,20 @@ def test_wrapped_angles_are_broken_where_they_wrap_and_the_zoom_holds_the_spike(
     u = np.where(np.abs(t - 5.0) < 0.01, 1e4, 1.0)
     start, end = zoom_window(t, u)
     assert start == 0.0 and end == pytest.approx(5.0 + ZOOM_AFTER_PEAK, abs=0.02)
+
+
+def test_equilibrium_poses_are_the_kinematics_one_panel_per_state():
+    from qtoolkit.studies.paper_runs.filmstrip import poses_figure
+
+    params = AcrobotParams.table1()
+    states = np.array([[-0.71, 1.66, 0.0, 0.0], [np.pi, 0.0, 0.0, 0.0]])
+    figure = poses_figure(states, params, ["E1", "hanging"])
+    elbows, tips = joint_positions(states, params)
+    axes = [axis for axis in figure.axes if axis.get_visible()]
+    assert [axis.get_title() for axis in axes] == ["E1", "hanging"]
+    for axis, elbow, tip in zip(axes, elbows, tips):
+        arm = axis.lines[0]
+        np.testing.assert_allclose(arm.get_xdata(), [0.0, elbow[0], tip[0]], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(arm.get_ydata(), [0.0, elbow[2], tip[2]], rtol=0, atol=1e-12)
+    with pytest.raises(InputError, match="one title per state"):
+        poses_figure(states, params, ["only one"])

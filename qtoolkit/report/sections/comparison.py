@@ -163,7 +163,8 @@ def _tuning_blocks(tuning, tuned_choice, main, verdicts) -> list:
             f"{len(tuning.samples)} sets, each log-uniform within a factor {RANGE_FACTOR:g} of its scaled value "
             f"(seed {tuning.seed}; the scaled set is sample 0), each run from the same {tuning.state_count} seeded "
             f"states, half within ±{NEAR_HANGING_SPREAD:g} of hanging and half anywhere. Criterion: "
-            f"{tuning.criterion}. The search took {tuning.wall_time:.2g} s."
+            f"{tuning.criterion}. It costs {tuning.state_count * len(tuning.samples)} runs (plus the recheck), "
+            "seconds on the batch simulator."
         ),
         _parameter_table(tuning),
         Text(

@@ -157,6 +157,7 @@ def build_domain_of_attraction(context: ReportContext) -> SectionOutput:
     from qtoolkit.studies.batch.claims import doa_claims
     from qtoolkit.studies.batch.doa import CHAOTIC_CHANGE, ordinal
     from qtoolkit.studies.batch.figures import doa_study_figures
+    from qtoolkit.studies.paper_runs.filmstrip import poses_figure
 
     study = _doa_study(context)
     blocks: list = _opening("Domain of attraction", "study-doa", (
@@ -191,6 +192,16 @@ def build_domain_of_attraction(context: ReportContext) -> SectionOutput:
         blocks.append(Anchor("study-spurious"))
         blocks.append(_table(tables.EQUILIBRIUM_HEADER, equilibria, font_size=6.5,
                              caption="Where the failed runs end: equilibria of the closed loop other than the upright."))
+        for item in study.maps:
+            if item.equilibria:
+                blocks.append(Figure(poses_figure(
+                    [equilibrium.state for equilibrium in item.equilibria], item.params,
+                    [f"E{number}: u = {equilibrium.torque:.3g} N·m\n{equilibrium.runs} cells"
+                     for number, equilibrium in enumerate(item.equilibria, start=1)]),
+                    width=min(0.9, 0.25 * len(item.equilibria)),  # each pose at the same printed size
+                    caption=f"The spurious equilibria of the {item.controller.long_label} law drawn as arm poses "
+                            "(shoulder black, elbow red), each with the torque that holds it and the map cells "
+                            "that end there."))
     blocks.append(Heading("Is the step small enough?", level=2))
     blocks.append(Anchor("study-step-check"))
     strides = sorted({h.stride for h in study.halving})

@@ -1,4 +1,4 @@
-"""A filmstrip of a run: the arm's pose at chosen times, drawn from the kinematics.
+"""Arm poses drawn from the kinematics: a filmstrip of a run at chosen times, or a row of states.
 
 The poses are the forward kinematics of the logged state (:func:`qtoolkit.sim.animation.joint_positions`:
 link 1 from the shoulder at angle x1 from the upward vertical, link 2 at x1 + x2), in the vertical
@@ -15,7 +15,7 @@ from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.sim.animation import joint_positions
 
-__all__ = ["FILMSTRIP_FRAMES", "filmstrip_figure", "filmstrip_times"]
+__all__ = ["FILMSTRIP_FRAMES", "filmstrip_figure", "filmstrip_times", "poses_figure"]
 
 #: Frames of a filmstrip: two rows of six, each frame about 1.1 inches wide at print size.
 FILMSTRIP_FRAMES = 12
@@ -60,20 +60,42 @@ def filmstrip_figure(run, params: AcrobotParams, *, entry: float | None, swing_e
         index = int(np.searchsorted(t, time))
         trail = slice(previous, index + 1)
         axis.plot(tips[trail, 0], tips[trail, 2], color="0.75", linewidth=0.6)
-        axis.plot([0.0, elbows[index, 0], tips[index, 0]], [0.0, elbows[index, 2], tips[index, 2]], color="#1f77b4",
-                  linewidth=2.2, solid_capstyle="round")
-        axis.plot([0.0], [0.0], marker="o", markersize=4, color="k")
-        axis.plot([elbows[index, 0]], [elbows[index, 2]], marker="o", markersize=3.5, color="#d62728")
-        axis.axhline(0.0, color="0.85", linewidth=0.5, zorder=0)
-        axis.set_xlim(-reach, reach)
-        axis.set_ylim(-reach, reach)
-        axis.set_aspect("equal")
-        axis.set_xticks([])
-        axis.set_yticks([])
+        _draw_pose(axis, elbows[index], tips[index], reach)
         axis.set_title(f"t = {time:.2f} s\nu = {u[index]:.3g} N·m", fontsize=8)
         previous = index
     for axis in axes[len(times):]:
         axis.set_visible(False)
     if title:
         figure.suptitle(title, fontsize=9)
+    return figure
+
+
+def _draw_pose(axis, elbow, tip, reach: float) -> None:
+    """One arm pose: the links from the shoulder (black) through the elbow (red) to the tip."""
+    axis.plot([0.0, elbow[0], tip[0]], [0.0, elbow[2], tip[2]], color="#1f77b4", linewidth=2.2,
+              solid_capstyle="round")
+    axis.plot([0.0], [0.0], marker="o", markersize=4, color="k")
+    axis.plot([elbow[0]], [elbow[2]], marker="o", markersize=3.5, color="#d62728")
+    axis.axhline(0.0, color="0.85", linewidth=0.5, zorder=0)
+    axis.set_xlim(-reach, reach)
+    axis.set_ylim(-reach, reach)
+    axis.set_aspect("equal")
+    axis.set_xticks([])
+    axis.set_yticks([])
+
+
+def poses_figure(states, params: AcrobotParams, titles) -> Figure:
+    """Arm poses at the given paper states (n, 4), side by side at one scale, each titled (for
+    example the closed loop's equilibria, with the torque that holds each)."""
+    states = np.asarray(states, dtype=float).reshape(-1, 4)
+    titles = list(titles)
+    if len(states) == 0 or len(titles) != len(states):
+        raise InputError("poses_figure needs one title per state, and at least one state")
+    figure = Figure(figsize=(min(7.0, 1.75 * len(states)), 2.1), layout="constrained")
+    axes = figure.subplots(1, len(states), squeeze=False).reshape(-1)
+    reach = 1.08 * (params.l1 + params.l2)
+    elbows, tips = joint_positions(states, params)
+    for axis, elbow, tip, title in zip(axes, elbows, tips, titles):
+        _draw_pose(axis, elbow, tip, reach)
+        axis.set_title(title, fontsize=8)
     return figure
