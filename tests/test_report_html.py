@@ -5,6 +5,7 @@ from __future__ import annotations
 import re
 
 import matplotlib.pyplot as plt
+import pytest
 
 from qtoolkit.report.blocks import Anchor, Figure, Heading, Math, Table, Text
 from qtoolkit.report.html import Animation, HtmlRenderer, markup_to_html
@@ -38,3 +39,32 @@ def test_document_numbers_headings_and_figures_like_the_pdf_and_needs_no_other_f
     assert "3&nbsp;&nbsp;Animations of the runs" in page and "srcdoc=\"&lt;html&gt;" in page
     # Self-contained: no script, image or stylesheet fetched from elsewhere.
     assert not re.search(r"""(src|href)=["']?(https?:)?//""", page)
+
+
+def test_report_html_is_written_with_the_pdf_and_its_page_links_resolve(tmp_path) -> None:
+    """build_report(html=…) on three quick sections (the eigenvalue findings name the paper file's
+    claims, so its section comes too): one self-contained file, every in-page link lands."""
+    from qtoolkit.report import registry
+    from qtoolkit.report.builder import build_report
+
+    sections = [section for section in registry.SECTIONS if section.key in {"conventions", "paper_claims", "eigenvalues"}]
+    result = build_report(tmp_path / "r.pdf", quick=True, sections=sections, html=tmp_path / "r.html",
+                          progress=lambda _line: None)
+    page = (tmp_path / "r.html").read_text(encoding="utf-8")
+    assert result.path.is_file() and "<h1>Findings</h1>" in page and "Summary of claims" in page
+    targets = set(re.findall(r'href="#([^"]+)"', page))
+    ids = set(re.findall(r'id="([^"]+)"', page))
+    assert targets and targets <= ids
+    assert "Animations of the runs" not in page  # the paper's runs were not among the sections
+
+
+@pytest.mark.parametrize(("name", "message"), [("r.txt", "--html must end in .html"), ("r.pdf", "--html must end in .html")])
+def test_a_bad_html_path_is_one_line_before_any_work(tmp_path, name: str, message: str) -> None:
+    import subprocess
+    import sys
+
+    completed = subprocess.run([sys.executable, "-m", "qtoolkit", "report", "--quick", "--out", str(tmp_path / "r.pdf"),
+                                "--html", str(tmp_path / name)], capture_output=True, text=True, timeout=120)
+    assert completed.returncode == 2
+    assert completed.stderr.strip().splitlines() == [f"qtoolkit report: error: {message}: {tmp_path / name}"]
+    assert not any(tmp_path.iterdir())

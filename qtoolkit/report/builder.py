@@ -98,10 +98,8 @@ def build_report(
     out = check_output_path(out)
     if html is not None:
         html = check_output_file(Path(html), what="--html")
-        if html.suffix.lower() not in (".html", ".htm"):
+        if html.suffix.lower() not in (".html", ".htm"):  # so never the PDF's own path
             raise InputError(f"--html must end in .html: {html}")
-        if html.resolve() == out.resolve():
-            raise InputError(f"--html and --out name the same file: {html}")
     sections = registry.SECTIONS if sections is None else sections
     context = ReportContext(
         seed=seed, quick=quick, params=AcrobotParams.table1(), date=date or datetime.date.today(), progress=progress
