@@ -17,15 +17,14 @@ from qtoolkit.control.registry import ControllerChoice
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.sim.outcomes import (
     LINEAR_PREDICTION_STEP, NO_EQUILIBRIUM, OFFSET_EQUILIBRIUM, OFFSET_RADIUS, OUTCOME_CLASSES, SPURIOUS_EQUILIBRIUM,
-    UPRIGHT, linear_entry_times, outcome_codes,
+    UPRIGHT, linear_entry_times, outcome_codes, wrap_coordinates,
 )
 from qtoolkit.studies.batch.distributed import Runner
 from qtoolkit.studies.batch.doa import (
     CHAOTIC_CHANGE, StateSlice, _sub_lattice, doa_map, doa_map_estimate, halving_stride,
 )
 from qtoolkit.studies.batch.outcomes import (
-    EXTENSION_FACTOR, _for_outcome_codes, classify_batch, extend_moving_runs, extension_allowance, extension_cap,
-    wrap_deviation,
+    EXTENSION_FACTOR, classify_batch, extend_moving_runs, extension_allowance, extension_cap,
 )
 from qtoolkit.studies.batch.robustness import initial_states
 from qtoolkit.studies.batch.simulator import IntegrationSettings, choice_problem, plant_parameter_row, simulate
@@ -158,11 +157,11 @@ def test_a_length_coordinate_is_not_wrapped():
     state = np.array([[2 * np.pi - 0.1, 0.0, 0.0, 0.0]])
     rest = np.zeros((1, 2))
     as_angle = outcome_codes(converged=[False], diverged=[False], final_states=state, final_accelerations=rest)
-    as_length = outcome_codes(converged=[False], diverged=[False], final_states=_for_outcome_codes(state, (False, True)),
-                              final_accelerations=rest)
+    as_length = outcome_codes(converged=[False], diverged=[False], final_states=state, final_accelerations=rest,
+                              angles=(False, True))
     assert OUTCOME_CLASSES[int(as_angle[0])] == "offset_equilibrium"
     assert OUTCOME_CLASSES[int(as_length[0])] == "spurious_equilibrium"
-    np.testing.assert_array_equal(wrap_deviation(state, (False, True)), state)
+    np.testing.assert_array_equal(wrap_coordinates(state, (False, True)), state)
 
 
 def test_maps_classify_every_run_and_name_the_equilibrium_it_ended_at():

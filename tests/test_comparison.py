@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
 
 from qtoolkit.control.registry import ControllerChoice, make_controller
-from qtoolkit.core.conventions import PAPER_HANGING, drake_theta_to_paper
+from qtoolkit.core.conventions import PAPER_HANGING, drake_theta_to_paper, wrap_paper_angles
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.files import check_writable_directory
 from qtoolkit.robots.registry import named_plant
@@ -255,7 +254,8 @@ def test_damped_quotient_runs_are_approaching_and_arrive_by_the_estimate():
     # towards it; the 30-s run's estimated arrival is checked against a 100-s run.
     options = dict(plants=("drake",), initial_states={"drake test": DRAKE_TEST_STATE},
                    controllers=(ControllerChoice.quotient("unwrapped"),), cross_validate=False)
-    (short,) = run_comparison(duration=30.0, **options).rows
+    result = run_comparison(duration=30.0, **options)
+    (short,) = result.rows
     outcome = short.summary.outcome
     assert not short.summary.converged and outcome.name == "no_equilibrium" and outcome.approach.decaying
     estimate = outcome.approach.estimated_entry_time
@@ -263,23 +263,12 @@ def test_damped_quotient_runs_are_approaching_and_arrive_by_the_estimate():
     (long,) = run_comparison(duration=100.0, **options).rows
     assert long.summary.converged
     arrival = long.summary.time_to_upright
-    # The estimate decays a distance of the run's last part at the slowest closed-loop rate σ; a
-    # distance off by a factor of 2 (an oscillating slow mode caught at another phase) moves it by
-    # ln 2 / σ, the tolerance.
+    # The estimate propagates the linearisation at the upright from the final state, neglecting
+    # terms of relative size r = ‖x_end‖; that moves the last crossing of the ball by about r/ω,
+    # ω the slow mode's angular frequency (the tolerance of tests/test_outcomes.py's case too).
+    (run,) = result.runs.values()
+    eigenvalues = np.linalg.eigvals(np.asarray(run.extras["upright_jacobian"]))
+    slow = eigenvalues[np.argmax(eigenvalues.real)]
+    tolerance = np.linalg.norm(wrap_paper_angles(run.x[-1])) / abs(slow.imag)
     assert arrival > 30.0
-    assert abs(estimate - arrival) <= math.log(2.0) / outcome.approach.decay_rate
-
-
-def test_limited_states_and_select_split_one_comparison():
-    limited = ControllerChoice.quotient("unwrapped", torque_limit=20.0)
-    result = run_comparison(duration=0.2, plants=("drake",), initial_states={"a": DRAKE_TEST_STATE, "b": [0.1, 0, 0, 0]},
-                            controllers=(ControllerChoice.spong(), limited), limited_plants=("drake",),
-                            limited_states=("a",), cross_validate=False)
-    assert [(row.initial_state, row.controller) for row in result.rows] == [
-        ("a", "spong (re-impl.)"), ("a", limited.label), ("b", "spong (re-impl.)")]
-    free, bounded = (result.select(lambda row: row.torque_limit is None),
-                     result.select(lambda row: row.torque_limit is not None))
-    assert [row.initial_state for row in free.rows] == ["a", "b"] and set(free.runs) == {
-        ("drake", "a", "spong (re-impl.)"), ("drake", "b", "spong (re-impl.)")}
-    assert list(bounded.initial_states) == ["a"] and bounded.controllers == (limited,)
-    assert not free.interrupted and not bounded.interrupted
+    assert abs(estimate - arrival) <= tolerance

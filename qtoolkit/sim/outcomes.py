@@ -32,14 +32,14 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from qtoolkit.core.conventions import wrap_paper_angles
+from qtoolkit.core.conventions import wrap_angle, wrap_paper_angles
 from qtoolkit.core.numerics import central_difference_jacobian
 
 __all__ = [
     "ARRIVAL_MARGIN", "JACOBIAN_STEP", "LINEAR_RADIUS", "OFFSET_RADIUS", "OUTCOME_CLASSES", "OUTCOME_DESCRIPTIONS",
     "LINEAR_PREDICTION_MAX_STEPS", "LINEAR_PREDICTION_STEP", "LINEAR_PREDICTION_STEPS_PER_RATE", "PREDICTION_STEP",
     "REST_TOLERANCE", "Approach", "Outcome", "approach_to_upright", "classify_outcome", "linear_entry_times",
-    "outcome_codes", "upright_jacobian",
+    "outcome_codes", "upright_jacobian", "wrap_coordinates",
 ]
 
 #: The classes, by code (:func:`outcome_codes` returns indices into this tuple).
@@ -222,8 +222,19 @@ def _finite_or_none(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
 
 
+def wrap_coordinates(states: ArrayLike, angles: tuple[bool, bool] = (True, True)) -> NDArray[np.float64]:
+    """States (n, 4) with the coordinates that are angles (``angles``, for x1 and x2) wrapped to
+    (−π, π]; lengths (a derivation file's cart position) and rates kept."""
+    wrapped = np.array(states, dtype=float, copy=True).reshape(-1, 4)
+    for index, angle in enumerate(angles):
+        if angle:
+            wrapped[:, index] = wrap_angle(wrapped[:, index])
+    return wrapped
+
+
 def outcome_codes(
     *, converged: ArrayLike, diverged: ArrayLike, final_states: ArrayLike, final_accelerations: ArrayLike,
+    angles: tuple[bool, bool] = (True, True),
 ) -> NDArray[np.int8]:
     """The class code (index into :data:`OUTCOME_CLASSES`) of each of n runs.
 
@@ -235,13 +246,15 @@ def outcome_codes(
         The last state, paper convention (angles wrapped here).
     final_accelerations : (n, 2)
         ẋ3, ẋ4 of the closed loop at the last state [rad/s²] (the torque that was applied there).
+    angles : (bool, bool)
+        Which of the two coordinates are angles (wrapped: :func:`wrap_coordinates`); the paper's both.
     """
     converged = np.asarray(converged, dtype=bool).reshape(-1)
     diverged = np.asarray(diverged, dtype=bool).reshape(-1)
     states = np.asarray(final_states, dtype=float).reshape(-1, 4)
     accelerations = np.asarray(final_accelerations, dtype=float).reshape(-1, 2)
     finite = np.all(np.isfinite(states), axis=1) & np.all(np.isfinite(accelerations), axis=1)
-    wrapped = wrap_paper_angles(np.where(finite[:, None], states, 0.0))
+    wrapped = wrap_coordinates(np.where(finite[:, None], states, 0.0), angles)
     at_rest = finite & (np.max(np.abs(np.hstack([states[:, 2:], accelerations])), axis=1, initial=0.0) <= REST_TOLERANCE)
     near = np.linalg.norm(wrapped[:, :2], axis=1) <= OFFSET_RADIUS
     codes = np.full(len(states), NO_EQUILIBRIUM, np.int8)

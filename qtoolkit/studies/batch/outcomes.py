@@ -44,16 +44,15 @@ from numpy.typing import ArrayLike, NDArray
 
 from qtoolkit.sim.outcomes import (
     LINEAR_RADIUS, NO_EQUILIBRIUM, OFFSET_EQUILIBRIUM, OUTCOME_CLASSES, OUTCOME_DESCRIPTIONS, SPURIOUS_EQUILIBRIUM,
-    UPRIGHT, Outcome, linear_entry_times, outcome_codes, upright_jacobian,
+    UPRIGHT, Outcome, linear_entry_times, outcome_codes, upright_jacobian, wrap_coordinates,
 )
 from qtoolkit.studies.batch.simulator import (
     STATUS_DIVERGED, STATUS_NON_FINITE, BatchProblem, BatchResult, closed_loop_rates,
 )
 
 __all__ = [
-    "CLASS_COLOURS", "CLASS_LABELS", "EXTENSION_FACTOR", "EXTENSION_MAX_SHARE", "TARGET_CLASS_LABELS", "BatchOutcomes", "Extension",
-    "classify_batch", "extend_moving_runs", "extension_allowance", "extension_cap",
-    "wrap_deviation",
+    "CLASS_COLOURS", "CLASS_LABELS", "EXTENSION_FACTOR", "EXTENSION_MAX_SHARE", "TARGET_CLASS_LABELS", "BatchOutcomes",
+    "Extension", "classify_batch", "extend_moving_runs", "extension_allowance", "extension_cap",
 ]
 
 #: How many times the horizon the robustness study runs its runs still moving near the upright:
@@ -73,27 +72,6 @@ CLASS_LABELS: tuple[str, ...] = ("upright", "offset equilibrium", "spurious equi
 #: The same for a map about another target (a derivation file's claim): "upright" is "at the target".
 TARGET_CLASS_LABELS: tuple[str, ...] = ("at the target", "offset equilibrium", "other equilibrium",
                                         "no equilibrium (moving)", "diverged")
-
-
-def wrap_deviation(states: ArrayLike, angles: tuple[bool, bool] = (True, True)) -> NDArray[np.float64]:
-    """States (n, 4) with the angle coordinates (``angles``) wrapped to (−π, π]; lengths and rates kept."""
-    wrapped = np.array(states, dtype=float, copy=True).reshape(-1, 4)
-    for index, angle in enumerate(angles):
-        if angle:
-            wrapped[:, index] = np.pi - np.mod(np.pi - wrapped[:, index], 2 * np.pi)
-    return wrapped
-
-
-def _for_outcome_codes(states: NDArray[np.float64], angles: tuple[bool, bool]) -> NDArray[np.float64]:
-    """:func:`~qtoolkit.sim.outcomes.outcome_codes` wraps both coordinates as angles. A length
-    coordinate is clipped to [−π, π] first: inside, the wrap leaves it unchanged, and outside, its
-    distance stays above π, far beyond :data:`~qtoolkit.sim.outcomes.OFFSET_RADIUS` — so every
-    distance that decides a class is the true one."""
-    states = np.array(states, dtype=float, copy=True)
-    for index, angle in enumerate(angles):
-        if not angle:
-            states[:, index] = np.clip(states[:, index], -np.pi, np.pi)
-    return states
 
 
 @dataclass(frozen=True)
@@ -285,8 +263,8 @@ def classify_batch(problem: BatchProblem, result: BatchResult, *, angles: tuple[
                                       torque_limits=problem.torque_limits)
     diverged = np.isin(result.status, (STATUS_DIVERGED, STATUS_NON_FINITE))
     codes = outcome_codes(converged=result.converged, diverged=diverged,
-                          final_states=_for_outcome_codes(states, angles), final_accelerations=rates[:, 2:])
-    deviations = wrap_deviation(states, angles)
+                          final_states=states, final_accelerations=rates[:, 2:], angles=angles)
+    deviations = wrap_coordinates(states, angles)
     decay_rate = np.full(result.size, np.nan)
     predicted = np.full(result.size, np.nan)
     near = (codes == NO_EQUILIBRIUM) & (np.linalg.norm(deviations, axis=1) <= LINEAR_RADIUS)

@@ -116,22 +116,6 @@ class ComparisonResult:
         """Whether runs are missing because the comparison was interrupted."""
         return len(self.rows) < self.planned_runs
 
-    def select(self, keep: Callable[[ComparisonRow], bool]) -> ComparisonResult:
-        """The rows for which ``keep`` is true, as a comparison of their own (their runs, and the
-        plants, states and controllers they use, in the same order)."""
-        rows = [row for row in self.rows if keep(row)]
-        used = {(row.plant, row.initial_state, row.controller) for row in rows}
-        return ComparisonResult(
-            rows=rows, runs={key: run for key, run in self.runs.items() if key in used}, duration=self.duration,
-            integrator=self.integrator, criterion=self.criterion,
-            plants=tuple(plant for plant in self.plants if any(row.plant == plant for row in rows)),
-            initial_states={name: x for name, x in self.initial_states.items()
-                            if any(row.initial_state == name for row in rows)},
-            controllers=tuple(choice for choice in self.controllers if any(row.controller == choice.label
-                                                                            for row in rows)),
-            planned_runs=len(rows) if not self.interrupted else self.planned_runs,
-        )
-
     def table_rows(self) -> list[dict[str, Any]]:
         """One JSON-ready dict per row."""
         return [row.as_dict() for row in self.rows]
@@ -169,13 +153,11 @@ def _make_controller(choice: ControllerChoice, params):
     return make_controller(choice, params)
 
 
-def _runs_on(choice: ControllerChoice, plant_name: str, state_name: str, limited_plants: Sequence[str],
-             limited_states: Sequence[str] | None) -> bool:
-    """Whether the comparison runs ``choice`` on the plant from the state: a torque-limited choice
-    on the limited plants (and states, if named) only, a tuned choice on its own plant only."""
+def _runs_on(choice: ControllerChoice, plant_name: str, limited_plants: Sequence[str]) -> bool:
+    """Whether the comparison runs ``choice`` on the plant: a torque-limited choice on the limited
+    plants only, a tuned choice on its own plant only."""
     tuned_for = getattr(choice, "tuned_for", None)
-    limited = plant_name in limited_plants and (limited_states is None or state_name in limited_states)
-    return (choice.torque_limit is None or limited) and tuned_for in (None, plant_name)
+    return (choice.torque_limit is None or plant_name in limited_plants) and tuned_for in (None, plant_name)
 
 
 def _run_case(plant_name: str, state_name: str, x0: tuple[float, ...], choice: ControllerChoice, *,
@@ -210,7 +192,7 @@ def run_comparison(*, duration: float = DEFAULT_DURATION, plants: Sequence[str] 
                    controllers: Sequence[ControllerChoice] | None = None,
                    integrator: str = COMPARISON_INTEGRATOR, accuracy: float = COMPARISON_ACCURACY,
                    max_step: float = COMPARISON_MAX_STEP, cross_validate: bool = True,
-                   limited_plants: Sequence[str] = LIMITED_PLANTS, limited_states: Sequence[str] | None = None,
+                   limited_plants: Sequence[str] = LIMITED_PLANTS,
                    workers: int = 1,
                    progress: Callable[[str], None] | None = None,
                    on_interrupt: Callable[[ComparisonResult], None] | None = None) -> ComparisonResult:
@@ -231,10 +213,6 @@ def run_comparison(*, duration: float = DEFAULT_DURATION, plants: Sequence[str] 
     limited_plants : names
         The plants on which controllers with a ``torque_limit`` are run
         (:data:`~qtoolkit.studies.comparison.plan.LIMITED_PLANTS`).
-    limited_states : names, optional
-        The initial states from which they are run (default: all), so that one comparison (one
-        pool of workers) can hold both the full runs and a few torque-limited ones; split them
-        with :meth:`ComparisonResult.select`.
     workers : int
         Processes to spread the runs over (1: in this process), at most one per run. The rows come
         back in the same order and with the same numbers whatever the count.
@@ -264,7 +242,7 @@ def run_comparison(*, duration: float = DEFAULT_DURATION, plants: Sequence[str] 
                        max_step=float(max_step), check_with_solve_ivp=cross_validate)
     cases = [(plant.name, state_name, tuple(float(value) for value in x0), choice)
              for plant in plant_specs for state_name, x0 in states.items() for choice in choices
-             if _runs_on(choice, plant.name, state_name, limited_plants, limited_states)]
+             if _runs_on(choice, plant.name, limited_plants)]
     if not cases:
         raise InputError("nothing to compare: every chosen controller is torque-limited or tuned for another plant "
                          f"and no chosen plant is among the limited plants {tuple(limited_plants)}")
