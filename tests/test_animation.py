@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import base64
+import json
 import re
+import shutil
+import subprocess
 
 import numpy as np
 import pytest
 
-from qtoolkit.sim.animation import joint_positions, resample, write_run_html
+from qtoolkit.sim.animation import (
+    OVERLAY_ID, controller_description, frame_values, joint_positions, overlay_html, resample, write_run_html,
+)
 from qtoolkit.sim.simulation import ClosedLoopRun
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
@@ -54,6 +59,68 @@ def test_html_is_written_self_contained(tmp_path):
     blob = b"".join(payloads)
     assert b"/acrobot/link1" in blob and b"/acrobot/link2" in blob
     assert b"animation" in blob
+
+
+def _torque_run():
+    """A 2 s run whose torque is u = 100 t − 50 [N·m], by the quotient law with its angles and gains."""
+    run = _run(duration=2.0)
+    return ClosedLoopRun(t=run.t, x=run.x, u=100.0 * run.t - 50.0, controller="quotient", plant="table1",
+                         integrator="none", torque_limit=20.0, status="ok", message="",
+                         extras={"angles": "unwrapped", "gains": [10.0, 1.0, 1.0, 1.0]})
+
+
+def _overlay_data(page: str) -> dict:
+    return json.loads(re.search(r"const run = (\{.*?\});", page).group(1))
+
+
+def test_the_animation_names_the_controller_and_carries_time_and_torque_per_frame(tmp_path):
+    run = _torque_run()
+    assert controller_description(run) == "quotient (unwrapped angles; k = 10, 1, 1, 1), |u| ≤ 20 N·m"
+    page = write_run_html(run, AcrobotParams.table1(), tmp_path / "run.html", frames_per_second=10.0).read_text(
+        encoding="utf-8")
+    overlay = page[page.index(f'<div id="{OVERLAY_ID}"'):]
+    assert "quotient (unwrapped angles; k = 10, 1, 1, 1), |u| ≤ 20 N·m on table1" in overlay
+    assert overlay.index("</script>") < overlay.index("</body>")  # inside the page, after Meshcat's viewer
+    data = _overlay_data(page)
+    times, _, torques = frame_values(run, 10.0)
+    assert data["fps"] == 10.0 and len(data["t"]) == len(times) == 21
+    np.testing.assert_allclose(data["t"], times, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(data["u"], 100.0 * times - 50.0, rtol=1e-4, atol=1e-9)  # 4 significant digits
+    np.testing.assert_allclose(torques, 100.0 * times - 50.0, rtol=1e-12, atol=1e-10)
+    # The overlay reads the time of Meshcat's own animation player, which this Drake's viewer has.
+    assert "viewer.animator.time" in overlay and "display_progress(A){this.time=A" in page
+
+
+def test_a_title_is_escaped_as_text():
+    page = overlay_html(title="<b>x</b> & y", times=[0.0, 0.1], torques=[1.0, 2.0], frames_per_second=10.0)
+    assert "&lt;b&gt;x&lt;/b&gt; &amp; y" in page and "<b>x</b>" not in page
+
+
+@pytest.mark.skipif(shutil.which("node") is None, reason="needs Node.js to run the overlay's script")
+@pytest.mark.parametrize(("clip_time", "text"), [
+    (0.0, "t =   0.00 s   u =     -50.00 N·m"),
+    (0.54, "t =   0.50 s   u =      0.000 N·m"),  # frame 5 (rounded to the nearest frame)
+    (0.56, "t =   0.60 s   u =      10.00 N·m"),
+    (99.0, "t =   2.00 s   u =      150.0 N·m"),  # past the end: the last frame
+    (-1.0, "t =   0.00 s   u =     -50.00 N·m"),
+])
+def test_the_overlay_shows_the_frame_the_player_is_at(clip_time, text):
+    """The overlay's own script, run by Node.js against a stand-in for the page and for Meshcat's
+    viewer at a given clip time: it shows that frame's run time and torque (u = 100 t − 50)."""
+    times, _, torques = frame_values(_torque_run(), 10.0)
+    overlay = overlay_html(title="t", times=times, torques=torques, frames_per_second=10.0)
+    script = re.search(r"<script>(.*?)</script>", overlay, flags=re.DOTALL).group(1)
+    harness = (
+        "const line = {textContent: ''}; let repaints = 0;\n"
+        "globalThis.document = {querySelector: () => line};\n"
+        f"globalThis.window = {{viewer: {{animator: {{time: {clip_time}}}}},\n"
+        "  requestAnimationFrame: () => { repaints += 1; }};\n"
+        + script + "\nconsole.log(JSON.stringify({text: line.textContent, repaints}));\n"
+    )
+    completed = subprocess.run(["node", "-e", harness], capture_output=True, text=True, timeout=30)
+    assert completed.returncode == 0, completed.stderr
+    shown = json.loads(completed.stdout)
+    assert shown == {"text": text, "repaints": 1}  # and it asks to run again at the next repaint
 
 
 def test_missing_folder_is_input_error(tmp_path):

@@ -53,7 +53,7 @@ def elementary_functions():
     module = kernel_module("quotient_wrapped")
     sincos, atan, wrap = module._sincos, module._atan, module._wrap_angle
 
-    @njit(error_model="numpy", fastmath={"contract"})
+    @njit(error_model="numpy", fastmath=module.FASTMATH)
     def evaluate(values):
         out = np.empty((values.shape[0], 4))
         for index in range(values.shape[0]):
@@ -98,8 +98,23 @@ def test_atan_within_a_few_ulp_of_numpy(elementary_functions):
     values = rng.standard_normal(100_000) * 10.0 ** rng.uniform(-6, 6, 100_000)
     out = elementary_functions(values)[:, 2]
     reference = np.arctan(values)
-    # Reciprocal, two half-angle steps and the series: measured ≤ 4 ulp of the result.
+    # Octant reduction (one division) and the series: measured ≤ 3 ulp of the result.
     assert np.max(np.abs(out - reference) / np.spacing(np.abs(reference))) <= 8
+
+
+def test_atan_within_four_ulp_of_libm_on_a_dense_grid(elementary_functions):
+    """Every 1e-5 on [−8, 8] (each octant boundary tan((2k − 1)π/16) crossed at that resolution),
+    plus the doubles next to the boundaries, against libm's atan (math.atan)."""
+    import math
+
+    boundaries = np.tan((2 * np.arange(1, 5) - 1) * np.pi / 16)
+    near = np.concatenate([np.nextafter(boundaries, 0.0), boundaries, np.nextafter(boundaries, np.inf)])
+    values = np.concatenate([np.linspace(-8.0, 8.0, 1_600_001), near, -near])
+    out = elementary_functions(values)[:, 2]
+    reference = np.array([math.atan(value) for value in values])
+    # Measured 3 ulp at most; 4 ulp (about 9e-16 rad near π/2) is the bound.
+    ulps = np.abs(out - reference) / np.spacing(np.maximum(np.abs(reference), np.finfo(float).tiny))
+    assert np.max(ulps) <= 4
 
 
 def test_elementary_functions_propagate_non_finite_values(elementary_functions):

@@ -86,7 +86,7 @@ def test_unwritable_figures_directory_fails_before_running(tmp_path):
 
 def test_workers_default_to_every_available_core():
     from qtoolkit.cli.main import build_parser
-    from qtoolkit.studies.batch.simulator import available_cores
+    from qtoolkit.core.processes import available_cores
 
     assert build_parser().parse_args(["compare"]).workers == available_cores()
 
@@ -112,3 +112,19 @@ def test_an_interrupt_keeps_the_runs_already_finished(signal_number, workers, ex
     rows = json.loads(stdout)
     assert 1 <= len(rows) < 8 and all(set(row) == ROW_KEYS for row in rows)
     assert "interrupted: printing the" in stderr and "Traceback" not in stderr
+
+
+def test_the_tuned_spong_controller_is_chosen_by_its_own_name():
+    """``--controllers spong_tuned`` names the Spong choice made for one plant (it carries its tuned
+    parameters and torque bound); ``spong`` the one with Drake's gains, whatever it carries."""
+    from dataclasses import replace
+
+    from qtoolkit.cli.commands.compare import TUNED_SPONG, _kind
+    from qtoolkit.control.registry import ControllerChoice
+    from qtoolkit.control.spong import SpongControllerParameters
+
+    parameters = replace(SpongControllerParameters.drake_default(), torque_bound=40.0)
+    assert _kind(ControllerChoice.spong(parameters=parameters, tuned_for="table1")) == TUNED_SPONG
+    assert _kind(ControllerChoice.spong()) == "spong"
+    assert _kind(ControllerChoice.quotient("unwrapped")) == "quotient"
+    assert _kind(ControllerChoice.drake_spong()) == "drake_spong"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -38,6 +39,23 @@ def test_json_run_exits_zero_with_the_documented_keys(json_run):
             assert {"premise", "verdict", "max_residual"} <= set(reading)
     assert content["self_consistency"]["passed"] is True
     assert all(check["passed"] for check in content["self_consistency"]["checks"])
+
+
+def test_the_table_shows_the_one_verdict_per_claim_as_the_json_does(json_run):
+    """One verdict per claim everywhere: the table's verdict column is the JSON's claim_verdict
+    (holds with qualification where the main premise holds and another reading fails)."""
+    verdicts = {entry["id"]: entry["claim_verdict"] for entry in json.loads(json_run.stdout)["equations"]}
+    assert "holds with qualification" in verdicts.values(), "eq. (7), ζ, eq. (9) and y3d hold only with qualification"
+    table = run("--samples", "12", "--seed", "3")
+    assert table.returncode == 0, table.stderr
+    lines = table.stdout.splitlines()
+    for identifier, verdict in verdicts.items():
+        line = next(line for line in lines if line.startswith(f"{identifier} "))
+        shown = re.match(rf"{re.escape(identifier)}\s+(holds with qualification|holds|fails)\s", line)
+        assert shown is not None and shown.group(1) == verdict, line
+    counts = {verdict: list(verdicts.values()).count(verdict) for verdict in ("holds", "holds with qualification", "fails")}
+    assert (f"{counts['holds']} hold, {counts['holds with qualification']} hold with qualification, "
+            f"{counts['fails']} fail") in table.stdout
 
 
 def test_the_default_output_is_a_table_naming_every_check():

@@ -12,7 +12,7 @@ from qtoolkit.core.conventions import PAPER_HANGING, drake_theta_to_paper, wrap_
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.files import check_writable_directory
 from qtoolkit.robots.registry import named_plant
-from qtoolkit.studies.comparison.figures import comparison_figures, write_figures
+from qtoolkit.studies.comparison.figures import comparison_figures, trajectory_figure, trajectory_zoom, write_figures
 from qtoolkit.studies.comparison.plan import DRAKE_TEST_STATES_THETA, comparison_initial_states, default_controllers
 from qtoolkit.studies.comparison.runner import run_comparison
 from qtoolkit.studies.comparison.start import analyse_start
@@ -88,11 +88,47 @@ def test_figures(reduced, tmp_path):
     result, _ = reduced
     figures = comparison_figures(result)
     assert set(figures) == {"effort", "trajectories_drake_0", "energy_drake_0"}
-    axes = figures["trajectories_drake_0"].axes
-    assert [axis.get_ylabel() for axis in axes][-1] == "u [N·m]" and axes[-1].get_xlabel() == "t [s]"
+    axes = np.array(figures["trajectories_drake_0"].axes).reshape(5, 2)
+    assert axes[-1, 0].get_ylabel() == "u [N·m]" and [axis.get_xlabel() for axis in axes[-1]] == ["t [s]"] * 2
     written = write_figures(figures, tmp_path)
     assert sorted(path.name for path in tmp_path.iterdir()) == sorted(path.name for path in written)
     assert all(path.read_text().lstrip().startswith("<?xml") for path in written)
+
+
+def test_trajectories_show_the_whole_run_and_its_first_seconds_with_angles_modulo_2pi(reduced):
+    result, _ = reduced
+    labels = ["quotient unwrapped", "spong (re-impl.)"]
+    figure = trajectory_figure(result, plant="drake", initial_state="drake test", controllers=labels)
+    axes = np.array(figure.axes).reshape(5, 2)  # rows x1, x2, x3, x4, u; columns: whole run, zoom
+    assert [axis.get_ylabel() for axis in axes[:, 0]] == ["x1 mod 2π [rad]", "x2 mod 2π [rad]", "x3 [rad/s]",
+                                                          "x4 [rad/s]", "u [N·m]"]
+    assert axes[-1, 0].get_xlim() == (0.0, result.duration)
+    assert axes[-1, 1].get_xlim() == trajectory_zoom(result, plant="drake", initial_state="drake test",
+                                                     controllers=labels)
+    for axis in axes[:2].flat:
+        # Section IV's angle panel: the upright band, and every drawn angle wrapped to [−π, π].
+        band = [patch.get_extents() for patch in axis.patches]
+        assert len(band) == 1
+        for line in axis.lines:
+            values = np.asarray(line.get_ydata(), dtype=float)
+            assert np.all(np.abs(values[np.isfinite(values)]) <= np.pi + 1e-12)
+    for row in axes:  # one y-scale per row
+        assert row[0].get_ylim() == row[1].get_ylim()
+
+
+def test_the_zoom_is_section_ivs_window_the_latest_over_the_runs():
+    from types import SimpleNamespace
+
+    t = np.linspace(0.0, 30.0, 3001)
+    spike = np.where(np.abs(t - 5.0) < 0.01, 1e4, 1.0)  # a spike at 5 s: Section IV's window ends 1 s later
+    flat = np.ones_like(t)
+    runs = {("p", "s", "a"): SimpleNamespace(t=t, u=flat), ("p", "s", "b"): SimpleNamespace(t=t, u=spike)}
+    result = SimpleNamespace(runs=runs)
+    assert trajectory_zoom(result, plant="p", initial_state="s", controllers=["a"]) == (0.0, 3.0)
+    start, end = trajectory_zoom(result, plant="p", initial_state="s", controllers=["a", "b"])
+    assert start == 0.0 and end == pytest.approx(6.0, abs=0.02)
+    with pytest.raises(InputError, match="no runs"):
+        trajectory_zoom(result, plant="p", initial_state="elsewhere", controllers=["a"])
 
 
 @pytest.mark.parametrize(
@@ -212,11 +248,45 @@ def test_make_controller_names_the_controller(name):
     assert make_controller(choice, named_plant("table1").params).name == name
 
 
-def test_default_controllers_take_the_tuned_spong_after_spong():
-    from qtoolkit.control.spong import SpongControllerParameters
-    from qtoolkit.studies.comparison.tuned_spong import TunedSpongChoice
+def _tuned_parameters(bound: float = 40.0):
+    from dataclasses import replace
 
-    tuned = TunedSpongChoice("spong", parameters=SpongControllerParameters.drake_default())
+    from qtoolkit.control.spong import SpongControllerParameters
+
+    return replace(SpongControllerParameters.drake_default(), k_e=2.5, torque_bound=bound)
+
+
+def test_a_spong_choice_carries_its_parameters_and_torque_bound_into_the_controller():
+    parameters = _tuned_parameters()
+    tuned = ControllerChoice.spong(parameters=parameters, tuned_for="table1")
+    assert tuned == ControllerChoice("spong", spong_parameters=parameters, tuned_for="table1")
+    assert tuned.family == "spong" and tuned.label == "spong tuned ±40" and tuned != ControllerChoice.spong()
+    assert tuned.long_label == "Spong tuned for table1 (searched gains, ±40 N·m)"
+    assert tuned.design_description("table1") == "table1 (incl. damping), tuned gains"
+    assert ControllerChoice.spong(parameters=parameters).label == "spong own gains ±40"
+    assert ControllerChoice.spong(parameters=parameters, torque_limit=20.0).label == "spong own gains ±40 |u|≤20"
+    controller = make_controller(tuned, named_plant("table1").params)
+    assert controller.controller_parameters == parameters
+    # The law saturates at the carried bound, not at Drake's ±20 N·m.
+    assert np.max(np.abs(controller.torque_paper(np.array([[3.0, 1.0, 5.0, -8.0], [0.5, -2.0, 9.0, 9.0]])))) <= 40.0
+    assert make_controller(ControllerChoice.spong(), named_plant("table1").params).controller_parameters.torque_bound == 20.0
+
+
+@pytest.mark.parametrize("arguments", [
+    {"name": "quotient", "angles": "unwrapped", "spong_parameters": "tuned"},
+    {"name": "drake_spong", "spong_parameters": "tuned"},
+    {"name": "spong", "spong_parameters": {"k_e": 1.0}},
+    {"name": "spong", "tuned_for": ""},
+])
+def test_spong_parameters_belong_to_the_spong_choice_only(arguments):
+    if arguments.get("spong_parameters") == "tuned":
+        arguments = {**arguments, "spong_parameters": _tuned_parameters()}
+    with pytest.raises(InputError):
+        ControllerChoice(**arguments)
+
+
+def test_default_controllers_take_the_tuned_spong_after_spong():
+    tuned = ControllerChoice.spong(parameters=_tuned_parameters(), tuned_for="table1")
     labels = [choice.label for choice in default_controllers(tuned=tuned)]
     assert len(labels) == 8 and labels[labels.index("spong (re-impl.)") + 1] == tuned.label
 

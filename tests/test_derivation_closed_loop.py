@@ -20,8 +20,9 @@ from qtoolkit.core.errors import InputError
 from qtoolkit.robots.joint_space import ChainRobot
 from qtoolkit.sim.derivation_closed_loop import (
     ClosedLoopSpec, linearize_closed_loop, linearize_open_loop, pinocchio_closed_loop, scipy_closed_loop,
-    simulate_closed_loop, sympy_to_drake,
+    simulate_closed_loop,
 )
+from qtoolkit.model.drake_expressions import sympy_to_drake
 
 URDF = Path(__file__).resolve().parents[1] / "urdf"
 GRAVITY = 9.81  # m/s², the bundled robots' files
@@ -122,14 +123,35 @@ def test_sympy_to_drake_agrees_with_sympy_on_a_mixed_expression() -> None:
     assert value == pytest.approx(expected, rel=1e-13, abs=1e-13)
 
 
+_A = sp.Symbol("a")
+_B = sp.Symbol("b")
+
+
 @pytest.mark.parametrize("expression", [
-    sp.Function("f")(sp.Symbol("a")), sp.Piecewise((1, sp.Symbol("a") > 0), (0, True)), sp.sign(sp.Symbol("a")),
-    sp.Min(sp.Symbol("a"), 1), sp.I * sp.Symbol("a"), sp.oo * sp.Symbol("a"), sp.Symbol("unknown") + sp.Symbol("a"),
-], ids=["undefined_function", "piecewise", "sign", "min", "imaginary", "infinite", "unknown_symbol"])
+    sp.Piecewise((_A ** 2, (_A > 0.2) & (_B <= 0.5)), (-_B, (_A < -1) | ~(_B >= 0)), (_A + _B, True)),
+    sp.Min(_A, 0.3 * _B, evaluate=False) + sp.Max(_A, _B, 0.1, evaluate=False),
+    _A + 2 * sp.pi * sp.floor((sp.pi - _A) / (2 * sp.pi)) + sp.ceiling(3 * _B),
+], ids=["piecewise", "min_max", "floor_ceiling"])
+@pytest.mark.parametrize("point", [(0.7, 0.4), (-1.5, -0.2), (0.1, 0.9), (7.3, 2.2), (-4.0, 0.5)])
+def test_sympy_to_drake_converts_the_switching_nodes(expression, point) -> None:
+    from pydrake import symbolic
+
+    variable_a, variable_b = symbolic.Variable("a"), symbolic.Variable("b")
+    converted = sympy_to_drake(expression, {_A: variable_a, _B: variable_b})
+    expected = float(expression.subs({_A: point[0], _B: point[1]}).evalf(30))
+    # The same branches and floors, the arithmetic in double precision: rounding only.
+    assert converted.Evaluate({variable_a: point[0], variable_b: point[1]}) == pytest.approx(expected, rel=1e-14, abs=1e-14)
+
+
+@pytest.mark.parametrize("expression", [
+    sp.Function("f")(sp.Symbol("a")), sp.Piecewise((1, sp.Symbol("a") > 0)), sp.sign(sp.Symbol("a")),
+    sp.Piecewise((1, sp.Eq(sp.Symbol("a"), 0)), (0, True)),
+    sp.I * sp.Symbol("a"), sp.oo * sp.Symbol("a"), sp.Symbol("unknown") + sp.Symbol("a"),
+], ids=["undefined_function", "piecewise_without_otherwise", "sign", "equality", "imaginary", "infinite", "unknown_symbol"])
 def test_sympy_to_drake_refuses_an_unsupported_node(expression) -> None:
     from pydrake import symbolic
 
-    with pytest.raises(ValueError, match="cannot convert|not finite|not one of"):
+    with pytest.raises(ValueError, match="cannot convert|not finite|not one of|last branch"):
         sympy_to_drake(expression, {sp.Symbol("a"): symbolic.Variable("a")})
 
 

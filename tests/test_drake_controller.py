@@ -1,4 +1,5 @@
-"""The quotient controller as a Drake LeafSystem equals the numpy law; AutoDiff conversion works."""
+"""The quotient controller as a Drake SymbolicVectorSystem equals the numpy law, along the paper's
+runs too; AutoDiff conversion and Linearize work through it."""
 
 from __future__ import annotations
 
@@ -21,12 +22,20 @@ from qtoolkit.core.conventions import (
     wrap_paper_angles,
     wrap_paper_angles_any_scalar,
 )
-from qtoolkit.control.quotient import QuotientController, QuotientController_, QuotientControllerSpec
+from qtoolkit.control.quotient import QuotientControllerSpec, quotient_law_in_paper_x, wrapped_angle_expression
 from qtoolkit.control.registry import choice_from_name, make_controller
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.paper.section4 import GAINS_AS_PRINTED, INITIAL_STATES_AS_PRINTED
 
 GAINS = (10.0, 1.0, 1.0, 1.0)
+#: Simulated time [s] of the paper's runs in the along-the-run test: past the torque spike near
+#: t = 1.09 s (3.6e4 N·m from hanging) and the wrapped law's first crossings of ±π.
+ALONG_THE_RUN_DURATION = 2.0
+#: |u_Drake − u_numpy| ≤ this · max(1, |u|) at every logged state [relative]: the Drake tree and
+#: the numpy lambdification evaluate one expression in a different order (and wrap by a floor
+#: instead of np.mod), so they differ by rounding, observed ≤ 2e-13; a wrong term is O(1).
+ALONG_THE_RUN_TOLERANCE = 1e-9
 
 
 def _states(seed: int, count: int = 40) -> np.ndarray:
@@ -41,32 +50,60 @@ def params() -> AcrobotParams:
 
 
 @pytest.mark.parametrize("angles", ANGLE_TREATMENTS)
-def test_leaf_system_equals_numpy_law(params, angles):
+def test_symbolic_system_equals_numpy_law(params, angles):
     law = QuotientLaw(params, GAINS, angles=angles)
-    system = QuotientController(params, GAINS, angles)
+    system = QuotientControllerSpec(params, GAINS, angles=angles).make_system()
     context = system.CreateDefaultContext()
     states = _states(1)
     outputs = []
     for x in states:
         system.get_input_port(0).FixValue(context, paper_to_drake_theta(x))
         outputs.append(system.get_output_port(0).Eval(context)[0])
-    # The same expression lambdified for math (the system) and numpy (the law): rounding only.
+    # One expression, Drake's tree vs numpy's lambdification (and a floor vs np.mod): rounding only.
     np.testing.assert_allclose(outputs, law.torque(states), rtol=1e-11, atol=1e-9)
 
 
+def test_the_system_is_evaluated_by_drake_not_python(params):
+    from pydrake.systems.primitives import SymbolicVectorSystem
+
+    # Drake's C++ class itself, not a Python subclass whose calculations call back into Python.
+    for angles in ANGLE_TREATMENTS:
+        assert type(QuotientControllerSpec(params, GAINS, angles=angles).make_system()) is SymbolicVectorSystem
+
+
+def test_wrapped_angle_expression_equals_wrap_angle():
+    import sympy as sp
+
+    angle = sp.Symbol("angle")
+    wrap = sp.lambdify([angle], wrapped_angle_expression(angle), modules="numpy")
+    angles = np.concatenate([np.random.default_rng(7).uniform(-20.0, 20.0, 200), [np.pi, -np.pi, 3 * np.pi, 0.0]])
+    # floor vs np.mod: a few ulps of 2π apart, on the same half-open interval (−π, π].
+    np.testing.assert_allclose(wrap(angles), wrap_angle(angles), rtol=0, atol=8 * np.spacing(2 * np.pi))
+    assert wrap(np.pi) == np.pi and wrap(-np.pi) == np.pi
+
+
 @pytest.mark.parametrize("angles", ANGLE_TREATMENTS)
-def test_scalar_fast_path_equals_torque_paper(params, angles):
-    spec = QuotientControllerSpec(params, GAINS, angles=angles)
-    states = _states(2)
-    scalar = [spec.scalar_torque_paper(*x) for x in states]
-    np.testing.assert_allclose(scalar, spec.torque_paper(states), rtol=1e-11, atol=1e-9)
+@pytest.mark.parametrize("label", list(INITIAL_STATES_AS_PRINTED))
+def test_drake_run_applies_the_numpy_law_along_the_paper_runs(params, angles, label):
+    """Section IV's runs (Table I, the paper's gains) in Drake's diagram: the torque Drake applied at
+    every logged state is the numpy law (QuotientLaw.torque, an independent evaluation) there."""
+    from qtoolkit.robots.registry import plant_from_params
+    from qtoolkit.sim.simulation import simulate_closed_loop
+
+    controller = QuotientControllerSpec(params, GAINS_AS_PRINTED, angles=angles)
+    run = simulate_closed_loop(plant=plant_from_params(params, name="table1"), controller=controller,
+                               x0_paper=INITIAL_STATES_AS_PRINTED[label], duration=ALONG_THE_RUN_DURATION)
+    assert run.status == "ok" and len(run.t) > ALONG_THE_RUN_DURATION / 0.01
+    expected = controller.torque_paper(run.x)
+    assert np.all(np.abs(run.u - expected) <= ALONG_THE_RUN_TOLERANCE * np.maximum(1.0, np.abs(expected)))
+    assert run.extras["step_figures"]["peak_abs_u"] >= np.max(np.abs(run.u))
 
 
 @pytest.mark.parametrize("angles", ANGLE_TREATMENTS)
 def test_autodiff_gradient_matches_central_differences(params, angles):
     from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-    system = QuotientController_[None](params, GAINS, angles).ToAutoDiffXd()
+    system = QuotientControllerSpec(params, GAINS, angles=angles).make_system().ToAutoDiffXd()
     context = system.CreateDefaultContext()
     law = QuotientLaw(params, GAINS, angles=angles)
     # 7 rad (past 2π) exercises the wrap for "wrapped"; away from ±π the law is smooth.
@@ -79,6 +116,35 @@ def test_autodiff_gradient_matches_central_differences(params, angles):
     # Central differences with h = 1e-6: truncation ~h²|u'''| and rounding ~ε|u|/h, both < 1e-6 relative here.
     np.testing.assert_allclose(gradient, central, rtol=1e-6, atol=1e-6)
     assert output[0].value() == pytest.approx(float(law.torque(x)), rel=1e-12)
+
+
+@pytest.mark.parametrize("angles", ANGLE_TREATMENTS)
+def test_linearize_of_the_closed_loop_is_the_exact_jacobian(params, angles):
+    """Drake's Linearize of AcrobotPlant + the symbolic controller at the upright, the plant's block
+    (the controller's constant workaround state adds a zero row and column), against the exact A."""
+    from pydrake.systems.primitives import Linearize
+
+    from qtoolkit.checks.eigenvalues import analytic_jacobian
+    from qtoolkit.robots.registry import plant_from_params
+    from qtoolkit.sim.diagram import build_closed_loop_diagram
+
+    built = build_closed_loop_diagram(plant=plant_from_params(params, name="linearised"),
+                                      controller=QuotientControllerSpec(params, GAINS, angles=angles))
+    context = built.create_context()
+    built.set_paper_state(context, np.zeros(4))
+    matrix = Linearize(built.diagram, context).A()
+    assert matrix.shape == (5, 5)
+    np.testing.assert_array_equal(matrix[4], 0.0)
+    np.testing.assert_array_equal(matrix[:, 4], 0.0)
+    # AutoDiff of the same expression vs the exact rational Jacobian rounded: rounding, ~1e-13.
+    np.testing.assert_allclose(matrix[:4, :4], analytic_jacobian(params, GAINS), rtol=1e-10, atol=1e-10)
+
+
+def test_law_expression_has_only_the_state_left(params):
+    from qtoolkit.core import notation
+
+    for angles in ANGLE_TREATMENTS:
+        assert quotient_law_in_paper_x(params, GAINS, angles).free_symbols <= set(notation.STATE)
 
 
 def test_spec_protocol(params):

@@ -26,15 +26,45 @@ from qtoolkit.report.render import MAX_EMPTY_FRACTION, PdfRenderer, column_width
 DATE = datetime.date(2026, 1, 1)
 #: The sections this test file holds to "no code in the typeset text" (the others' text is theirs).
 TYPESET_SECTIONS = ("conventions", "crosscheck", "paper_claims", "sweep", "zeta", "involutivity", "eigenvalues")
+#: The sections of runs and studies, held to the same (their text and tables name integrators,
+#: criteria and table columns: Drake's runge_kutta5, SciPy's solve_ivp, zero_order_hold, t_up, k_e).
+STUDY_SECTIONS = ("simulations", "comparison", "doa", "gains", "robustness")
 #: What code looks like in typeset text: powers and products written with stars, snake_case
-#: identifiers, Greek letters spelt out, square roots as calls.
+#: identifiers (runge_kutta5, solve_ivp, t_up, k_e, observation_1), Greek letters spelt out, square
+#: roots as calls, a call with empty parentheses (``simulate()``) and a dotted call (``np.mod(``).
 CODE_PATTERNS = {
     "power": re.compile(r"\*\*"),
     "product": re.compile(r"[\w)]\s?\*\s?[\w(]"),
     "snake_case": re.compile(r"(?<![\w/.-])[A-Za-z][A-Za-z0-9]*_[A-Za-z0-9_]+(?![\w/-]*\.(?:toml|urdf|py)\b)"),
     "spelt-out Greek": re.compile(r"\b(?:Delta|Phi|phi|psi|zeta|gamma|lambda|theta|sigma|pi)\d*\b"),
     "call of sqrt": re.compile(r"\bsqrt\("),
+    "empty call": re.compile(r"\b[A-Za-z]\w*\(\)"),
+    "dotted call": re.compile(r"\b[a-z]\w*\.[A-Za-z_]\w*\("),
 }
+
+
+@pytest.mark.parametrize(("text", "pattern"), [
+    ("runge_kutta5 (error-controlled, accuracy 1e-09)", "snake_case"),
+    ("each checked against solve_ivp", "snake_case"),
+    ("RK4, h = 0.002 s, zero_order_hold control", "snake_case"),
+    ("t_up [s]", "snake_case"),
+    ("k_e = 5", "snake_case"),
+    ("x**2", "power"),
+    ("m2*g*lc2", "product"),
+    ("as simulate() does", "empty call"),
+    ("the wrap np.mod(x, 2π)", "dotted call"),
+])
+def test_the_code_patterns_catch_code(text: str, pattern: str) -> None:
+    assert CODE_PATTERNS[pattern].search(text)
+
+
+@pytest.mark.parametrize("text", [
+    "Drake's fifth-order Runge–Kutta integrator (error-controlled, accuracy 1e-09, max step 0.01 s)",
+    "ΔV = V(upright) − V(hanging)", "Energy E(t) of the arm", "time to upright [s]", "file quotient_paper_section2.toml",
+    "k<sub>e</sub> and x1 mod 2π", "ends at (−0.71, 1.66)", "(qtoolkit.control.spong)",
+])
+def test_the_code_patterns_pass_mathematics_and_words(text: str) -> None:
+    assert not [name for name, pattern in CODE_PATTERNS.items() if pattern.search(text)]
 
 
 def _quiet(_line: str) -> None:
@@ -310,9 +340,26 @@ def test_the_full_text_of_the_typeset_sections_has_no_code(tmp_path: Path) -> No
     sections = [section for section in registry.SECTIONS if section.key in TYPESET_SECTIONS]
     assert len(sections) == len(TYPESET_SECTIONS)
     result = build_report(tmp_path / "full.pdf", quick=False, sections=sections, progress=_quiet, date=DATE)
-    text = _text(result.path)
-    text = text[: text.rindex("Reproducibility")]  # command lines and versions are what they are
-    problems = [(name, match.group(0), text[max(0, match.start() - 40): match.end() + 40].replace("\n", " "))
-                for name, pattern in CODE_PATTERNS.items() for match in pattern.finditer(text)]
+    problems = _code_in(_text(result.path))
     assert not problems, problems[:10]
     assert not _fill_problems(result.page_fill, result.page_count), _fill_problems(result.page_fill, result.page_count)
+
+
+def _code_in(text: str) -> list[tuple[str, str, str]]:
+    text = text[: text.rindex("Reproducibility")]  # command lines and versions are what they are
+    return [(name, match.group(0), text[max(0, match.start() - 40): match.end() + 40].replace("\n", " "))
+            for name, pattern in CODE_PATTERNS.items() for match in pattern.finditer(text)]
+
+
+@pytest.mark.slow
+def test_the_text_of_the_run_and_study_sections_has_no_code(tmp_path: Path) -> None:
+    """The same scan over the sections of runs and studies, built in quick mode (their text is the
+    same in both modes; the full mode adds rows and states): the integrators, the cross-check, the
+    criteria and the table columns in words or typeset, not as the code names them."""
+    from qtoolkit.report import registry
+
+    sections = [section for section in registry.SECTIONS if section.key in STUDY_SECTIONS]
+    assert len(sections) == len(STUDY_SECTIONS)
+    result = build_report(tmp_path / "quick.pdf", quick=True, sections=sections, progress=_quiet, date=DATE)
+    problems = _code_in(_text(result.path))
+    assert not problems, problems[:10]

@@ -41,6 +41,23 @@ def test_document_numbers_headings_and_figures_like_the_pdf_and_needs_no_other_f
     assert not re.search(r"""(src|href)=["']?(https?:)?//""", page)
 
 
+def test_an_animation_keeps_its_overlay_of_controller_time_and_torque_inside_the_report() -> None:
+    """The animation's page travels whole in the iframe's srcdoc: unescaped, it is the page again,
+    with its overlay box and the script that follows the player's time."""
+    import html
+
+    from qtoolkit.sim.animation import OVERLAY_ID, overlay_html
+
+    overlay = overlay_html(title="quotient (unwrapped angles; k = 10, 1, 1, 1) on table1", times=[0.0, 0.5],
+                           torques=[-3.5e4, 12.0], frames_per_second=2.0)
+    animation_page = f"<html><body><div id='meshcat-pane'></div>{overlay}</body></html>"
+    page = HtmlRenderer(title="T").render(front=[], sections=[], animations=[Animation("run 1", animation_page)])
+    source = re.search(r'<iframe srcdoc="([^"]*)"', page).group(1)
+    assert html.unescape(source) == animation_page
+    assert f'id="{OVERLAY_ID}"' in html.unescape(source) and "<script>" not in page.replace(source, "")
+    assert "names the controller and shows the time and the torque" in page
+
+
 def test_report_html_is_written_with_the_pdf_and_its_page_links_resolve(tmp_path) -> None:
     """build_report(html=…) on three quick sections (the eigenvalue findings name the paper file's
     claims, so its section comes too): one self-contained file, every in-page link lands."""

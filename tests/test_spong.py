@@ -106,8 +106,11 @@ def test_scalar_path_equals_vectorised(mine, family):
     assert np.all(np.abs(single - mine.torque_theta(theta)) <= RELATIVE_TOLERANCE * scale)
 
 
-def test_leaf_system_output_is_the_law(mine):
+def test_symbolic_system_output_is_the_law(mine):
+    from pydrake.systems.primitives import SymbolicVectorSystem
+
     system = mine.make_system()
+    assert type(system) is SymbolicVectorSystem  # Drake's C++ class: no Python per evaluation
     context = system.CreateDefaultContext()
     theta = _family("global")[:50]
     outputs = []
@@ -214,3 +217,55 @@ def test_drake_defaults_are_read_from_pydrake():
     # The order of Drake's SpongControllerParams vector.
     np.testing.assert_array_equal([parameters.k_e, parameters.k_p, parameters.k_d, parameters.balancing_threshold],
                                   SpongControllerParams().get_value())
+
+
+#: Simulated time [s] of the comparison's Spong runs in the along-the-run test: its maps are chaotic
+#: at 30 s (and a start on the invariant set θ2 = θ̇2 = 0 leaves it by rounding alone), so two
+#: implementations are compared through the torque applied at each logged state, over the first
+#: seconds of the swing-up.
+ALONG_THE_RUN_DURATION = 2.0
+#: Drake's tree evaluation of the sympy law (no shared subexpressions, another order of operations)
+#: against the vectorised numpy law, relative to the swing-up terms' size: measured ≤ 1.3e-12 along
+#: these runs (2.7e-13 on Table I, 5.7e-13 on Drake's, 1.2e-12 undamped; AMD EPYC), so 1e-11.
+DRAKE_TREE_RELATIVE_TOLERANCE = 1e-11
+
+
+@pytest.mark.parametrize("plant_name", ["table1", "drake", "drake_undamped"])
+def test_drake_run_applies_the_numpy_law_along_the_comparison_runs(plant_name):
+    """The comparison's Spong runs (Drake's gains designed on each plant, its initial states, its
+    runge_kutta5): the torque Drake applied at every logged state is the vectorised numpy law there."""
+    from qtoolkit.robots.registry import named_plant
+    from qtoolkit.sim.simulation import simulate_closed_loop
+    from qtoolkit.studies.comparison.plan import COMPARISON_ACCURACY, COMPARISON_INTEGRATOR, comparison_initial_states
+
+    plant = named_plant(plant_name)
+    controller = SpongControllerSpec(plant.params)
+    for label, x0 in comparison_initial_states().items():
+        run = simulate_closed_loop(plant=plant, controller=controller, x0_paper=x0, duration=ALONG_THE_RUN_DURATION,
+                                   integrator=COMPARISON_INTEGRATOR, accuracy=COMPARISON_ACCURACY)
+        assert run.status == "ok", label
+        theta = paper_to_drake_theta(run.x)
+        partial_feedback_linearisation, energy_pumping = controller.law.swing_up_terms_theta(theta)
+        scale = 1.0 + np.abs(partial_feedback_linearisation) + np.abs(energy_pumping)
+        # A state exactly on the switching surface would take either branch (none lies within 1e-9 of it).
+        assert np.all(np.abs(run.u - controller.torque_theta(theta)) <= DRAKE_TREE_RELATIVE_TOLERANCE * scale), label
+
+
+@pytest.mark.parametrize("name", ["table1", "drake_default"])
+def test_linearize_through_the_symbolic_system_is_the_lqr_closed_loop(name):
+    """AutoDiff through the Piecewise law at the upright (the balancing branch): A − B K."""
+    from pydrake.systems.primitives import Linearize
+
+    from qtoolkit.robots.registry import plant_from_params
+    from qtoolkit.sim.diagram import build_closed_loop_diagram
+
+    params = getattr(AcrobotParams, name)()
+    controller = SpongControllerSpec(params)
+    built = build_closed_loop_diagram(plant=plant_from_params(params, name=name), controller=controller)
+    context = built.create_context()
+    built.set_paper_state(context, np.zeros(4))
+    matrix = Linearize(built.diagram, context).A()
+    lqr = controller.law.lqr
+    # The plant's block (the controller's constant workaround state is the fifth, all zeros).
+    np.testing.assert_allclose(matrix[:4, :4], lqr.A - lqr.B @ lqr.K, rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(matrix[4], 0.0)

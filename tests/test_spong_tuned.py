@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from qtoolkit.control.registry import ControllerChoice
 from qtoolkit.control.spong import SpongControllerParameters, SpongControllerSpec
 from qtoolkit.core.conventions import PAPER_HANGING, wrap_paper_angles
 from qtoolkit.core.errors import InputError
@@ -18,7 +19,7 @@ from qtoolkit.sim.simulation import simulate_closed_loop
 from qtoolkit.studies.comparison.plan import COMPARISON_ACCURACY, COMPARISON_INTEGRATOR
 from qtoolkit.studies.comparison.runner import run_comparison
 from qtoolkit.studies.comparison.tuned_spong import (
-    CONFIRM_CANDIDATES, NEAR_HANGING_SPREAD, RANGE_FACTOR, SPREAD_RATE, TunedSpongChoice, arm_scaling, batch_verdicts,
+    CONFIRM_CANDIDATES, NEAR_HANGING_SPREAD, RANGE_FACTOR, SPREAD_RATE, arm_scaling, batch_verdicts,
     criterion_states, run_spong_tuning, scaled_parameters, tuned_spong_choice,
 )
 
@@ -128,14 +129,14 @@ def test_tuned_law_in_the_drake_diagram_matches_the_batch_verdict(default):
     choice, tuning = default
     plant = named_plant("table1")
     states = {"near hanging": tuning.states[0], "anywhere": tuning.states[-1]}
-    verdicts = batch_verdicts(choice.parameters, plant.params, states)
-    controller = SpongControllerSpec(plant.params, controller_parameters=choice.parameters)
+    verdicts = batch_verdicts(choice.spong_parameters, plant.params, states)
+    controller = SpongControllerSpec(plant.params, controller_parameters=choice.spong_parameters)
     for name, x0 in states.items():
         run = simulate_closed_loop(plant=plant, controller=controller, x0_paper=x0, duration=30.0,
                                    integrator=COMPARISON_INTEGRATOR, accuracy=COMPARISON_ACCURACY)
         summary = summarize_run(run)
         assert summary.converged == verdicts[name][0], name
-        assert np.max(np.abs(run.u)) <= choice.parameters.torque_bound
+        assert np.max(np.abs(run.u)) <= choice.spong_parameters.torque_bound
         if summary.converged:
             assert np.linalg.norm(wrap_paper_angles(run.x[-1])) <= 0.1
 
@@ -151,7 +152,7 @@ def test_tuned_choice_runs_on_its_plant_only(default):
     (row,) = result.rows
     assert row.plant == "table1"
     recorded = result.runs[(row.plant, row.initial_state, row.controller)].extras["spong_parameters"]
-    assert recorded["k_e"] == choice.parameters.k_e and recorded["torque_bound"] == choice.parameters.torque_bound
+    assert recorded["k_e"] == choice.spong_parameters.k_e and recorded["torque_bound"] == choice.spong_parameters.torque_bound
 
 
 @pytest.mark.parametrize("arguments", [{"samples": 0}, {"states": 0}, {"samples": 2.5}])
@@ -160,8 +161,10 @@ def test_bad_search_input(arguments):
         run_spong_tuning(**arguments)
 
 
-def test_a_tuned_choice_needs_its_parameters():
-    with pytest.raises(InputError):
-        TunedSpongChoice("spong")
-    with pytest.raises(InputError):
-        TunedSpongChoice("quotient", angles="unwrapped", parameters=SpongControllerParameters.drake_default())
+def test_spong_parameters_belong_to_the_spong_controller():
+    with pytest.raises(InputError, match="spong controller only"):
+        ControllerChoice("quotient", angles="unwrapped", spong_parameters=SpongControllerParameters.drake_default())
+    with pytest.raises(InputError, match="SpongControllerParameters"):
+        ControllerChoice.spong(parameters={"k_e": 5.0})
+    with pytest.raises(InputError, match="plant name"):
+        ControllerChoice.spong(parameters=SpongControllerParameters.drake_default(), tuned_for="")

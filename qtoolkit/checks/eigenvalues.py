@@ -6,8 +6,8 @@ The closed loop ẋ = F(x) = f(x) + g(x) u(x) is linearised at the upright x = 0
    with exact rational parameters (:func:`exact_jacobian`), whose eigenvalues are exact
    (rational roots, or roots of square-free factors to 30 digits);
 2. **drake**: ``pydrake.systems.primitives.Linearize`` of the closed-loop diagram
-   (``AcrobotPlant`` + :class:`qtoolkit.control.quotient.QuotientController` in AutoDiffXd) at
-   θ = (π, 0, 0, 0);
+   (``AcrobotPlant`` + the controller of :class:`qtoolkit.control.quotient.QuotientControllerSpec`,
+   a ``SymbolicVectorSystem``, in AutoDiffXd) at θ = (π, 0, 0, 0), the plant's block of A;
 3. **finite differences**: central differences of F on the toolkit's compiled model, step h;
    error O(h²) (truncation) + O(ε/h) (rounding), estimated by Richardson (h vs 2h).
 
@@ -153,7 +153,7 @@ def analytic_jacobian(params: AcrobotParams, gains: ArrayLike) -> NDArray[np.flo
 
 
 def drake_jacobian(params: AcrobotParams, gains: ArrayLike, *, angles: AngleTreatment = "unwrapped") -> NDArray[np.float64]:
-    """A from Drake's ``Linearize`` of AcrobotPlant + QuotientController at θ = (π, 0, 0, 0).
+    """A from Drake's ``Linearize`` of AcrobotPlant + the quotient controller at θ = (π, 0, 0, 0), the plant's block.
 
     Drake's θ differs from the paper's x by a constant shift of θ1, so the Jacobians coincide.
     """
@@ -175,7 +175,8 @@ def drake_jacobian(params: AcrobotParams, gains: ArrayLike, *, angles: AngleTrea
         # upright in floating point (it does exactly), which only absurd gains bring about.
         text = str(error).strip().splitlines()
         raise ComputationFailed(f"Drake's Linearize failed at the upright: {text[0] if text else type(error).__name__}") from None
-    return np.asarray(linearised.A(), dtype=float)
+    plant = built.plant_state_indices()  # the controller's constant placeholder state is not the arm's
+    return np.asarray(linearised.A(), dtype=float)[np.ix_(plant, plant)]
 
 
 def closed_loop_field(params: AcrobotParams, gains: ArrayLike, *, angles: AngleTreatment = "unwrapped"):

@@ -127,13 +127,15 @@ def format_table(report: EquationReport, *, width: int = 110) -> str:
         + "; c1..c5 = " + ", ".join(f"{value:.6g}" for value in constants),
         f"verdict: holds iff |printed − truth| ≤ {ATOL:g} + {RTOL:g}·|truth| at every sample "
         "(truth: the physical model)",
+        "the verdict column is the claim's, one per check as in the report and the JSON (claim_verdict): 'holds "
+        "with qualification' where the main premise holds and another reading fails",
         "",
-        f"{'id':<24} {'verdict':<8} {'max residual':>12}  {'symbolic':<14} title",
+        f"{'id':<24} {'verdict':<24} {'max residual':>12}  {'symbolic':<14} title",
         "-" * min(width, 100),
     ]
     for check in report.checks:
         lines.append(
-            f"{check.id:<24} {check.verdict:<8} {check.max_residual:>12.3e}  "
+            f"{check.id:<24} {check.claim_verdict:<24} {check.max_residual:>12.3e}  "
             f"{check.symbolic:<14} {check.title}"
         )
         lines += wrapped("premise: ", check.premise)
@@ -152,6 +154,8 @@ def format_table(report: EquationReport, *, width: int = 110) -> str:
     for check in report.self_consistency:
         if not check.passed:
             lines.append(f"    FAILED {check.name}: {check.description} (residual {check.max_residual:.3e})")
-    holds = sum(check.verdict == "holds" for check in report.checks)
-    lines.append(f"printed equations and claims: {holds} hold, {len(report.checks) - holds} fail")
+    counts = {verdict: sum(check.claim_verdict == verdict for check in report.checks)
+              for verdict in ("holds", "holds with qualification", "fails")}
+    lines.append(f"printed equations and claims: {counts['holds']} hold, {counts['holds with qualification']} hold "
+                 f"with qualification, {counts['fails']} fail")
     return "\n".join(lines)

@@ -1,8 +1,8 @@
 """Which controller a run uses: :class:`ControllerChoice`, and the one factory that builds it.
 
 Every command and study names its controller with a :class:`ControllerChoice` and turns it into
-the Drake-side controller (a :class:`qtoolkit.sim.diagram.ControllerSpec`: a ``LeafSystem``
-factory plus the same law in numpy) with :func:`make_controller`. The controllers:
+the Drake-side controller (a :class:`qtoolkit.sim.diagram.ControllerSpec`: a factory of Drake
+systems plus the same law in numpy) with :func:`make_controller`. The controllers:
 
 ``quotient``
     The quotient-method law (:class:`qtoolkit.control.quotient.QuotientControllerSpec`), designed
@@ -10,14 +10,17 @@ factory plus the same law in numpy) with :func:`make_controller`. The controller
 ``spong``
     The toolkit's re-implementation of Drake's energy swing-up with LQR balancing
     (:class:`qtoolkit.control.spong.SpongControllerSpec`), designed on the plant's own
-    parameters, damping included, with Drake's gains.
+    parameters, damping included, with Drake's gains, or with the
+    :class:`~qtoolkit.control.spong.SpongControllerParameters` (gains, LQR weights, threshold and
+    torque bound) the choice carries, e.g. those tuned for one arm
+    (:func:`qtoolkit.studies.comparison.tuned_spong.tuned_spong_choice`).
 ``drake_spong``
     Drake's own ``AcrobotSpongController`` (:class:`qtoolkit.control.spong.DrakeSpongControllerSpec`),
     whose design model is always Drake's default acrobot whatever the plant.
 
 A choice may also carry an external torque limit ±``torque_limit`` [N·m], applied in the diagram
-(Drake's ``Saturation``) by whoever simulates it; the Spong controllers saturate at ±20 N·m
-themselves, as Drake's does. The batch studies run a choice through the compiled kernel of its
+(Drake's ``Saturation``) by whoever simulates it; the Spong controllers saturate at their own
+bound themselves (±20 N·m with Drake's parameters), as Drake's does. The batch studies run a choice through the compiled kernel of its
 :attr:`ControllerChoice.family`.
 """
 
@@ -26,7 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -35,6 +38,9 @@ from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.method.backward import ANGLE_TREATMENTS, AngleTreatment, check_gains
 from qtoolkit.paper.section4 import GAINS_AS_PRINTED
+
+if TYPE_CHECKING:
+    from qtoolkit.control.spong import SpongControllerParameters
 
 __all__ = [
     "CONTROLLER_NAMES", "PLANT_DESIGNED_CONTROLLERS", "KERNEL_FAMILIES", "MAX_GAIN", "ControllerName",
@@ -88,22 +94,31 @@ class ControllerChoice:
     gains : 4 floats or None
         k1…k4 of the quotient law, positive, finite and at most :data:`MAX_GAIN`; None for ``quotient`` means the paper's
         :data:`qtoolkit.paper.section4.GAINS_AS_PRINTED` (stored as such). The Spong controllers
-        take none (they use Drake's).
+        take none (their gains are ``spong_parameters``).
     torque_limit : float or None
         An external saturation ±torque_limit [N·m] in the diagram, positive and finite; None: no
         limit beyond the controller's own.
+    spong_parameters : SpongControllerParameters or None
+        ``spong`` only: the energy and PD gains, LQR weights, balancing threshold and the law's own
+        torque bound [N·m]; None means Drake's
+        (:meth:`~qtoolkit.control.spong.SpongControllerParameters.drake_default`).
+    tuned_for : str or None
+        The name of the plant the choice was made for, e.g. the plant ``spong_parameters`` were
+        tuned on: the comparison runs such a choice on that plant only. None: any plant.
 
     Raises
     ------
     InputError
         for an unknown name, a missing or unknown angle treatment, angles or gains given to a
-        Spong controller, bad gains or a bad torque limit.
+        Spong controller, Spong parameters given to another, bad gains or a bad torque limit.
     """
 
     name: ControllerName
     angles: AngleTreatment | None = None
     gains: tuple[float, float, float, float] | None = None
     torque_limit: float | None = None
+    spong_parameters: "SpongControllerParameters | None" = None
+    tuned_for: str | None = None
 
     def __post_init__(self) -> None:
         if self.name not in CONTROLLER_NAMES:
@@ -117,8 +132,21 @@ class ControllerChoice:
             for option in ("angles", "gains"):
                 if getattr(self, option) is not None:
                     raise InputError(f"{option} apply to the quotient controller only, not {self.name!r}")
+        self._check_spong_parameters()
         if self.torque_limit is not None and not (math.isfinite(self.torque_limit) and self.torque_limit > 0):
             raise InputError(f"torque limit must be positive and finite, got {self.torque_limit!r} N·m")
+
+    def _check_spong_parameters(self) -> None:
+        if self.tuned_for is not None and not (isinstance(self.tuned_for, str) and self.tuned_for):
+            raise InputError(f"tuned_for must be a plant name, got {self.tuned_for!r}")
+        if self.spong_parameters is None:
+            return
+        if self.name != "spong":
+            raise InputError(f"spong_parameters apply to the spong controller only, not {self.name!r}")
+        from qtoolkit.control.spong import SpongControllerParameters
+
+        if not isinstance(self.spong_parameters, SpongControllerParameters):
+            raise InputError(f"spong_parameters must be SpongControllerParameters, got {self.spong_parameters!r}")
 
     @classmethod
     def quotient(cls, angles: AngleTreatment, gains: ArrayLike = GAINS_AS_PRINTED, *,
@@ -127,9 +155,11 @@ class ControllerChoice:
         return cls("quotient", angles=angles, gains=tuple(gains), torque_limit=torque_limit)
 
     @classmethod
-    def spong(cls, *, torque_limit: float | None = None) -> "ControllerChoice":
-        """The re-implemented Spong controller, designed on the plant's parameters."""
-        return cls("spong", torque_limit=torque_limit)
+    def spong(cls, *, torque_limit: float | None = None, parameters: "SpongControllerParameters | None" = None,
+              tuned_for: str | None = None) -> "ControllerChoice":
+        """The re-implemented Spong controller, designed on the plant's parameters, with Drake's
+        gains and ±20 N·m or with ``parameters`` (tuned for the plant named ``tuned_for``, if given)."""
+        return cls("spong", torque_limit=torque_limit, spong_parameters=parameters, tuned_for=tuned_for)
 
     @classmethod
     def drake_spong(cls, *, torque_limit: float | None = None) -> "ControllerChoice":
@@ -149,6 +179,9 @@ class ControllerChoice:
             text = f"quotient {self.angles}"
             if not self.uses_paper_gains:
                 text += f" k = {_gains_text(self.gains)}"
+        elif self.spong_parameters is not None:
+            kind = "tuned" if self.tuned_for is not None else "own gains"
+            text = f"spong {kind} ±{self.spong_parameters.torque_bound:.3g}"
         else:
             text = _SHORT_LABELS[self.name]
         if self.torque_limit is not None:
@@ -161,6 +194,11 @@ class ControllerChoice:
         ``"quotient (unwrapped, k = 10, 1, 1, 1)"`` or ``"Spong (Drake's gains, LQR on the design model)"``."""
         if self.name == "quotient":
             return f"quotient ({self.angles}, k = {_gains_text(self.gains)})"
+        if self.name == "spong" and self.spong_parameters is not None:
+            bound = f"±{self.spong_parameters.torque_bound:.3g} N·m"
+            if self.tuned_for is not None:
+                return f"Spong tuned for {self.tuned_for} (searched gains, {bound})"
+            return f"Spong (given gains, {bound}, LQR on the design model)"
         if self.name == "spong":
             return "Spong (Drake's gains, LQR on the design model)"
         return "Drake's AcrobotSpongController (Drake's default acrobot)"
@@ -183,6 +221,8 @@ class ControllerChoice:
             return "Drake defaults (b = 0.1)"
         if self.name == "quotient":
             return f"{plant_name} (c1…c5, g; damping not modelled)"
+        if self.spong_parameters is not None:
+            return f"{plant_name} (incl. damping), {'tuned' if self.tuned_for is not None else 'given'} gains"
         return f"{plant_name} (incl. damping)"
 
 
@@ -193,9 +233,10 @@ def _gains_text(gains: tuple[float, ...]) -> str:
 def make_controller(choice: ControllerChoice, params: AcrobotParams):
     """The ControllerSpec of ``choice`` for a plant with parameters ``params``.
 
-    The quotient and re-implemented Spong controllers are designed on ``params``; Drake's Spong
-    controller always on Drake's default acrobot. The choice's torque limit is not part of the
-    controller: pass it to the simulation.
+    The quotient and re-implemented Spong controllers are designed on ``params`` (the Spong one
+    with the choice's ``spong_parameters``, Drake's by default); Drake's Spong controller always on
+    Drake's default acrobot. The choice's torque limit is not part of the controller: pass it to
+    the simulation.
 
     Returns
     -------
@@ -208,7 +249,7 @@ def make_controller(choice: ControllerChoice, params: AcrobotParams):
     from qtoolkit.control.spong import DrakeSpongControllerSpec, SpongControllerSpec
 
     if choice.name == "spong":
-        return SpongControllerSpec(params)
+        return SpongControllerSpec(params, controller_parameters=choice.spong_parameters)
     return DrakeSpongControllerSpec()
 
 

@@ -37,6 +37,12 @@ assembled symbolically by :func:`swing_up_expressions` and compiled; the LQR com
 set. States are converted only by :func:`qtoolkit.core.conventions.drake_theta_to_paper` and
 :func:`qtoolkit.core.conventions.paper_to_drake_theta`.
 
+The whole switched law is also one sympy expression (:attr:`SpongLaw.law_in_paper_x`: the wraps
+by floor, the switch a ``Piecewise``, the saturation ``Min``/``Max``, K and S as numbers), which
+:class:`SpongControllerSpec` gives Drake as a ``SymbolicVectorSystem``
+(:func:`qtoolkit.model.drake_expressions.symbolic_function_system`): Drake evaluates it in C++ (no
+Python per step) and differentiates it for ``AutoDiffXd``.
+
 Where the closed loop cannot start (the hanging equilibrium, u = 0 there; the set θ2 = θ̇2 = 0,
 invariant under the swing-up branch when the design model is the plant) is computed by
 :mod:`qtoolkit.studies.comparison.start`.
@@ -47,7 +53,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,7 +66,8 @@ from qtoolkit.model.codegen import compile_expressions, compile_plain
 __all__ = [
     "DRAKE_SOURCE", "DRAKE_LQR_STATE_WEIGHTS", "DRAKE_LQR_INPUT_WEIGHT", "DRAKE_TORQUE_BOUND",
     "DRAKE_UPRIGHT_THETA", "SpongControllerParameters", "BalancingLqr", "balancing_lqr", "drake_wrap_to",
-    "drake_wrap_theta", "swing_up_expressions", "SpongLaw", "SpongControllerSpec", "DrakeSpongControllerSpec"
+    "drake_wrap_theta", "drake_wrap_to_expression", "swing_up_expressions", "SpongLaw", "SpongControllerSpec",
+    "DrakeSpongControllerSpec"
 ]
 
 #: Where the algorithm and the constants below were read.
@@ -205,6 +212,14 @@ def drake_wrap_theta(theta: ArrayLike) -> NDArray[np.float64]:
     return wrapped
 
 
+def drake_wrap_to_expression(value, low, high):
+    """:func:`drake_wrap_to` as a sympy expression, the same floor formula: value − (high − low) ⌊(value − low) / (high − low)⌋."""
+    import sympy as sp
+
+    span = high - low
+    return value - span * sp.floor((value - low) / span)
+
+
 @lru_cache(maxsize=None)
 def swing_up_expressions():
     """The swing-up terms (u_p, u_e) as sympy expressions, from the toolkit's derived model.
@@ -240,10 +255,7 @@ def swing_up_expressions():
 @lru_cache(maxsize=None)
 def _compiled_swing_up():
     expressions, arguments = swing_up_expressions()
-    vectorised = compile_expressions(list(expressions), arguments)
-    # One state at a time (inside a Drake system) plain ``math`` avoids numpy's per-call overhead.
-    scalar = compile_plain(arguments, list(expressions), backend="math", cse=True)
-    return vectorised, scalar
+    return compile_expressions(list(expressions), arguments)
 
 
 class SpongLaw:
@@ -257,9 +269,9 @@ class SpongLaw:
     controller_parameters : SpongControllerParameters
         Gains, threshold, LQR weights and torque bound.
 
-    The ``*_theta`` methods take Drake's θ of shape (..., 4), unwrapped, and are vectorised;
-    :meth:`torque_theta_single` is the same law for one state in plain Python (what the Drake
-    system calls at every step).
+    The ``*_theta`` methods take Drake's θ of shape (..., 4), unwrapped, and are vectorised numpy;
+    :attr:`law_in_paper_x` is the same law as one sympy expression, from which the Drake system
+    (:meth:`make_drake_law`) and the one-state path (:meth:`torque_paper_single`) are generated.
     """
 
     def __init__(self, params: AcrobotParams, controller_parameters: SpongControllerParameters) -> None:
@@ -273,12 +285,11 @@ class SpongLaw:
         self.params = params
         self.controller_parameters = controller_parameters
         self.lqr = balancing_lqr(params, controller_parameters)
-        self._swing_up_vectorised, self._swing_up_scalar = _compiled_swing_up()
+        self._swing_up_vectorised = _compiled_swing_up()
         self._constants = (*(getattr(params, str(symbol)) for symbol in derivation.PHYSICAL_PARAMETERS),
                            controller_parameters.k_e, controller_parameters.k_p, controller_parameters.k_d)
-        self._upright = tuple(float(value) for value in DRAKE_UPRIGHT_THETA)
-        self._gain_row = tuple(float(value) for value in self.lqr.K[0])
-        self._cost_rows = tuple(tuple(float(value) for value in row) for row in self.lqr.S)
+        self._scalar_law = None
+        self._drake_law = None
 
     def __repr__(self) -> str:
         return f"SpongLaw({self.params!r}, {self.controller_parameters!r})"
@@ -331,65 +342,72 @@ class SpongLaw:
         """u [N·m] at paper states x (..., 4)."""
         return self.torque_theta(paper_to_drake_theta(np.asarray(x, dtype=float)))
 
-    def torque_theta_single(self, theta: Sequence[float]) -> float:
-        """u [N·m] at one Drake state θ (4 floats): :meth:`torque_theta` in plain Python.
+    @cached_property
+    def law_in_paper_x(self):
+        """u(x1, x2, x3, x4) [N·m] as one sympy expression with numbers: the switched, saturated law.
 
-        The Drake system calls this at every derivative evaluation, where numpy's per-call
-        overhead on 4-vectors would dominate, hence the unrolled arithmetic. A test checks that
-        both paths agree.
+        Steps 1–5 of the module docstring: θ1 = x1 + π and θ2 = x2 wrapped by
+        :func:`drake_wrap_to_expression`, the cost (θ̄ − θ°)ᵀ S (θ̄ − θ°), a ``Piecewise`` choosing
+        K (θ° − θ̄) below the threshold and u_p + u_e (:func:`swing_up_expressions`) otherwise, and
+        ``Max(−bound, Min(bound, ·))``. The Drake system (:meth:`make_drake_law`) and the scalar
+        path (:meth:`torque_theta_single`) are generated from it; the vectorised ``*_theta``
+        methods are the independent numpy arithmetic that the tests compare with Drake's controller.
         """
+        import sympy as sp
+
+        from qtoolkit.core import notation
+
+        x1, x2, x3, x4 = notation.STATE
+        expressions, arguments = swing_up_expressions()
+        numbers = {symbol: sp.Float(float(value), precision=53)
+                   for symbol, value in zip(arguments[4:], self._constants)}
+        swing_up = (expressions[0] + expressions[1]).xreplace(numbers)
+        # π as the double Drake's controller uses (M_PI), not sympy's exact π: θ1 = x1 + π then
+        # cancels exactly against the −π of θ° and of x1 = θ1 − π, as in the float arithmetic.
+        pi = sp.Float(math.pi, precision=53)
+        wrapped = (drake_wrap_to_expression(x1 + pi, 0, 2 * pi), drake_wrap_to_expression(x2, -pi, pi), x3, x4)
+        deviation = [angle - sp.Float(float(upright), precision=53) for angle, upright in zip(wrapped, DRAKE_UPRIGHT_THETA)]
+        cost = sp.Add(*(deviation[i] * sp.Add(*(float(self.lqr.S[i, j]) * deviation[j] for j in range(4)))
+                        for i in range(4)))
+        balancing = -sp.Add(*(float(gain) * entry for gain, entry in zip(self.lqr.K[0], deviation)))
+        threshold = sp.Float(self.controller_parameters.balancing_threshold, precision=53)
+        unsaturated = sp.Piecewise((balancing, cost < threshold), (swing_up, True))
+        bound = sp.Float(self.controller_parameters.torque_bound, precision=53)
+        return sp.Max(-bound, sp.Min(bound, unsaturated, evaluate=False), evaluate=False)
+
+    def make_drake_law(self):
+        """(θ variables, u as a ``pydrake.symbolic.Expression`` of them): :attr:`law_in_paper_x` at
+        x = (θ1 − π, θ2, θ̇1, θ̇2), converted once per law."""
+        if self._drake_law is None:
+            from pydrake import symbolic
+
+            from qtoolkit.core import notation
+            from qtoolkit.model.drake_expressions import sympy_to_drake
+
+            theta = [symbolic.Variable(f"theta{index + 1}") for index in range(4)]
+            paper_x = [theta[0] - math.pi, *(symbolic.Expression(variable) for variable in theta[1:])]
+            self._drake_law = theta, sympy_to_drake(self.law_in_paper_x, dict(zip(notation.STATE, paper_x)))
+        return self._drake_law
+
+    def torque_paper_single(self, x1: float, x2: float, x3: float, x4: float) -> float:
+        """u [N·m] at one paper state: :attr:`law_in_paper_x` compiled for the ``math`` module
+        (numpy's per-call overhead on 4-vectors would dominate a one-state integrator). A test
+        checks that it agrees with the vectorised :meth:`torque_theta`."""
+        if self._scalar_law is None:
+            from qtoolkit.core import notation
+
+            self._scalar_law = compile_plain(notation.STATE, self.law_in_paper_x, backend="math", cse=True)
+        return float(self._scalar_law(x1, x2, x3, x4))
+
+    def torque_theta_single(self, theta: Sequence[float]) -> float:
+        """:meth:`torque_paper_single` at one Drake state θ (4 floats), x1 = θ1 − π."""
         theta1, theta2, rate1, rate2 = theta
-        two_pi = 2.0 * math.pi
-        # drake_wrap_to (the same floor formula), minus the upright θ°.
-        d1 = theta1 - two_pi * math.floor(theta1 / two_pi) - self._upright[0]
-        d2 = theta2 - two_pi * math.floor((theta2 + math.pi) / two_pi) - self._upright[1]
-        d3 = rate1 - self._upright[2]
-        d4 = rate2 - self._upright[3]
-        (s11, s12, s13, s14), (s21, s22, s23, s24), (s31, s32, s33, s34), (s41, s42, s43, s44) = self._cost_rows
-        cost = (
-            d1 * (s11 * d1 + s12 * d2 + s13 * d3 + s14 * d4)
-            + d2 * (s21 * d1 + s22 * d2 + s23 * d3 + s24 * d4)
-            + d3 * (s31 * d1 + s32 * d2 + s33 * d3 + s34 * d4)
-            + d4 * (s41 * d1 + s42 * d2 + s43 * d3 + s44 * d4)
-        )
-        if cost < self.controller_parameters.balancing_threshold:
-            k1, k2, k3, k4 = self._gain_row
-            torque = -(k1 * d1 + k2 * d2 + k3 * d3 + k4 * d4)
-        else:
-            x = drake_theta_to_paper(theta).tolist()
-            partial_feedback_linearisation, energy_pumping = self._swing_up_scalar(*x, *self._constants)
-            torque = partial_feedback_linearisation + energy_pumping
-        bound = self.controller_parameters.torque_bound
-        if torque >= bound:
-            return bound
-        if torque <= -bound:
-            return -bound
-        return float(torque)
+        return self.torque_paper_single(theta1 - math.pi, theta2, rate1, rate2)
 
 
 @lru_cache(maxsize=32)
 def _cached_law(params: AcrobotParams, controller_parameters: SpongControllerParameters) -> SpongLaw:
     return SpongLaw(params, controller_parameters)
-
-
-def _spong_system_class():
-    from pydrake.systems.framework import BasicVector, LeafSystem
-
-    class SpongControllerSystem(LeafSystem):
-        """A Drake system evaluating :class:`SpongLaw`: input ``acrobot_state`` (Drake θ, 4),
-        output ``elbow_torque`` (1) [N·m], the same port names as Drake's controller."""
-
-        def __init__(self, law: SpongLaw) -> None:
-            super().__init__()
-            self.law = law
-            self.DeclareVectorInputPort("acrobot_state", 4)
-            self.DeclareVectorOutputPort("elbow_torque", 1, self._calc_torque)
-
-        def _calc_torque(self, context, output: BasicVector) -> None:
-            theta = self.get_input_port(0).Eval(context)
-            output.SetAtIndex(0, self.law.torque_theta_single(theta.tolist()))
-
-    return SpongControllerSystem
 
 
 class _SpongSpec:
@@ -440,8 +458,13 @@ class SpongControllerSpec(_SpongSpec):
         return f"SpongControllerSpec(name={self.name!r}, params={self.params!r})"
 
     def make_system(self):
-        """A new Drake LeafSystem (input Drake θ, output elbow torque)."""
-        return _spong_system_class()(self.law)
+        """A new ``SymbolicVectorSystem`` evaluating :attr:`SpongLaw.law_in_paper_x` in C++: input 0
+        Drake's θ (4), output 0 the elbow torque (1) [N·m] (Drake's controller names them
+        ``acrobot_state`` and ``elbow_torque``; a SymbolicVectorSystem ``u0`` and ``y0``)."""
+        from qtoolkit.model.drake_expressions import symbolic_function_system
+
+        theta, torque = self.law.make_drake_law()
+        return symbolic_function_system(theta, [torque])
 
     def torque_theta(self, theta: ArrayLike) -> NDArray[np.float64]:
         """u at Drake states θ (..., 4)."""
@@ -449,7 +472,7 @@ class SpongControllerSpec(_SpongSpec):
 
     def scalar_torque_paper(self, x1: float, x2: float, x3: float, x4: float) -> float:
         """u at one paper state: the fast path that :mod:`qtoolkit.sim.reference` uses."""
-        return self.law.torque_theta_single(paper_to_drake_theta((x1, x2, x3, x4)).tolist())
+        return self.law.torque_paper_single(x1, x2, x3, x4)
 
 
 class DrakeSpongControllerSpec(_SpongSpec):

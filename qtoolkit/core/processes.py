@@ -17,7 +17,7 @@ import sys
 import threading
 import time
 
-__all__ = ["PARENT_POLL_SECONDS", "die_with_parent", "interrupts_held", "start_pool_worker"]
+__all__ = ["PARENT_POLL_SECONDS", "available_cores", "die_with_parent", "interrupts_held", "start_pool_worker"]
 
 #: prctl(2) option PR_SET_PDEATHSIG (linux/prctl.h): the signal the kernel sends this process
 #: when the thread that created it ends.
@@ -25,6 +25,14 @@ _PR_SET_PDEATHSIG = 1
 #: Where the kernel offers no parent-death signal, how often a watchdog thread checks that the
 #: parent is still alive [s]: the longest an orphaned worker keeps running.
 PARENT_POLL_SECONDS = 0.5
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the system reports one)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
 
 def die_with_parent(parent_pid: int) -> None:

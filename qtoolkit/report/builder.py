@@ -25,12 +25,14 @@ from pathlib import Path
 
 from qtoolkit.core.errors import ComputationFailed, InputError
 from qtoolkit.core.files import check_output_file, write_atomically
+from qtoolkit.core.processes import available_cores
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.report import front_matter, registry
 from qtoolkit.report.blocks import Anchor, Claim, Figure, Finding, SectionOutput, Text
 from qtoolkit.report.context import Progress, ReportContext, Section, print_progress
 from qtoolkit.report.figure_pdf import FigurePrinter, figure_style
 from qtoolkit.report.render import PageFill, PdfRenderer
+from qtoolkit.report.schedule import plan_sections, run_sections
 
 __all__ = ["DEFAULT_OUTPUT", "ReportResult", "build_report", "check_output_path", "command_line_of"]
 
@@ -78,7 +80,7 @@ def check_output_path(out: Path) -> Path:
 def build_report(
     out: Path = DEFAULT_OUTPUT, *, quick: bool = False, seed: int = 0, progress: Progress = print_progress,
     sections: list[Section] | None = None, date: datetime.date | None = None, command_line: str | None = None,
-    html: Path | None = None,
+    html: Path | None = None, workers: int | None = None,
 ) -> ReportResult:
     """Compute every section and write the PDF to ``out`` (atomically).
 
@@ -86,7 +88,9 @@ def build_report(
     default the Python call, without the output path). ``html``: also write the same report as
     one self-contained HTML file there (:mod:`qtoolkit.report.html`), with a Meshcat animation
     of each of the paper's runs; both files are checked before any computation and written only
-    when both are complete.
+    when both are complete. ``workers``: processes that compute sections side by side (default:
+    the machine's cores, at most 2 used; 1 computes every section here, in order; see
+    :mod:`qtoolkit.report.schedule`). The contents do not depend on it.
 
     Raises
     ------
@@ -107,26 +111,36 @@ def build_report(
     # Figures are saved in a second process while later sections compute (see figure_pdf).
     with _interrupts_remembered() as interrupted, figure_style(), FigurePrinter() as figures:
         started = time.perf_counter()
-        outputs: list[tuple[Section, SectionOutput]] = []
         seconds: dict[str, float] = {}
         mode = "quick" if quick else "full"
-        progress(f"qtoolkit report ({mode}, seed {seed}): {len(sections)} sections → {out}")
-        for number, section in enumerate(sections, start=1):
-            section_start = time.perf_counter()
+        plan = plan_sections(sections, workers=available_cores() if workers is None else workers,
+                             keep_here=("simulations",) if html is not None else ())
+        side = f", {len(plan.worker)} of them in a second process" if plan.worker else ""
+        progress(f"qtoolkit report ({mode}, seed {seed}): {len(sections)} sections{side} → {out}")
+        numbers = {section.key: number for number, section in enumerate(sections, start=1)}
+        built: dict[str, SectionOutput] = {}
+
+        def build_here(section: Section) -> SectionOutput:
             try:
-                output = section.build(context)
+                return section.build(context)
             except (KeyboardInterrupt, InputError):
                 raise
             except Exception as error:  # noqa: BLE001 - any failure names its section
                 raise ComputationFailed(
                     f"report section '{section.title}' failed: {type(error).__name__}: {error}"
                 ) from error
+
+        def finished(section: Section, output: SectionOutput, section_seconds: float) -> None:
             interrupted.check()
             _check_figures(section, output)
-            seconds[section.key] = time.perf_counter() - section_start
-            progress(f"[{number:2d}/{len(sections)}] {section.title:<52s} {seconds[section.key]:7.1f} s")
-            outputs.append((section, output))
+            seconds[section.key] = section_seconds
+            progress(f"[{numbers[section.key]:2d}/{len(sections)}] {section.title:<52s} {section_seconds:7.1f} s")
+            built[section.key] = output
             figures.submit(block.figure for block in output.blocks if isinstance(block, Figure))
+
+        run_sections(plan, context, build_here=build_here, finished=finished)
+        outputs = [(section, built[section.key]) for section in sections]
+        seconds = {section.key: seconds[section.key] for section in sections}  # report order
 
         claims = tuple(claim for _section, output in outputs for claim in output.claims)
         findings = tuple(finding for _section, output in outputs for finding in output.findings)

@@ -52,8 +52,16 @@ class ReportContext:
 
 @dataclass(frozen=True)
 class Section:
-    """One section of the report: a key, a title, and a function that computes its content."""
+    """One section of the report: a key, a title, and a function that computes its content.
+
+    ``uses``: the keys of the sections whose cached results (``ReportContext.cached``) this one
+    reuses; the builder runs such sections in one process (:mod:`qtoolkit.report.schedule`).
+    ``cost``: a hint of the section's share of a full build's time [s, roughly], for balancing the
+    sections between processes; the report's contents never depend on it.
+    """
 
     key: str
     title: str
     build: Callable[[ReportContext], SectionOutput]
+    uses: tuple[str, ...] = ()
+    cost: float = 1.0

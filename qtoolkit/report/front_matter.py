@@ -7,7 +7,6 @@ machine the report was built on; nothing here types a result.
 
 from __future__ import annotations
 
-import os
 import platform
 import re
 import subprocess
@@ -16,6 +15,7 @@ from importlib import metadata
 from pathlib import Path
 
 from qtoolkit.checks.display import readable
+from qtoolkit.core.machine import machine_description
 from qtoolkit.core.params import TABLE1_ASSUMPTION, parameter_table_rows
 from qtoolkit.core.verdicts import VERDICTS
 from qtoolkit.report.blocks import Anchor, Block, Claim, Finding, Heading, Table, Text
@@ -85,20 +85,6 @@ def source_revision() -> str:
     changed = _git(package, "status", "--porcelain", "--untracked-files=no")
     state = "working tree as committed" if changed == "" else "with uncommitted changes in the working tree"
     return f"commit {commit} ({state})"
-
-
-def machine_description() -> str:
-    """The processor model (``lscpu``'s model name, from /proc/cpuinfo), its cores and the system."""
-    model = ""
-    cpuinfo = Path("/proc/cpuinfo")
-    if cpuinfo.is_file():
-        for line in cpuinfo.read_text(errors="replace").splitlines():
-            if line.lower().startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    model = model or platform.processor() or platform.machine() or "unknown processor"
-    cores = os.cpu_count() or 0
-    return f"{model}, {cores} core{'s' if cores != 1 else ''} ({platform.system()} {platform.machine()})"
 
 
 # -- the title page ----------------------------------------------------------------------------------

@@ -3,8 +3,9 @@
 The same blocks as the PDF (:mod:`qtoolkit.report.render`), numbered the same way: headings get
 the same section numbers, figures the same figure numbers. Figures are inline SVG (matplotlib,
 under the report's figure style), formulas inline SVG from matplotlib's mathtext, and each
-animation (a Drake Meshcat recording, :func:`qtoolkit.sim.animation.run_animation_html`) an
-``<iframe srcdoc>``, so the file needs no network, no server and no other file.
+animation (a Drake Meshcat recording, :func:`qtoolkit.sim.animation.run_animation_html`, with its
+overlay of controller, time and torque) an ``<iframe srcdoc>``, so the file needs no network, no
+server and no other file.
 """
 
 from __future__ import annotations
@@ -101,7 +102,8 @@ class HtmlRenderer:
             toc.append((1, f"{numbering[0]}  Animations of the runs", key))
             rest += f'<h1 id="{key}">{numbering[0]}&nbsp;&nbsp;Animations of the runs</h1>'
             rest += ("<p>Each animation is a Drake Meshcat recording of the run, played in real time "
-                     "(drag to turn the view, use the controls to replay).</p>")
+                     "(drag to turn the view, use the controls to replay); the box at its top left names the "
+                     "controller and shows the time and the torque of the frame on screen.</p>")
             for animation in animations:
                 rest += (f"<h3>{html.escape(animation.title)}</h3>"
                          f'<iframe srcdoc="{html.escape(animation.page, quote=True)}" loading="lazy" '

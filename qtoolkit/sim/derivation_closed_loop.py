@@ -26,8 +26,9 @@ getting past it. Scaled, it no longer steers the step, and its relative precisio
 The controller is one of
 
 ``symbolic``
-    a ``SymbolicVectorSystem`` whose output is the sympy law converted by :func:`sympy_to_drake`
-    (a tree walk, never strings): Drake evaluates it in C++, no Python runs per evaluation;
+    a ``SymbolicVectorSystem`` whose output is the sympy law converted by
+    :func:`qtoolkit.model.drake_expressions.sympy_to_drake` (a tree walk, never strings): Drake
+    evaluates it in C++, no Python runs per evaluation;
 ``leaf``
     a Python ``LeafSystem`` evaluating the same law compiled by :mod:`qtoolkit.model.codegen`
     (for ``float`` and ``AutoDiffXd``, so that ``Linearize`` differentiates through it), or a
@@ -45,7 +46,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -59,7 +60,9 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from qtoolkit.core.conventions import DerivationJointMap
 from qtoolkit.core.errors import InputError
 from qtoolkit.model.codegen import compile_plain
+from qtoolkit.model.drake_expressions import sympy_to_drake
 from qtoolkit.robots.joint_space import ChainRobot
+from qtoolkit.sim.diagram import subsystem_state_indices
 from qtoolkit.sim.reference import REFERENCE_METHOD, REFERENCE_TOLERANCE
 from qtoolkit.sim.simulation import (
     DEFAULT_ACCURACY, DEFAULT_INTEGRATOR, DEFAULT_MAX_STEP, DIVERGENCE_BOUND, check_integrator, describe_integrator,
@@ -69,7 +72,7 @@ __all__ = [
     "CENTRAL_DIFFERENCE_STEP", "EFFORT_SCALE", "MAX_STEPS", "PEAK_SAMPLES_PER_STEP", "SCIPY_METHODS", "ClosedLoopRun", "ClosedLoopSpec",
     "DerivationClosedLoop", "DerivationLawController_",
     "build_derivation_closed_loop", "control_law", "linearize_closed_loop", "linearize_open_loop", "pinocchio_closed_loop",
-    "scipy_closed_loop", "simulate_closed_loop", "sympy_to_drake",
+    "scipy_closed_loop", "simulate_closed_loop",
 ]
 
 Mode = Literal["auto", "symbolic", "leaf"]
@@ -97,75 +100,6 @@ PEAK_SAMPLES_PER_STEP = 16
 #: ``Linearize`` refuses a point that is not an equilibrium unless its tolerance on |ẋ| lets it
 #: through; the Jacobian is wanted wherever it is taken, so the check is switched off.
 _NO_EQUILIBRIUM_CHECK = math.inf
-
-
-# -- sympy → pydrake.symbolic --------------------------------------------------------------------
-
-
-def _drake_functions() -> dict[type, tuple[Callable[..., Any], int]]:
-    from pydrake import symbolic
-
-    return {
-        sp.sin: (symbolic.sin, 1), sp.cos: (symbolic.cos, 1), sp.tan: (symbolic.tan, 1),
-        sp.asin: (symbolic.asin, 1), sp.acos: (symbolic.acos, 1), sp.atan: (symbolic.atan, 1),
-        sp.atan2: (symbolic.atan2, 2),  # sympy's atan2(y, x), Drake's atan2(y, x): the same order
-        sp.sinh: (symbolic.sinh, 1), sp.cosh: (symbolic.cosh, 1), sp.tanh: (symbolic.tanh, 1),
-        sp.exp: (symbolic.exp, 1), sp.log: (symbolic.log, 1), sp.Abs: (symbolic.abs, 1),
-    }
-
-
-def sympy_to_drake(expression: sp.Expr, variables: Mapping[sp.Symbol, Any]):
-    """The ``pydrake.symbolic.Expression`` of a sympy expression, by a walk of its tree.
-
-    Accepted nodes: finite real numbers, ``pi``, ``E``, the symbols of ``variables`` (each mapped
-    to a ``pydrake.symbolic.Variable`` or ``Expression``), ``+``, ``*``, ``**`` (a power ½ as
-    ``sqrt``), and sin cos tan asin acos atan atan2 sinh cosh tanh exp log Abs. Anything else
-    (another function, a relation, ``Piecewise``, a complex or infinite number, a symbol not in
-    ``variables``) raises :class:`InputError` (a ``ValueError``) naming it. No string is parsed
-    and nothing is evaluated by Python: the result is exact up to float rounding of constants.
-    """
-    from pydrake import symbolic
-
-    functions = _drake_functions()
-    converted: dict[sp.Basic, Any] = {}
-
-    def walk(node: sp.Basic):
-        if node in converted:
-            return converted[node]
-        if isinstance(node, sp.Symbol):
-            if node not in variables:
-                raise InputError(f"the expression uses {node}, which is not one of {sorted(map(str, variables))}")
-            value = variables[node]
-            result = value if isinstance(value, symbolic.Expression) else symbolic.Expression(value)
-        elif isinstance(node, sp.Number):
-            if not (node.is_real and node.is_finite):
-                raise InputError(f"the expression contains the number {node}, which is not finite and real")
-            result = symbolic.Expression(float(node))
-        elif node is sp.pi or node is sp.E:
-            result = symbolic.Expression(float(node))
-        elif isinstance(node, sp.Add):
-            result = walk(node.args[0])
-            for term in node.args[1:]:
-                result = result + walk(term)
-        elif isinstance(node, sp.Mul):
-            result = walk(node.args[0])
-            for factor in node.args[1:]:
-                result = result * walk(factor)
-        elif isinstance(node, sp.Pow):
-            base, exponent = node.args
-            result = symbolic.sqrt(walk(base)) if exponent == sp.S.Half else symbolic.pow(walk(base), walk(exponent))
-        elif type(node) in functions:
-            function, arity = functions[type(node)]
-            if len(node.args) != arity:
-                raise InputError(f"{node.func}: expected {arity} argument(s), got {len(node.args)}")
-            result = function(*(walk(argument) for argument in node.args))
-        else:
-            raise InputError(f"cannot convert {type(node).__name__} ({node}) to a Drake expression: only numbers, "
-                             "symbols, + * **, sin cos tan asin acos atan atan2 sinh cosh tanh exp log sqrt Abs, pi, E")
-        converted[node] = result
-        return result
-
-    return walk(sp.sympify(expression))
 
 
 # -- what is simulated ---------------------------------------------------------------------------
@@ -500,7 +434,7 @@ def _resolve_mode(spec: ClosedLoopSpec, mode: str) -> str:
         try:
             sympy_to_drake(spec.control, {symbol: 0.0 for symbol in (*spec.q, *spec.v)})
         except InputError:
-            return "leaf"  # lambdify knows more functions (Piecewise, Min, Max, sign …) than the tree walk
+            return "leaf"  # lambdify knows more functions (sign, Heaviside, Mod …) than the tree walk
         return "symbolic"
     return mode
 
@@ -536,11 +470,7 @@ class DerivationClosedLoop:
 
     def plant_state_indices(self) -> NDArray[np.int64]:
         """Where the plant's state sits in the diagram's continuous state vector."""
-        context = self.diagram.CreateDefaultContext()
-        size = context.num_continuous_states()
-        context.SetContinuousState(np.arange(size, dtype=float))
-        plant_state = self.plant.GetMyContextFromRoot(context).get_continuous_state_vector().CopyToVector()
-        return plant_state.astype(np.int64)
+        return subsystem_state_indices(self.diagram, self.plant)
 
 
 def build_derivation_closed_loop(spec: ClosedLoopSpec, *, mode: Mode = "auto") -> DerivationClosedLoop:
@@ -603,7 +533,7 @@ def simulate_closed_loop(
         Simulated time [s].
     mode : {"auto", "symbolic", "leaf"}
         The controller system (module docstring); ``auto`` is ``symbolic`` for an expression that
-        :func:`sympy_to_drake` converts, ``leaf`` otherwise.
+        :func:`qtoolkit.model.drake_expressions.sympy_to_drake` converts, ``leaf`` otherwise.
     integrator, accuracy, max_step : str, float, float [s]
         A Drake scheme (``GetIntegrationSchemes``), its target accuracy, its largest step.
     divergence_bound : float

@@ -33,14 +33,24 @@ from qtoolkit.robots.drake_adapter import (
 )
 from qtoolkit.robots.registry import PlantSpec
 
-__all__ = ["ClosedLoopDiagram", "ControllerSpec", "build_closed_loop_diagram"]
+__all__ = ["ClosedLoopDiagram", "ControllerSpec", "build_closed_loop_diagram", "subsystem_state_indices"]
+
+
+def subsystem_state_indices(diagram, subsystem) -> NDArray[np.int64]:
+    """Where ``subsystem``'s continuous state sits in ``diagram``'s continuous state vector (the
+    rows and columns of its block in a ``Linearize`` of the diagram): the diagram's state set to
+    0, 1, 2, … and read back through the subsystem's context."""
+    context = diagram.CreateDefaultContext()
+    context.SetContinuousState(np.arange(context.num_continuous_states(), dtype=float))
+    return subsystem.GetMyContextFromRoot(context).get_continuous_state_vector().CopyToVector().astype(np.int64)
 
 
 class ControllerSpec(Protocol):
     """A controller that a closed-loop diagram can use and that numpy can evaluate the same way.
 
-    ``make_system()`` returns a Drake LeafSystem with input port 0 = Drake θ state (4) and
-    output port 0 = elbow torque (1) [N·m]; ``torque_paper(x)`` is the SAME law for paper states
+    ``make_system()`` returns a Drake system (the toolkit's controllers: a ``SymbolicVectorSystem``
+    that Drake evaluates in C++; Drake's Spong controller: its C++ ``AcrobotSpongController``) with
+    input port 0 = Drake θ state (4) and output port 0 = elbow torque (1) [N·m]; ``torque_paper(x)`` is the SAME law for paper states
     x of shape (..., 4), without saturation. An ``extras`` dict attribute, when present, is
     copied into each run's ``extras``.
     """
@@ -100,6 +110,11 @@ class ClosedLoopDiagram:
             matrix, _offset = joint_state_to_drake_theta_affine(self.plant_spec.joint_map)
             theta_rate = matrix @ self.multibody.selection @ derivatives
         return drake_theta_to_paper(theta_rate) - drake_theta_to_paper(np.zeros(4))
+
+    def plant_state_indices(self) -> NDArray[np.int64]:
+        """Where the plant's state sits in the diagram's continuous state vector (a controller may
+        carry a state of its own, e.g. :func:`qtoolkit.model.drake_expressions.symbolic_function_system`'s)."""
+        return subsystem_state_indices(self.diagram, self.plant)
 
 
 def build_closed_loop_diagram(

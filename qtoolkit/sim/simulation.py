@@ -260,35 +260,40 @@ def simulate_closed_loop(
     too_stiff: list[tuple[int, float]] = []  # (steps, time) when the step allowance ran out
     # The run's figures over every integrator step (the log is every log_period, and a torque
     # spike can be shorter than that): peaks of |x3|, |x4| and the applied |u|, and ∫u² dt by the
-    # trapezoidal rule over the steps. The subsystem contexts live as long as the root context.
+    # trapezoidal rule over the steps. The monitor runs in Python after every step, so it works on
+    # Python floats and on handles fetched once (the subsystem contexts live as long as the root
+    # context): with a controller Drake evaluates in C++ it would otherwise cost more than the step.
     theta_port, torque_port = built.theta_source, built.torque_source
     theta_context = theta_port.get_system().GetMyContextFromRoot(context)
     torque_context = torque_port.get_system().GetMyContextFromRoot(context)
-    figures = {"peak_abs_u": 0.0, "peak_abs_x3": 0.0, "peak_abs_x4": 0.0, "integral_u_squared": 0.0,
-               "t": None, "u": 0.0, "steps": 0}
-
-    def record_step(now: float) -> None:
-        theta = theta_port.Eval(theta_context)
-        u = float(torque_port.Eval(torque_context)[0])
-        figures["peak_abs_x3"] = max(figures["peak_abs_x3"], abs(float(theta[2])))
-        figures["peak_abs_x4"] = max(figures["peak_abs_x4"], abs(float(theta[3])))
-        if math.isfinite(u):
-            figures["peak_abs_u"] = max(figures["peak_abs_u"], abs(u))
-            if figures["t"] is not None:
-                figures["integral_u_squared"] += 0.5 * (figures["u"] ** 2 + u * u) * (now - figures["t"])
-            figures["t"], figures["u"] = now, u
-        figures["steps"] += 1
+    plant_context = plant_subsystem.GetMyContextFromRoot(context)
+    theta_is_plant_state = plant.kind == "acrobot_plant"  # AcrobotPlant's output is its state θ
+    succeeded = EventStatus.Succeeded()
+    figures = {"peak_abs_u": 0.0, "peak_abs_x3": 0.0, "peak_abs_x4": 0.0, "integral_u_squared": 0.0, "steps": 0}
+    previous: list[float] = []  # (t, u) at the last step with a finite u
 
     def monitor(root_context):
-        state = plant_subsystem.GetMyContextFromRoot(root_context).get_continuous_state_vector().CopyToVector()
-        if not np.all(np.isfinite(state)) or np.max(np.abs(state)) > divergence_bound:
+        theta = theta_port.Eval(theta_context).tolist()
+        state = theta if theta_is_plant_state else plant_context.get_continuous_state_vector().CopyToVector().tolist()
+        magnitudes = [abs(value) for value in state]
+        # A NaN or inf anywhere makes the sum so (and a finite sum that overflows exceeds the bound).
+        if not math.isfinite(sum(magnitudes)) or max(magnitudes) > divergence_bound:
             return EventStatus.ReachedTermination(built.diagram, "diverged")
         steps, now = stepper.get_num_steps_taken(), root_context.get_time()
-        record_step(now)
+        u = torque_port.Eval(torque_context).tolist()[0]
+        figures["peak_abs_x3"] = max(figures["peak_abs_x3"], abs(theta[2]))
+        figures["peak_abs_x4"] = max(figures["peak_abs_x4"], abs(theta[3]))
+        if math.isfinite(u):
+            figures["peak_abs_u"] = max(figures["peak_abs_u"], abs(u))
+            if previous:
+                last_t, last_u = previous
+                figures["integral_u_squared"] += 0.5 * (last_u ** 2 + u * u) * (now - last_t)
+            previous[:] = (now, u)
+        figures["steps"] += 1
         if steps > step_allowance(now, max_steps_per_second):
             too_stiff.append((steps, now))
             return EventStatus.ReachedTermination(built.diagram, "too stiff")
-        return EventStatus.Succeeded()
+        return succeeded
 
     simulator.set_monitor(monitor)
     status, message = "ok", ""

@@ -58,7 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     """``[--duration T] [--plants A,B] [--controllers A,B] [--torque-limits U1,U2]
     [--limited-plants A,B] [--x0 X1,X2,X3,X4 ...] [--workers N] [--figures DIR] [--json]``."""
     from qtoolkit.sim.simulation import DIVERGENCE_BOUND, MAX_DURATION
-    from qtoolkit.studies.batch.simulator import available_cores
+    from qtoolkit.core.processes import available_cores
     from qtoolkit.studies.comparison.plan import COMPARISON_PLANTS, DEFAULT_DURATION, LIMITED_PLANTS, QUOTIENT_TORQUE_LIMITS
 
     parser.add_argument("--duration", type=positive_float, default=DEFAULT_DURATION, metavar="T",
@@ -155,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _kind(choice) -> str:
     """The ``--controllers`` name of a controller choice."""
-    return TUNED_SPONG if getattr(choice, "parameters", None) is not None else choice.name
+    return TUNED_SPONG if choice.name == "spong" and choice.tuned_for is not None else choice.name
 
 
 def _check_total_work(args: argparse.Namespace, controllers, *, state_count: int, tuned: bool) -> None:

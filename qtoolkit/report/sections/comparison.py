@@ -16,14 +16,16 @@ from qtoolkit.report.front_matter import VERDICT_COLOURS
 from qtoolkit.report.sections.simulations import limited_runs_for_report
 from qtoolkit.robots.registry import named_plant
 from qtoolkit.sim.metrics import UPRIGHT_BALL, UPRIGHT_HOLD
-from qtoolkit.studies.batch.simulator import available_cores
+from qtoolkit.core.processes import available_cores
 from qtoolkit.studies.batch.study import default_settings
-from qtoolkit.studies.comparison.figures import PEAK_FLOOR, effort_figure, energy_figure, trajectory_figure
+from qtoolkit.studies.comparison.figures import (PEAK_FLOOR, effort_figure, energy_figure, trajectory_figure,
+                                                 trajectory_zoom)
 from qtoolkit.studies.comparison.plan import DEFAULT_DURATION, comparison_initial_states
+from qtoolkit.studies.paper_runs.figures import ZOOM_AFTER_PEAK, ZOOM_MINIMUM
 from qtoolkit.studies.comparison.runner import run_comparison
 from qtoolkit.studies.comparison.spong_equality import (EQUALITY_STATES, LAW_RELATIVE_TOLERANCE, TRAJECTORY_TOLERANCE,
                                                         spong_equality_study)
-from qtoolkit.studies.comparison.text import TABLE_COLUMNS, comparison_notes, table_cells
+from qtoolkit.studies.comparison.text import TABLE_COLUMNS, comparison_notes, integrator_words, table_cells
 from qtoolkit.studies.comparison.tuned_spong import (NEAR_HANGING_SPREAD, RANGE_FACTOR, SEARCHED_PARAMETERS,
                                                      TUNING_SAMPLES, TUNING_STATES, batch_verdicts, tuned_spong_choice)
 
@@ -168,7 +170,8 @@ def _tuning_blocks(tuning, tuned_choice, main, verdicts) -> list:
         ),
         _parameter_table(tuning),
         Text(
-            f"In the Drake diagram (the runs below, {main.integrator}, each checked against solve_ivp) the chosen "
+            f"In the Drake diagram (the runs below: {integrator_words(main.integrator)}, each checked by an "
+            f"independent SciPy integration) the chosen "
             f"law is upright from {upright} of {len(tuned_rows)} of the comparison's states on Table I; the batch "
             f"simulator's verdict for the same states agrees at {agreeing} of {len(tuned_rows)}. With "
             f"ρ<sub>τ</sub> = {scaling.torque_ratio:.3g} its bound is {scaling.torque_ratio:.3g} times Drake's."
@@ -235,28 +238,31 @@ def build(context) -> SectionOutput:
                               lambda: spong_equality_study(states=states, seed=context.seed))
     tuned_states = {row.initial_state: row.x0 for row in main.rows if row.controller == tuned_choice.label}
     verdicts = context.cached("spong_tuned_batch", lambda: batch_verdicts(
-        tuned_choice.parameters, tuning.plant, tuned_states, settings=default_settings(duration=main.duration)))
+        tuning.chosen, tuning.plant, tuned_states, settings=default_settings(duration=main.duration)))
     columns, rows, highlights = _rows(main)
     widths = (0.9, 1.5, 1.3, 2.4, 0.6, 0.8, 0.8, 0.7, 0.7, 1.4, 0.9)
+    # The law's branches by name in words ("swing_up" → "swing-up").
+    branches = ", ".join(f"{name.replace('_', '-')} {count}" for name, count in equality.branch_counts.items())
     blocks: list = [
         Heading("Comparison with Drake's energy-based swing-up"),
         Anchor("comparison"),
         Text(
-            "pydrake.examples.AcrobotSpongController (partial feedback linearisation of the elbow, energy pumping, "
+            "Drake's AcrobotSpongController (partial feedback linearisation of the elbow, energy pumping, "
             f"LQR balancing near the upright, ±{DRAKE_TORQUE_BOUND:g} N·m) builds its LQR and energy target from an "
             "internal acrobot with Drake's default parameters, whatever plant it drives. The toolkit re-implements "
             "the same algorithm for any parameters (qtoolkit.control.spong) and proves it equal to Drake's on "
             f"Drake's defaults: max |Δu| = {equality.max_abs_du:.1e} N·m over {equality.states} seeded states "
             f"(relative to the swing-up terms {equality.max_relative_du:.1e}; tolerance {LAW_RELATIVE_TOLERANCE:g}; "
-            f"branches: {', '.join(f'{name} {count}' for name, count in equality.branch_counts.items())}), and the "
+            f"branches: {branches}), and the "
             f"same closed-loop trajectory over {equality.horizon:g} s from Drake's test state "
             f"(max deviation {equality.max_trajectory_deviation:.1e}, tolerance {TRAJECTORY_TOLERANCE:g}; final "
-            f"{equality.final_deviation:.1e}; {equality.integrator})."
+            f"{equality.final_deviation:.1e}; {integrator_words(equality.integrator)})."
         ),
         *_tuning_blocks(tuning, tuned_choice, main, verdicts),
         Heading("The runs", level=2),
         Text(
-            f"Runs: {main.duration:g} s in Drake diagrams ({main.integrator}), each checked against solve_ivp; "
+            f"Runs: {main.duration:g} s in Drake diagrams ({integrator_words(main.integrator)}), each checked by an "
+            "independent SciPy integration; "
             f"upright is the state (angles mod 2π) within {UPRIGHT_BALL:g} of the upright for the last "
             f"{UPRIGHT_HOLD:g} s. Every other run is classed: at rest at an offset or a spurious equilibrium (with "
             "where, and the torque that holds it), still moving at the end (and then whether it is still "
@@ -288,9 +294,12 @@ def build(context) -> SectionOutput:
         "arm's.")))
     for plant in main.plants:
         state = next(iter(main.initial_states))
-        blocks.append(Figure(trajectory_figure(main, plant=plant, initial_state=state), width=0.8,
-                             caption=f"Trajectories on the {plant} plant from {state}: angles modulo 2π (grey "
-                             f"band: within {UPRIGHT_BALL:g} of the upright), rates and torque (symlog axis)."))
+        zoom = trajectory_zoom(main, plant=plant, initial_state=state)
+        blocks.append(Figure(trajectory_figure(main, plant=plant, initial_state=state), width=0.9,
+                             caption=f"Trajectories on the {plant} plant from {state}: the whole run (left) and "
+                             f"a zoom on its first {zoom[1] - zoom[0]:.3g} s (right: the later of {ZOOM_MINIMUM:g} s and "
+                             f"{ZOOM_AFTER_PEAK:g} s past each run's largest torque), each row on one y-scale: angles modulo 2π (grey band: within "
+                             f"{UPRIGHT_BALL:g} rad of the upright), rates and torque (symmetric log axis)."))
 
     def successes(plant: str, label: str) -> tuple[int, int]:
         rows = [row for row in main.rows if row.plant == plant and row.controller == label]
@@ -325,7 +334,7 @@ def build(context) -> SectionOutput:
             f"({approaching_drake} more still approaching), with peak |u| up to {quotient_peak:.3g} N·m "
             f"({limited_success} from hanging); Spong (switching to LQR) upright from {spong_table1[0]}/"
             f"{spong_table1[1]} on Table I with Drake's gains, {tuned_table1[0]}/{tuned_table1[1]} tuned "
-            f"(±{tuned_choice.parameters.torque_bound:.3g} N·m)"
+            f"(±{tuning.chosen.torque_bound:.3g} N·m)"
         ),
     ), Claim(
         id="spong_reimplementation_equals_drake", anchor="comparison", origin="toolkit",

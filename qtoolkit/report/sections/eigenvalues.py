@@ -71,7 +71,7 @@ def build(context) -> SectionOutput:
             "The toolkit derives the backward sweep (y2d = −k1 y1, y3d from the linearised ė1 equation, z4d and u "
             "by Corollary 1, eq. (15)) symbolically from its own feedback form and linearises the closed loop at "
             "x = 0 three ways: the exact Jacobian (sympy, rational arithmetic, then exact eigenvalues), Drake's "
-            "Linearize of the closed-loop diagram (AcrobotPlant + the controller as a LeafSystem, AutoDiffXd), and "
+            "Linearize of the closed-loop diagram (AcrobotPlant + the controller as a Drake symbolic system, AutoDiffXd), and "
             "central finite differences of the closed-loop vector field."
         )),
         Heading("Closed form", level=2),

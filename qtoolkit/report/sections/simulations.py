@@ -17,6 +17,7 @@ from qtoolkit.sim.outcomes import OFFSET_RADIUS, REST_TOLERANCE
 from qtoolkit.sim.reference import REFERENCE_METHOD, REFERENCE_TOLERANCE
 from qtoolkit.sim.simulation import DEFAULT_ACCURACY
 from qtoolkit.studies.comparison.plan import COMPARISON_INTEGRATOR
+from qtoolkit.studies.comparison.text import integrator_words
 from qtoolkit.studies.paper_runs.crossings import SWITCHING_JUMP
 from qtoolkit.studies.paper_runs.figures import (
     crossing_figure, largest_jump_crossing, limited_runs_figure, phase_portrait_figure, series_limits, treatment_figure,
@@ -126,8 +127,9 @@ def _introduction(simulations) -> Text:
         f"Table I parameters, k = {simulations.gains}, {simulations.duration:g} s from the paper's three initial "
         f"states, in both angle treatments: <b>unwrapped</b> (the law on the real line, continuous ζ) and "
         f"<b>wrapped</b> (x1, x2 wrapped to (−π, π] before the law, ζ by its principal closed form). Each run is "
-        f"a Drake diagram (AcrobotPlant + the controller LeafSystem; {first.run.integrator}) cross-validated "
-        f"against scipy solve_ivp ({REFERENCE_METHOD}, rtol = atol = {REFERENCE_TOLERANCE:g}). Criterion — "
+        f"a Drake diagram (Drake's acrobot plant and the controller as a Drake system; "
+        f"{integrator_words(first.run.integrator)}) cross-validated by an independent SciPy integration "
+        f"({REFERENCE_METHOD}, relative and absolute tolerance {REFERENCE_TOLERANCE:g}). Criterion — "
         f"{first.summary.criterion}. The peaks and ∫u² dt are over every integrator step, not the 10 ms log. "
         f"Each run's <b>outcome</b> is one of: <i>upright</i> (the criterion holds); <i>offset equilibrium</i> or "
         f"<i>spurious equilibrium</i> (at rest — rates and accelerations below {REST_TOLERANCE:g} — within "
@@ -157,10 +159,10 @@ def _treatment_blocks(simulations, angles: str, limits: dict) -> list:
 
 def _observation_blocks(simulations) -> list:
     rows = []
-    for key in OBSERVATIONS_AS_PRINTED:
+    for index, key in enumerate(OBSERVATIONS_AS_PRINTED, start=1):
         for number, angles in enumerate(ANGLE_TREATMENTS):
             verdict = next(o for o in simulations.observations[angles] if o.key == key)
-            rows.append((key if number == 0 else "", verdict.criterion if number == 0 else "", angles,
+            rows.append((f"Observation {index}" if number == 0 else "", verdict.criterion if number == 0 else "", angles,
                          "yes" if verdict.holds else "no", verdict.detail))
     return [
         Heading("Section IV's observations", level=2),
@@ -308,7 +310,7 @@ def _toolkit_claims(simulations, limited) -> list[Claim]:
     agreeing = sum(run.cross_validation.agree for run in runs)
     claims.append(Claim(
         id="simulations_cross_validated",
-        statement="Every Section IV run (and the torque-limited ones) agrees with an independent solve_ivp integration",
+        statement="Every Section IV run (and the torque-limited ones) agrees with an independent SciPy integration",
         verdict=_verdict(agreeing, len(runs)),
         reason=f"{agreeing} of {len(runs)} runs agree (same outcome, final states within the tolerance); "
                + "; ".join(f"{run.label} ({run.angles}): {run.cross_validation.explanation}" for run in runs

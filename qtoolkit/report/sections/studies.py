@@ -14,6 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from qtoolkit.checks.display import readable
 from qtoolkit.core.verdicts import ClaimCheck
 from qtoolkit.report.blocks import Anchor, Claim, Figure, Finding, Heading, SectionOutput, Table, Text
 from qtoolkit.report.context import ReportContext
@@ -45,8 +46,11 @@ def _claims(claims: tuple[ClaimCheck, ...], anchor: str) -> list[Claim]:
 
 
 def _table(header, rows, *, caption: str = "", font_size: float = 7.0, widths=None) -> Table:
-    return Table(header=tuple(header), rows=tuple(tuple(str(cell) for cell in row) for row in rows), caption=caption,
-                 font_size=font_size, widths=widths)
+    """A study table with its cells' mathematics typeset (:func:`qtoolkit.checks.display.readable`:
+    k_i → k with subscript i, x1 → x with subscript 1); the studies' tables are plain text."""
+    return Table(header=tuple(readable(str(cell)) for cell in header),
+                 rows=tuple(tuple(readable(str(cell)) for cell in row) for row in rows),
+                 caption=caption, font_size=font_size, widths=widths)
 
 
 def _output(blocks: list, claims: tuple[ClaimCheck, ...], anchor: str, findings) -> SectionOutput:
@@ -162,7 +166,7 @@ def build_domain_of_attraction(context: ReportContext) -> SectionOutput:
     study = _doa_study(context)
     blocks: list = _opening("Domain of attraction", "study-doa", (
         "Thousands of closed-loop runs at once (numba-compiled RK4 generated from the toolkit's sympy law and "
-        f"model, both cores). Success criterion: {study.settings.criterion()}. Maps over (x1, x2) with zero "
+        f"model, both cores). Success criterion: {readable(study.settings.criterion())}. Maps over (x1, x2) with zero "
         "velocities; for the unwrapped treatment the failed runs' end points are refined by root-finding on the "
         f"closed-loop vector field and classified. {_classes_text()} Each map is checked at h/2 on a sub-lattice "
         f"of its own cells: a map whose verdicts change at more than {100 * CHAOTIC_CHANGE:g} % of them depends on "
@@ -432,7 +436,7 @@ def build_robustness(context: ReportContext) -> SectionOutput:
         "Table I model and the plant is perturbed — each of m1, m2, l1, l2, lc1, lc2, I1, I2 scaled, unmodelled "
         "viscous damping, Gaussian measurement noise on positions and velocities, torque noise, a control delay "
         f"and a torque limit — with {study.repeats} seeded runs per level (seed {study.seed}) from the hanging "
-        f"state. Criterion: {study.settings.criterion()}. {_classes_text()} Runs still moving within "
+        f"state. Criterion: {readable(study.settings.criterion())}. {_classes_text()} Runs still moving within "
         f"{LINEAR_RADIUS:g} of the upright at {study.settings.duration:g} s are run again over {longer:g} s (the "
         f"same runs continued; at most {100 * EXTENSION_MAX_SHARE:g} % of a controller's runs), so that a slow decay "
         f"is told from a failure to stabilise; the success rates stay those at {study.settings.duration:g} s."

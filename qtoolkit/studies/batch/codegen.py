@@ -61,16 +61,29 @@ from qtoolkit.core.cache_integrity import installation_key, safe_directory, sign
 from qtoolkit.core.errors import ComputationFailed, InputError
 
 __all__ = [
-    "CODY_WAITE_PART_BITS", "EXPRESSION_FAMILY_PREFIX", "KEPT_EXPRESSION_FAMILIES", "KERNEL_FAMILIES", "LANES", "PLANT_PARAMETER_NAMES",
+    "CODY_WAITE_PART_BITS", "EXPRESSION_FAMILY_PREFIX", "KEPT_EXPRESSION_FAMILIES", "KERNEL_FAMILIES", "KERNEL_FASTMATH", "LANES",
+    "LANE_CHOICES", "AVX512_LANES", "PLANT_PARAMETER_NAMES",
     "QUOTIENT_PARAMETER_NAMES", "SERIES_TRUNCATION_BITS", "SPONG_PARAMETER_NAMES", "ExpressionKernel", "cache_directory",
     "cache_key", "check_family", "controller_parameter_names", "expression_kernel", "function_source",
-    "generate_module_source", "kernel_module", "lane_function_sources", "load_module_file", "plant_parameter_names", "plant_terms",
+    "generate_module_source", "host_lanes", "host_vector_features", "kernel_module", "lane_function_sources", "load_module_file", "plant_parameter_names", "plant_terms",
     "quotient_law", "register_expression_kernel", "split_parameter_subexpressions", "spong_law"
 ]
 
-#: Runs evaluated in lock-step by one vectorised loop: 4 doubles fill one AVX2 register; with
-#: more lanes the law's temporaries no longer fit in the registers.
+#: Runs evaluated in lock-step by one vectorised loop, by default (:func:`host_lanes`): 4 doubles
+#: fill one AVX2 register; with more lanes the law's temporaries no longer fit in AVX2's 16 registers.
 LANES = 4
+#: Lanes on a CPU with AVX-512 (32 registers of 8 doubles).
+AVX512_LANES = 8
+#: The lane widths a kernel may be built for (results are bit-identical whichever is used:
+#: every lane runs the same instructions, ``tests/test_batch_repeatability.py``).
+LANE_CHOICES = (4, 8)
+#: numba's fastmath flags of every kernel function. ``contract``: fused multiply-adds. ``arcp``:
+#: x/y may become x·(1/y) (one division for several quotients by the same y). ``afn``:
+#: approximate forms of the intrinsics. ``nsz``: the sign of a zero is not significant. Not
+#: ``nnan``/``ninf``, which would let LLVM assume no NaN or infinity and delete the very checks
+#: that detect them; not ``reassoc``, which would regroup the Cody–Waite reduction
+#: ((x − qH) − qM) − qL of the polynomial sin and cos into x − q(H + M + L) and destroy it.
+KERNEL_FASTMATH: tuple[str, ...] = ("afn", "arcp", "contract", "nsz")
 #: The Taylor series of sin, cos and atan are truncated where the first omitted term is below
 #: 2^-56 on the reduced interval: an eighth of the half-ulp of 1 (2^-53), so that truncation adds
 #: nothing visible to the rounding of the Horner evaluation.
@@ -287,7 +300,7 @@ def function_source(name: str, arguments: tuple[str, ...], outputs: list[sp.Expr
     replaced, pairs = _replace_trigonometry([sp.sympify(output) for output in outputs])
     assignments, reduced = sp.cse(replaced, symbols=sp.numbered_symbols("t"))
     lines = [
-        '@njit(inline="always", error_model="numpy", fastmath={"contract"})',
+        '@njit(inline="always", error_model="numpy", fastmath=_FASTMATH)',
         f"def {name}({', '.join(arguments)}):",
         *(f"    {line}" for line in prologue),
     ]
@@ -377,7 +390,7 @@ def lane_function_sources(name: str, groups: tuple[tuple[str, tuple[str, ...]], 
     printer = _LanePrinter()
     assignments, values = sp.cse([expression for _, expression in derived], symbols=sp.numbered_symbols("p"))
     lines = [
-        '@njit(error_model="numpy", fastmath={"contract"})',
+        '@njit(error_model="numpy", fastmath=_FASTMATH)',
         f"def {name}_precompute(B, {', '.join(bases)}, derived_base, j):",
         *(f"    {line}" for line in reads),
         *(f"    {symbol} = {printer.doprint(value)}" for symbol, value in assignments),
@@ -477,6 +490,11 @@ def _exact_constants_source() -> str:
         arctangent = [float(mpmath.mpf(-1) ** n / (2 * n + 1)) for n in range(atan_terms)]
         two_over_pi = float(2 / mpmath.pi)
         pi_over_2 = float(half_pi)
+        # The atan's octants: |t| > tan((2k − 1)π/16) selects k (1…4), whose reduction uses kπ/8.
+        octants = [f"_ATAN_BOUND_{k} = {float(mpmath.tan((2 * k - 1) * mpmath.pi / 16))!r}" for k in range(1, 5)]
+        octants += [f"_ATAN_OFFSET_{k} = {float(k * mpmath.pi / 8)!r}" for k in range(1, 5)]
+        octants += [f"_ATAN_SIN_{k} = {float(mpmath.sin(k * mpmath.pi / 8))!r}" for k in range(1, 4)]
+        octants += [f"_ATAN_COS_{k} = {float(mpmath.cos(k * mpmath.pi / 8))!r}" for k in range(1, 4)]
 
     def horner(variable: str, coefficients: list[float]) -> str:
         text = repr(coefficients[-1])
@@ -485,21 +503,22 @@ def _exact_constants_source() -> str:
         return text
 
     lines = [f"_HALF_PI_HIGH = {high!r}", f"_HALF_PI_MIDDLE = {middle!r}", f"_HALF_PI_LOW = {low!r}",
-             f"_TWO_OVER_PI = {two_over_pi!r}", f"_HALF_PI = {pi_over_2!r}", ""]
+             f"_TWO_OVER_PI = {two_over_pi!r}", f"_HALF_PI = {pi_over_2!r}", *octants, ""]
     for signature, comment, body in (
         ("_sine_series(r, r2)", f"Σ (−1)ⁿ r²ⁿ⁺¹/(2n+1)!, {sine_terms} terms", f"r*{horner('r2', sine)}"),
         ("_cosine_series(r2)", f"Σ (−1)ⁿ r²ⁿ/(2n)!, {cosine_terms} terms", horner("r2", cosine)),
         ("_arctangent_series(a, a2)", f"Σ (−1)ⁿ a²ⁿ⁺¹/(2n+1), {atan_terms} terms (|a| ≤ tan(π/16))",
          f"a*{horner('a2', arctangent)}"),
     ):
-        lines += ['@njit(inline="always", error_model="numpy", fastmath={"contract"})', f"def {signature}:",
+        lines += ['@njit(inline="always", error_model="numpy", fastmath=_FASTMATH)', f"def {signature}:",
                   f"    # {comment}", f"    return {body}", ""]
     return "\n".join(lines)
 
 
-def generate_module_source(family: str) -> str:
-    """The complete source of a family's module: constants, generated functions, the kernel."""
+def generate_module_source(family: str, *, lanes: int = LANES) -> str:
+    """The complete source of a family's module for ``lanes`` lanes: constants, generated functions, the kernel."""
     check_family(family)
+    _check_lanes(lanes)
     controller_names, plant_names = controller_parameter_names(family), plant_parameter_names(family)
     custom = _EXPRESSION_KERNELS.get(family)
     if custom is not None:
@@ -528,10 +547,14 @@ def generate_module_source(family: str) -> str:
         "import math",
         "",
         "import numpy as np",
-        "from numba import njit",
+        "from numba import njit, types",
+        "from numba.extending import intrinsic",
         "",
         f"FAMILY = {family!r}",
-        f"LANES = {LANES}",
+        f"LANES = {lanes}",
+        # Sorted, so that the generated text is the same in every process (a set's order is not).
+        "FASTMATH = {" + ", ".join(repr(flag) for flag in sorted(KERNEL_FASTMATH)) + "}",
+        "_FASTMATH = FASTMATH",
         f"CONTROLLER_PARAMETER_COUNT = {len(controller_names)}",
         f"PLANT_PARAMETER_COUNT = {len(plant_names)}",
         f"CONTROLLER_DERIVED_COUNT = {max(controller_derived, 1)}",
@@ -559,16 +582,45 @@ def _read_template_part(part: str) -> str:
 def cache_directory() -> Path:
     """Where generated modules and numba's machine code live (created on demand).
 
-    Inside the active virtual environment (``<venv>/var/cache/qtoolkit-batch``) when Python runs
-    in one, else ``$XDG_CACHE_HOME/qtoolkit/batch`` (default ``~/.cache``); never the repository.
+    ``$QTOOLKIT_CACHE_DIR/batch`` when that is set (the variable that moves the derivation cache,
+    :func:`qtoolkit.model.cache.cache_directory`, moves this one too); else inside the active
+    virtual environment (``<venv>/var/cache/qtoolkit-batch``) when Python runs in one, else
+    ``$XDG_CACHE_HOME/qtoolkit/batch`` (default ``~/.cache``); never the repository.
     """
+    configured = os.environ.get("QTOOLKIT_CACHE_DIR")
+    if configured:
+        return Path(configured) / "batch"
     if sys.prefix != sys.base_prefix:
         return Path(sys.prefix) / "var" / "cache" / "qtoolkit-batch"
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "qtoolkit" / "batch"
 
 
-def cache_key(family: str) -> str:
+@lru_cache(maxsize=1)
+def host_lanes() -> int:
+    """The lane count for the CPU running this process: :data:`AVX512_LANES` when LLVM reports
+    ``avx512f`` among the host's features (what numba compiles for), else :data:`LANES`."""
+    import llvmlite.binding
+
+    features = llvmlite.binding.get_host_cpu_features()
+    return AVX512_LANES if features.get("avx512f", False) else LANES
+
+
+def host_vector_features() -> tuple[str, ...]:
+    """The host's vector instruction sets numba compiles for (LLVM's host features that are set)."""
+    import llvmlite.binding
+
+    features = llvmlite.binding.get_host_cpu_features()
+    wanted = ("sse4.2", "avx", "avx2", "fma", "avx512f", "avx512dq", "avx512vl")
+    return tuple(name for name in wanted if features.get(name, False))
+
+
+def _check_lanes(lanes: int) -> None:
+    if lanes not in LANE_CHOICES:
+        raise InputError(f"lanes must be one of {', '.join(map(str, LANE_CHOICES))}, got {lanes!r}")
+
+
+def cache_key(family: str, *, lanes: int = LANES) -> str:
     """Hash of every input of the generated module: sources, library versions, lanes, family."""
     import llvmlite
     import numba
@@ -581,7 +633,7 @@ def cache_key(family: str) -> str:
     custom = _EXPRESSION_KERNELS.get(family)
     if custom is not None:  # the family's name is its expressions' hash, but say so explicitly
         digest.update(custom.digest.encode())
-    for text in (family, str(LANES), numba.__version__, llvmlite.__version__, sp.__version__, numpy.__version__,
+    for text in (family, str(lanes), numba.__version__, llvmlite.__version__, sp.__version__, numpy.__version__,
                  sys.version):
         digest.update(text.encode())
     return digest.hexdigest()[:16]
@@ -590,11 +642,17 @@ def cache_key(family: str) -> str:
 _LOCK = threading.Lock()
 
 
-def _remove_other_generations(directory: Path, family: str, *, keep: str) -> None:
-    """Delete modules (and their numba caches) of the family generated from older sources."""
+def _module_name(family: str, lanes: int) -> str:
+    return f"qtoolkit_batch_{family}_{lanes}lanes_{cache_key(family, lanes=lanes)}"
+
+
+def _remove_other_generations(directory: Path, family: str, *, keep: str, lanes: int) -> None:
+    """Delete modules (and their numba caches) of the family generated from older sources (for
+    the same lane count, or named before lane counts were part of the name)."""
     prefix = f"qtoolkit_batch_{family}_"
+    other_widths = tuple(f"{prefix}{width}lanes_" for width in LANE_CHOICES if width != lanes)
     for old in directory.glob(f"{prefix}*.py"):
-        if old.stem != keep:
+        if old.stem != keep and not old.stem.startswith(other_widths):
             for cached in (directory / "__pycache__").glob(f"{old.stem}.*"):
                 cached.unlink(missing_ok=True)
             old.unlink(missing_ok=True)
@@ -670,14 +728,14 @@ def _private_directory() -> Path:
 
 
 @lru_cache(maxsize=None)
-def _load(family: str) -> ModuleType:
+def _load(family: str, lanes: int) -> ModuleType:
     """Generate, compile (in a child) and import a family's module, from the cache when its files
     verify (:mod:`qtoolkit.core.cache_integrity`): a module or numba file this installation did
     not write is never imported; the module is then discarded, with one warning, and rebuilt."""
     directory, key = cache_directory(), installation_key()
     if key is None or not safe_directory(directory):
         directory, key = _private_directory(), None
-    module_name = f"qtoolkit_batch_{family}_{cache_key(family)}"
+    module_name = _module_name(family, lanes)
     path = directory / f"{module_name}.py"
     existing = _module_files(directory, module_name)
     if any(item.exists() for item in existing) and (key is None or not _verified(directory, module_name, key)):
@@ -686,10 +744,10 @@ def _load(family: str) -> ModuleType:
                       "(its authentication tags do not match); rebuilding it")
         _remove_module(directory, module_name)
     if not path.exists():
-        _remove_other_generations(directory, family, keep=module_name)
+        _remove_other_generations(directory, family, keep=module_name, lanes=lanes)
         if family in _EXPRESSION_KERNELS:
             _prune_expression_families(directory, keep=module_name)
-        source = generate_module_source(family)
+        source = generate_module_source(family, lanes=lanes)
         # Atomic, and never replacing an existing file: numba invalidates its cache on a new mtime.
         handle, temporary = tempfile.mkstemp(dir=directory, prefix=f".{module_name}.", suffix=".tmp")
         try:
@@ -777,13 +835,16 @@ def load_module_file(path: str | Path, module_name: str) -> ModuleType:
     return module
 
 
-def kernel_module(family: str) -> ModuleType:
-    """The compiled module of a controller family (generated and cached on first use).
+def kernel_module(family: str, *, lanes: int | None = None) -> ModuleType:
+    """The compiled module of a controller family for ``lanes`` lanes (default :func:`host_lanes`),
+    generated and cached on first use.
 
     The module provides ``simulate_runs`` and ``closed_loop_rates_many`` (see
     :mod:`qtoolkit.studies.batch.kernel_template`), and its inlined building blocks (``_sincos``,
     ``_atan``, ``_wrap_angle``, ``_normal``) for tests to compile against.
     """
     check_family(family)
+    lanes = host_lanes() if lanes is None else lanes
+    _check_lanes(lanes)
     with _LOCK:
-        return _load(family)
+        return _load(family, lanes)

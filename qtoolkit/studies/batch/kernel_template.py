@@ -31,7 +31,8 @@ At the end a lane is ``STATUS_CONVERGED`` when it has been inside the ball for a
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import intrinsic
 
 #: The kernel's entry points, as the generated module provides them.
 __all__ = ["closed_loop_rates_many", "simulate_runs"]
@@ -41,6 +42,10 @@ LANES = CONTROLLER_PARAMETER_COUNT = PLANT_PARAMETER_COUNT = 0
 CONTROLLER_DERIVED_COUNT = PLANT_DERIVED_COUNT = FUSED_DERIVED_COUNT = 0
 WRAP_X1 = WRAP_X2 = True
 _HALF_PI_HIGH = _HALF_PI_MIDDLE = _HALF_PI_LOW = _TWO_OVER_PI = _HALF_PI = 0.0
+_ATAN_BOUND_1 = _ATAN_BOUND_2 = _ATAN_BOUND_3 = _ATAN_BOUND_4 = 0.0
+_ATAN_SIN_1 = _ATAN_SIN_2 = _ATAN_SIN_3 = _ATAN_COS_1 = _ATAN_COS_2 = _ATAN_COS_3 = 0.0
+_ATAN_OFFSET_1 = _ATAN_OFFSET_2 = _ATAN_OFFSET_3 = _ATAN_OFFSET_4 = 0.0
+_FASTMATH = set()
 _sine_series = _cosine_series = _arctangent_series = None
 controller_torque_lane = plant_terms_lane = closed_loop_lane = None
 controller_torque_lane_precompute = plant_terms_lane_precompute = closed_loop_lane_precompute = None
@@ -49,7 +54,7 @@ controller_torque_lane_precompute = plant_terms_lane_precompute = closed_loop_la
 _TWO_PI = 2.0 * math.pi
 
 
-@njit(inline="always", error_model="numpy", fastmath={"contract"})
+@njit(inline="always", error_model="numpy", fastmath=_FASTMATH)
 def _sincos(x):
     """(sin x, cos x), branch-free: Cody–Waite reduction by π/2, then the Taylor series.
 
@@ -67,23 +72,55 @@ def _sincos(x):
     return sign * (sine * (1.0 - odd) + cosine * odd), sign * (cosine * (1.0 - odd) - sine * odd)
 
 
-@njit(inline="always", error_model="numpy", fastmath={"contract"})
+@intrinsic
+def _fma(typing_context, a, b, c):
+    """a·b + c rounded once (LLVM's fma intrinsic): exactness the wrap relies on, whatever
+    the fastmath flags let the optimiser contract elsewhere."""
+    signature = types.float64(types.float64, types.float64, types.float64)
+
+    def lower(context, builder, _signature, arguments):
+        return builder.fma(*arguments)
+
+    return signature, lower
+
+
+@njit(inline="always", error_model="numpy", fastmath=_FASTMATH)
 def _atan(t):
-    """arctan t, branch-free: |t| > 1 by π/2 − arctan(1/|t|), two half-angle steps, Taylor series."""
+    """arctan t, branch-free, one division: arctan |t| = kπ/8 + arctan((|t| cos kπ/8 − sin kπ/8) /
+    (cos kπ/8 + |t| sin kπ/8)), the octant k = 0…4 chosen so that the reduced argument is within
+    ±tan(π/16), then the Taylor series. k = 4 is arctan |t| = π/2 + arctan(−1/|t|), written so
+    that |t| = inf gives π/2 (not inf·0). A NaN compares false everywhere: k = 0, NaN out.
+    """
     a = abs(t)
-    large = a > 1.0
-    a = 1.0 / a if large else a
-    a = a / (1.0 + math.sqrt(1.0 + a * a))
-    a = a / (1.0 + math.sqrt(1.0 + a * a))
-    r = 4.0 * _arctangent_series(a, a * a)
-    r = _HALF_PI - r if large else r
-    return math.copysign(r, t)
+    sine = _ATAN_SIN_3 if a > _ATAN_BOUND_3 else (_ATAN_SIN_2 if a > _ATAN_BOUND_2 else (
+        _ATAN_SIN_1 if a > _ATAN_BOUND_1 else 0.0))
+    cosine = _ATAN_COS_3 if a > _ATAN_BOUND_3 else (_ATAN_COS_2 if a > _ATAN_BOUND_2 else (
+        _ATAN_COS_1 if a > _ATAN_BOUND_1 else 1.0))
+    offset = _ATAN_OFFSET_4 if a > _ATAN_BOUND_4 else (_ATAN_OFFSET_3 if a > _ATAN_BOUND_3 else (
+        _ATAN_OFFSET_2 if a > _ATAN_BOUND_2 else (_ATAN_OFFSET_1 if a > _ATAN_BOUND_1 else 0.0)))
+    beyond = a > _ATAN_BOUND_4
+    numerator = -1.0 if beyond else a * cosine - sine
+    denominator = a if beyond else cosine + a * sine
+    x = numerator / denominator
+    return math.copysign(offset + _arctangent_series(x, x * x), t)
 
 
-@njit(inline="always", error_model="numpy", fastmath={"contract"})
+@njit(inline="always", error_model="numpy", fastmath=_FASTMATH)
 def _wrap_angle(angle):
-    """(−π, π], the formula of :func:`qtoolkit.core.conventions.wrap_angle` operation for operation."""
-    return math.pi - np.mod(math.pi - angle, _TWO_PI)
+    """(−π, π], bit for bit :func:`qtoolkit.core.conventions.wrap_angle`'s π − mod(π − x, 2π), branch-free.
+
+    mod(a, 2π) = a − n·2π with n = ⌊a/2π⌋ is exactly representable, so one fused multiply-add
+    gives it exactly, as numpy's fmod-based mod does (for a < 0 numpy adds 2π to fmod's result,
+    rounding once; the fma rounds a − n·2π once, the same value). When a/2π rounds across an
+    integer, n is one off and the result leaves [0, 2π]: the two selects put it back.
+    """
+    a = math.pi - angle
+    turns = np.floor(a / _TWO_PI)  # a float (math.floor would convert to an integer and back)
+    remainder = _fma(-turns, _TWO_PI, a)
+    remainder = remainder + _TWO_PI if remainder < 0.0 else remainder
+    # Strictly greater: a remainder that rounds to 2π exactly is numpy's result too (mod(−ε, 2π)).
+    remainder = remainder - _TWO_PI if remainder > _TWO_PI else remainder
+    return math.pi - remainder
 
 
 # ---- helpers ends ----
@@ -95,16 +132,23 @@ STATUS_DIVERGED = 2
 STATUS_NON_FINITE = 3
 
 _ROW_X = 0  # state at the start of the step (4 rows)
-_ROW_STAGE = 4  # the state of the current RK4 stage (4)
-_ROW_RATE = 8  # ẋ at the stage state (4)
-_ROW_SUM = 12  # k1 + 2 k2 + 2 k3 + k4 so far (4)
-_ROW_MEASURED = 16  # what a zero-order-hold controller sees (4)
-_ROW_TORQUE = 20  # torque applied at the current stage
-_ROW_STEP_TORQUE = 21  # torque applied at the start of the step (for peaks and ∫u²)
-_ROW_COMMAND = 22  # the controller's output before delay, noise and saturation
-_ROW_LIMIT = 23  # |u| bound (inf: none)
-_ROW_ACTIVE = 24  # 1.0 while the lane integrates, 0.0 once stopped
-_ROW_PLANT = 25
+_ROW_STAGE = 4  # a stage state, for closed_loop_rates_many (4)
+_ROW_RATE = 8  # ẋ at that state (4)
+_ROW_MEASURED = 12  # what a zero-order-hold controller sees (4)
+_ROW_TORQUE = 16  # torque applied at the last stage (held: over the whole step)
+_ROW_STEP_TORQUE = 17  # torque applied at the start of the step (for peaks and ∫u²)
+_ROW_COMMAND = 18  # the controller's output before delay, noise and saturation
+_ROW_LIMIT = 19  # |u| bound (inf: none)
+_ROW_ACTIVE = 20  # 1.0 while the lane integrates, 0.0 once stopped
+# The lane's outcome so far (whole numbers as doubles, exact below 2⁵³).
+_ROW_STATUS = 21  # STATUS_NOT_CONVERGED until a failure stops the lane
+_ROW_STEPS = 22  # steps integrated
+_ROW_ENTRY = 23  # step since which the lane is inside the ball (−1: outside)
+_ROW_PEAK_TORQUE = 24  # max |u| at the step starts
+_ROW_PEAK_X3 = 25  # max |x3|, |x4| over the steps
+_ROW_PEAK_X4 = 26
+_ROW_INTEGRAL = 27  # Σ u² h
+_ROW_PLANT = 28
 _ROW_CONTROLLER = _ROW_PLANT + PLANT_PARAMETER_COUNT
 _ROW_PLANT_DERIVED = _ROW_CONTROLLER + CONTROLLER_PARAMETER_COUNT  # parameter-only subexpressions
 _ROW_CONTROLLER_DERIVED = _ROW_PLANT_DERIVED + PLANT_DERIVED_COUNT
@@ -151,13 +195,29 @@ def _normal(key, counter):
     return radius * math.cos(_TWO_PI * _uniform(key, 2 * counter + 1))
 
 
-@njit(inline="always", error_model="numpy", fastmath={"contract"})
+@njit(inline="always", error_model="numpy", fastmath=_FASTMATH)
 def _saturate(torque, limit):
     # Comparisons, not min/max: a NaN torque must stay NaN (and be detected), never become ±limit.
     return limit if torque > limit else (-limit if torque < -limit else torque)
 
 
-@njit(error_model="numpy", fastmath={"contract"})
+@njit(inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _closed_loop_stage(B, j, x1, x2, x3, x4):
+    """(u, ẋ3, ẋ4) of lane j at a stage state, u = sat(law(state)): law and plant fused."""
+    command, f3, f4, g3, g4 = closed_loop_lane(B, _CONTROLLER_BASE, _PLANT_BASE, _FUSED_DERIVED_BASE, j,
+                                               x1, x2, x3, x4)
+    torque = _saturate(command, B[_ROW_LIMIT * LANES + j])
+    return torque, f3 + g3 * torque, f4 + g4 * torque
+
+
+@njit(inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _held_stage(B, j, torque, x1, x2, x3, x4):
+    """(ẋ3, ẋ4) of lane j at a stage state under the held torque."""
+    f3, f4, g3, g4 = plant_terms_lane(B, _PLANT_BASE, _PLANT_DERIVED_BASE, j, x1, x2, x3, x4)
+    return f3 + g3 * torque, f4 + g4 * torque
+
+
+@njit(error_model="numpy", fastmath=_FASTMATH)
 def _closed_loop_rates(B):
     """ẋ at the stage state with u = sat(law(stage state)) in every lane (vectorised, law and plant fused)."""
     for j in range(LANES):
@@ -165,33 +225,15 @@ def _closed_loop_rates(B):
         x2 = B[(_ROW_STAGE + 1) * LANES + j]
         x3 = B[(_ROW_STAGE + 2) * LANES + j]
         x4 = B[(_ROW_STAGE + 3) * LANES + j]
-        command, f3, f4, g3, g4 = closed_loop_lane(B, _CONTROLLER_BASE, _PLANT_BASE, _FUSED_DERIVED_BASE, j,
-                                                   x1, x2, x3, x4)
-        torque = _saturate(command, B[_ROW_LIMIT * LANES + j])
+        torque, rate3, rate4 = _closed_loop_stage(B, j, x1, x2, x3, x4)
         B[(_ROW_RATE + 0) * LANES + j] = x3
         B[(_ROW_RATE + 1) * LANES + j] = x4
-        B[(_ROW_RATE + 2) * LANES + j] = f3 + g3 * torque
-        B[(_ROW_RATE + 3) * LANES + j] = f4 + g4 * torque
+        B[(_ROW_RATE + 2) * LANES + j] = rate3
+        B[(_ROW_RATE + 3) * LANES + j] = rate4
         B[_ROW_TORQUE * LANES + j] = torque
 
 
-@njit(error_model="numpy", fastmath={"contract"})
-def _rates(B):
-    """ẋ at the stage state with the torque of the torque row (vectorised)."""
-    for j in range(LANES):
-        x1 = B[(_ROW_STAGE + 0) * LANES + j]
-        x2 = B[(_ROW_STAGE + 1) * LANES + j]
-        x3 = B[(_ROW_STAGE + 2) * LANES + j]
-        x4 = B[(_ROW_STAGE + 3) * LANES + j]
-        torque = B[_ROW_TORQUE * LANES + j]
-        f3, f4, g3, g4 = plant_terms_lane(B, _PLANT_BASE, _PLANT_DERIVED_BASE, j, x1, x2, x3, x4)
-        B[(_ROW_RATE + 0) * LANES + j] = x3
-        B[(_ROW_RATE + 1) * LANES + j] = x4
-        B[(_ROW_RATE + 2) * LANES + j] = f3 + g3 * torque
-        B[(_ROW_RATE + 3) * LANES + j] = f4 + g4 * torque
-
-
-@njit(error_model="numpy", fastmath={"contract"})
+@njit(error_model="numpy", fastmath=_FASTMATH)
 def _controller_commands(B):
     """The law at the measured state of every lane (vectorised)."""
     for j in range(LANES):
@@ -202,7 +244,7 @@ def _controller_commands(B):
         B[_ROW_COMMAND * LANES + j] = controller_torque_lane(B, _CONTROLLER_BASE, _CONTROLLER_DERIVED_BASE, j, x1, x2, x3, x4)
 
 
-@njit(error_model="numpy", fastmath={"contract"})
+@njit(error_model="numpy", fastmath=_FASTMATH)
 def _precompute(B, j):
     """The parameter-only subexpressions of lane j, once per run."""
     plant_terms_lane_precompute(B, _PLANT_BASE, _PLANT_DERIVED_BASE, j)
@@ -210,43 +252,115 @@ def _precompute(B, j):
     closed_loop_lane_precompute(B, _CONTROLLER_BASE, _PLANT_BASE, _FUSED_DERIVED_BASE, j)
 
 
-@njit(error_model="numpy", fastmath={"contract"})
-def _rk4_step(B, step, hold_control):
-    """One classical RK4 step of every active lane: x ← x + h/6 (k1 + 2 k2 + 2 k3 + k4)."""
-    for c in range(4):
-        for j in range(LANES):
-            B[(_ROW_STAGE + c) * LANES + j] = B[(_ROW_X + c) * LANES + j]
-            B[(_ROW_SUM + c) * LANES + j] = 0.0
-    for stage in range(4):
-        if hold_control:
-            _rates(B)
-        else:
-            _closed_loop_rates(B)
-            if stage == 0:
-                for j in range(LANES):
-                    B[_ROW_STEP_TORQUE * LANES + j] = B[_ROW_TORQUE * LANES + j]
-        weight = 2.0 if (stage == 1 or stage == 2) else 1.0
-        advance = step if stage >= 2 else 0.5 * step
-        for c in range(4):
-            for j in range(LANES):
-                rate = B[(_ROW_RATE + c) * LANES + j]
-                B[(_ROW_SUM + c) * LANES + j] += weight * rate
-                B[(_ROW_STAGE + c) * LANES + j] = B[(_ROW_X + c) * LANES + j] + advance * rate
+@njit(inline="always", error_model="numpy", fastmath=_FASTMATH)
+def _rk4_combine(x, k1, k2, k3, k4, sixth):
+    # ((k1 + 2 k2) + 2 k3) + k4: the order in which the step's sum has always been accumulated.
+    return x + sixth * (((k1 + 2.0 * k2) + 2.0 * k3) + k4)
+
+
+@njit(error_model="numpy", fastmath=_FASTMATH)
+def _rk4_step_continuous(B, step):
+    """One classical RK4 step of every active lane, x ← x + h/6 (k1 + 2 k2 + 2 k3 + k4), the law at every stage.
+
+    The whole step is one loop over the lanes: the stage states and rates stay in registers and only
+    the new state and the torques are written back (a loop per stage through ``B`` compiled to
+    mostly scalar code).
+    """
+    half = 0.5 * step
     sixth = step / 6.0
-    for c in range(4):
-        for j in range(LANES):
-            old = B[(_ROW_X + c) * LANES + j]
-            new = old + sixth * B[(_ROW_SUM + c) * LANES + j]
-            B[(_ROW_X + c) * LANES + j] = new if B[_ROW_ACTIVE * LANES + j] > 0.0 else old
+    for j in range(LANES):
+        x1 = B[(_ROW_X + 0) * LANES + j]
+        x2 = B[(_ROW_X + 1) * LANES + j]
+        x3 = B[(_ROW_X + 2) * LANES + j]
+        x4 = B[(_ROW_X + 3) * LANES + j]
+        # Stage rates: k1 = (x3, x4, a3, a4), k2 = (s3, s4, b3, b4), k3 = (t3, t4, c3, c4), k4 = (v3, v4, d3, d4).
+        u1, a3, a4 = _closed_loop_stage(B, j, x1, x2, x3, x4)
+        s1, s2, s3, s4 = x1 + half * x3, x2 + half * x4, x3 + half * a3, x4 + half * a4
+        _, b3, b4 = _closed_loop_stage(B, j, s1, s2, s3, s4)
+        t1, t2, t3, t4 = x1 + half * s3, x2 + half * s4, x3 + half * b3, x4 + half * b4
+        _, c3, c4 = _closed_loop_stage(B, j, t1, t2, t3, t4)
+        v1, v2, v3, v4 = x1 + step * t3, x2 + step * t4, x3 + step * c3, x4 + step * c4
+        u4, d3, d4 = _closed_loop_stage(B, j, v1, v2, v3, v4)
+        keep = B[_ROW_ACTIVE * LANES + j] > 0.0
+        B[(_ROW_X + 0) * LANES + j] = _rk4_combine(x1, x3, s3, t3, v3, sixth) if keep else x1
+        B[(_ROW_X + 1) * LANES + j] = _rk4_combine(x2, x4, s4, t4, v4, sixth) if keep else x2
+        B[(_ROW_X + 2) * LANES + j] = _rk4_combine(x3, a3, b3, c3, d3, sixth) if keep else x3
+        B[(_ROW_X + 3) * LANES + j] = _rk4_combine(x4, a4, b4, c4, d4, sixth) if keep else x4
+        B[_ROW_STEP_TORQUE * LANES + j] = u1
+        B[_ROW_TORQUE * LANES + j] = u4
 
 
-@njit(error_model="numpy", fastmath={"contract"})
+@njit(error_model="numpy", fastmath=_FASTMATH)
+def _rk4_step_held(B, step):
+    """One classical RK4 step of every active lane under the torque of the torque row (zero-order hold)."""
+    half = 0.5 * step
+    sixth = step / 6.0
+    for j in range(LANES):
+        torque = B[_ROW_TORQUE * LANES + j]
+        x1 = B[(_ROW_X + 0) * LANES + j]
+        x2 = B[(_ROW_X + 1) * LANES + j]
+        x3 = B[(_ROW_X + 2) * LANES + j]
+        x4 = B[(_ROW_X + 3) * LANES + j]
+        a3, a4 = _held_stage(B, j, torque, x1, x2, x3, x4)
+        s1, s2, s3, s4 = x1 + half * x3, x2 + half * x4, x3 + half * a3, x4 + half * a4
+        b3, b4 = _held_stage(B, j, torque, s1, s2, s3, s4)
+        t1, t2, t3, t4 = x1 + half * s3, x2 + half * s4, x3 + half * b3, x4 + half * b4
+        c3, c4 = _held_stage(B, j, torque, t1, t2, t3, t4)
+        v1, v2, v3, v4 = x1 + step * t3, x2 + step * t4, x3 + step * c3, x4 + step * c4
+        d3, d4 = _held_stage(B, j, torque, v1, v2, v3, v4)
+        keep = B[_ROW_ACTIVE * LANES + j] > 0.0
+        B[(_ROW_X + 0) * LANES + j] = _rk4_combine(x1, x3, s3, t3, v3, sixth) if keep else x1
+        B[(_ROW_X + 1) * LANES + j] = _rk4_combine(x2, x4, s4, t4, v4, sixth) if keep else x2
+        B[(_ROW_X + 2) * LANES + j] = _rk4_combine(x3, a3, b3, c3, d3, sixth) if keep else x3
+        B[(_ROW_X + 3) * LANES + j] = _rk4_combine(x4, a4, b4, c4, d4, sixth) if keep else x4
+
+
+@njit(inline="always", error_model="numpy", fastmath=_FASTMATH)
 def _wrapped_norm(x1, x2, x3, x4):
     # WRAP_X1, WRAP_X2 are module constants (False for a length, in an expression family):
     # numba freezes globals at compilation, so the branch folds away.
     w1 = _wrap_angle(x1) if WRAP_X1 else x1
     w2 = _wrap_angle(x2) if WRAP_X2 else x2
     return math.sqrt(w1 * w1 + w2 * w2 + x3 * x3 + x4 * x4)
+
+
+@njit(error_model="numpy", fastmath=_FASTMATH)
+def _judge_step(B, steps_done, step, ball, settle_ball, divergence_bound):
+    """After a step: each active lane's peaks, ∫u², status, ball entry and early stop, branch-free
+    (selects, so the loop over lanes vectorises like the step itself).
+
+    A non-finite state stops the lane as non-finite, a bound exceeded as diverged (neither then
+    updates peaks or entry); a wrapped norm ≤ ``settle_ball`` (> 0) stops it as settled.
+    """
+    for j in range(LANES):
+        live = B[_ROW_ACTIVE * LANES + j] > 0.0
+        torque = B[_ROW_STEP_TORQUE * LANES + j]
+        x1 = B[(_ROW_X + 0) * LANES + j]
+        x2 = B[(_ROW_X + 1) * LANES + j]
+        x3 = B[(_ROW_X + 2) * LANES + j]
+        x4 = B[(_ROW_X + 3) * LANES + j]
+        peak_torque = B[_ROW_PEAK_TORQUE * LANES + j]
+        integral = B[_ROW_INTEGRAL * LANES + j]
+        B[_ROW_PEAK_TORQUE * LANES + j] = max(peak_torque, abs(torque)) if live else peak_torque
+        B[_ROW_INTEGRAL * LANES + j] = integral + torque * torque * step if live else integral
+        B[_ROW_STEPS * LANES + j] = steps_done if live else B[_ROW_STEPS * LANES + j]
+        finite = math.isfinite(x1) & math.isfinite(x2) & math.isfinite(x3) & math.isfinite(x4)
+        bounded = max(max(abs(x1), abs(x2)), max(abs(x3), abs(x4))) <= divergence_bound
+        failed = live & (not (finite & bounded))
+        verdict = B[_ROW_STATUS * LANES + j]
+        B[_ROW_STATUS * LANES + j] = (float(STATUS_DIVERGED) if finite else float(STATUS_NON_FINITE)) if failed \
+            else verdict
+        tracked = live & finite & bounded
+        peak_x3 = B[_ROW_PEAK_X3 * LANES + j]
+        peak_x4 = B[_ROW_PEAK_X4 * LANES + j]
+        B[_ROW_PEAK_X3 * LANES + j] = max(peak_x3, abs(x3)) if tracked else peak_x3
+        B[_ROW_PEAK_X4 * LANES + j] = max(peak_x4, abs(x4)) if tracked else peak_x4
+        norm = _wrapped_norm(x1, x2, x3, x4)
+        entry = B[_ROW_ENTRY * LANES + j]
+        entered = (entry if entry >= 0.0 else steps_done) if norm <= ball else -1.0
+        B[_ROW_ENTRY * LANES + j] = entered if tracked else entry
+        settled = tracked & (settle_ball > 0.0) & (norm <= settle_ball)
+        B[_ROW_ACTIVE * LANES + j] = 1.0 if tracked & (not settled) else 0.0
 
 
 @njit(error_model="numpy", nogil=True)
@@ -273,26 +387,21 @@ def simulate_block(
             B[(_ROW_CONTROLLER + c) * LANES + j] = controller_parameters[run, c]
         B[_ROW_LIMIT * LANES + j] = torque_limits[run]
         B[_ROW_ACTIVE * LANES + j] = 1.0 if first + j < run_count else 0.0
+        B[_ROW_STATUS * LANES + j] = float(STATUS_NOT_CONVERGED)
+        B[_ROW_ENTRY * LANES + j] = -1.0
         longest_delay = max(longest_delay, delay_steps[run])
         _precompute(B, j)
     commands = np.zeros((longest_delay + 1, LANES))  # ring buffer of commanded torques
-    lane_status = np.zeros(LANES, np.int64)
-    lane_steps = np.zeros(LANES, np.int64)
-    entry = np.full(LANES, -1, np.int64)
-    lane_peak_torque = np.zeros(LANES)
-    lane_peak_x3 = np.zeros(LANES)
-    lane_peak_x4 = np.zeros(LANES)
-    lane_integral = np.zeros(LANES)
     active = 0
     for j in range(LANES):
         if B[_ROW_ACTIVE * LANES + j] > 0.0:
             active += 1
             x3 = B[(_ROW_X + 2) * LANES + j]
             x4 = B[(_ROW_X + 3) * LANES + j]
-            lane_peak_x3[j] = abs(x3)
-            lane_peak_x4[j] = abs(x4)
+            B[_ROW_PEAK_X3 * LANES + j] = abs(x3)
+            B[_ROW_PEAK_X4 * LANES + j] = abs(x4)
             if _wrapped_norm(B[_ROW_X * LANES + j], B[(_ROW_X + 1) * LANES + j], x3, x4) <= ball:
-                entry[j] = 0
+                B[_ROW_ENTRY * LANES + j] = 0.0
 
     for k in range(step_count):
         if active == 0:
@@ -319,58 +428,31 @@ def simulate_block(
                 torque = _saturate(torque, B[_ROW_LIMIT * LANES + j])
                 B[_ROW_TORQUE * LANES + j] = torque
                 B[_ROW_STEP_TORQUE * LANES + j] = torque
-        _rk4_step(B, step, hold_control)
+            _rk4_step_held(B, step)
+        else:
+            _rk4_step_continuous(B, step)
+        _judge_step(B, float(k + 1), step, ball, settle_ball, divergence_bound)
+        active = 0
         for j in range(LANES):
-            if B[_ROW_ACTIVE * LANES + j] == 0.0:
-                continue
-            torque = B[_ROW_STEP_TORQUE * LANES + j]
-            lane_peak_torque[j] = max(lane_peak_torque[j], abs(torque))
-            lane_integral[j] += torque * torque * step
-            lane_steps[j] = k + 1
-            x1 = B[(_ROW_X + 0) * LANES + j]
-            x2 = B[(_ROW_X + 1) * LANES + j]
-            x3 = B[(_ROW_X + 2) * LANES + j]
-            x4 = B[(_ROW_X + 3) * LANES + j]
-            if not (math.isfinite(x1) and math.isfinite(x2) and math.isfinite(x3) and math.isfinite(x4)):
-                lane_status[j] = STATUS_NON_FINITE
-                B[_ROW_ACTIVE * LANES + j] = 0.0
-                active -= 1
-                continue
-            if max(max(abs(x1), abs(x2)), max(abs(x3), abs(x4))) > divergence_bound:
-                lane_status[j] = STATUS_DIVERGED
-                B[_ROW_ACTIVE * LANES + j] = 0.0
-                active -= 1
-                continue
-            lane_peak_x3[j] = max(lane_peak_x3[j], abs(x3))
-            lane_peak_x4[j] = max(lane_peak_x4[j], abs(x4))
-            # The wrapped norm is at least the speed; skip the two wraps while the arm is fast.
-            speed_squared = x3 * x3 + x4 * x4
-            norm = math.sqrt(speed_squared) if speed_squared > ball * ball else _wrapped_norm(x1, x2, x3, x4)
-            if norm <= ball:
-                if entry[j] < 0:
-                    entry[j] = k + 1
-            else:
-                entry[j] = -1
-            if settle_ball > 0.0 and norm <= settle_ball:
-                B[_ROW_ACTIVE * LANES + j] = 0.0
-                active -= 1
+            active += 1 if B[_ROW_ACTIVE * LANES + j] > 0.0 else 0
 
     for j in range(LANES):
         run = first + j
         if run >= run_count:
             continue
-        verdict = lane_status[j]
-        if verdict == STATUS_NOT_CONVERGED and entry[j] >= 0 and step_count - entry[j] >= hold_steps:
+        verdict = int(B[_ROW_STATUS * LANES + j])
+        entry = int(B[_ROW_ENTRY * LANES + j])
+        if verdict == STATUS_NOT_CONVERGED and entry >= 0 and step_count - entry >= hold_steps:
             verdict = STATUS_CONVERGED
         status[run] = verdict
         for c in range(4):
             final_states[run, c] = B[(_ROW_X + c) * LANES + j]
-        steps_taken[run] = lane_steps[j]
-        entry_steps[run] = entry[j]
-        peak_torque[run] = lane_peak_torque[j]
-        peak_x3[run] = lane_peak_x3[j]
-        peak_x4[run] = lane_peak_x4[j]
-        torque_squared_integral[run] = lane_integral[j]
+        steps_taken[run] = int(B[_ROW_STEPS * LANES + j])
+        entry_steps[run] = entry
+        peak_torque[run] = B[_ROW_PEAK_TORQUE * LANES + j]
+        peak_x3[run] = B[_ROW_PEAK_X3 * LANES + j]
+        peak_x4[run] = B[_ROW_PEAK_X4 * LANES + j]
+        torque_squared_integral[run] = B[_ROW_INTEGRAL * LANES + j]
 
 
 @njit(error_model="numpy", cache=True, nogil=True)

@@ -39,6 +39,7 @@ from numpy.typing import ArrayLike, NDArray
 from qtoolkit.control.registry import ControllerChoice
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.core.processes import available_cores
 from qtoolkit.sim.metrics import UPRIGHT_BALL, UPRIGHT_HOLD
 from qtoolkit.studies.batch.codegen import (
     PLANT_PARAMETER_NAMES, ExpressionKernel, check_family, controller_parameter_names, expression_kernel, kernel_module,
@@ -140,7 +141,8 @@ class IntegrationSettings:
         """The success criterion in words, with its numbers."""
         text = (
             f"converged: with x1, x2 taken modulo 2π (wrapped to (−π, π]), ‖x‖₂ ≤ {self.ball:g} for the "
-            f"last {self.hold:g} s of {self.duration:g} s (RK4, h = {self.step:g} s, {self.control} control)"
+            f"last {self.hold:g} s of {self.duration:g} s (RK4, h = {self.step:g} s, "
+            f"{self.control.replace('_', '-')} control)"
         )
         if self.settle_ball > 0:
             text += f"; runs below ‖x‖₂ = {self.settle_ball:g} stop early as converged"
@@ -273,7 +275,7 @@ def controller_parameter_row(choice: ControllerChoice, design: AcrobotParams) ->
     """The kernel's controller-parameter row of ``choice`` designed on ``design`` (for its
     :attr:`~qtoolkit.control.registry.ControllerChoice.family`)."""
     if choice.name == "spong":
-        return spong_controller_parameters(design)
+        return spong_controller_parameters(design, choice.spong_parameters)
     if choice.name == "quotient":
         return quotient_controller_parameters(design, choice.gains)
     raise InputError(f"the {choice.name} controller has no batch kernel")
@@ -453,16 +455,6 @@ def _kernel_array(values: ArrayLike, dtype) -> NDArray:
     return np.array(values, dtype=dtype, order="C", copy=True)
 
 
-def available_cores() -> int:
-    """Cores this process may run on."""
-    import os
-
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not on Linux
-        return os.cpu_count() or 1
-
-
 #: Runs per thread-pool task: small enough to balance early stops, large enough that handing out
 #: a task costs nothing next to its thousands of RK4 steps.
 TASK_RUNS = 32
@@ -482,7 +474,7 @@ def _pool(threads: int):
         return _POOL
 
 
-def simulate(problem: BatchProblem, *, threads: int | None = None) -> BatchResult:
+def simulate(problem: BatchProblem, *, threads: int | None = None, lanes: int | None = None) -> BatchResult:
     """Integrate every run of ``problem``.
 
     Parameters
@@ -492,13 +484,17 @@ def simulate(problem: BatchProblem, *, threads: int | None = None) -> BatchResul
         Threads running the compiled kernel (it releases the GIL) on slices of :data:`TASK_RUNS`
         runs, handed out as threads become free (early stops make runs unequal). Default: every
         available core; 1 runs on the calling thread (Dask worker threads parallelise themselves).
+    lanes : int, optional
+        Runs per vectorised block (:data:`~qtoolkit.studies.batch.codegen.LANE_CHOICES`); default
+        the CPU's (:func:`~qtoolkit.studies.batch.codegen.host_lanes`). The results are the same
+        bits whichever is used.
     """
     threads = available_cores() if threads is None else int(threads)
     if threads < 1:
         raise InputError(f"threads must be at least 1, got {threads}")
     if problem.expression_kernel is not None:  # a Dask worker in another process has not seen it yet
         register_expression_kernel(problem.expression_kernel)
-    kernel = kernel_module(problem.family).simulate_runs
+    kernel = kernel_module(problem.family, lanes=lanes).simulate_runs
     count = problem.size
     settings = problem.settings
     keys = noise_keys(settings.seed, problem.run_indices) if problem.has_noise else np.zeros(count, np.uint64)

@@ -107,7 +107,7 @@ def map_rows(item: DoaMap) -> list[tuple[str, str]]:
     return rows
 
 
-MAP_EQUILIBRIUM_HEADER = ("", "x* (paper, unwrapped)", "u* [N·m]", "classification", "runs")
+MAP_EQUILIBRIUM_HEADER = ("", "state x (paper, unwrapped)", "holding torque [N·m]", "classification", "runs")
 
 
 def map_equilibrium_rows(item: DoaMap) -> list[tuple[str, ...]]:
@@ -145,7 +145,7 @@ def outcome_rows(labelled: list[tuple[str, BatchOutcomes]]) -> list[tuple[str, .
     return rows
 
 
-EQUILIBRIUM_HEADER = ("controller", "equilibrium", "x* (unwrapped)", "(x1, x2) wrapped", "u* [N·m]",
+EQUILIBRIUM_HEADER = ("controller", "equilibrium", "state x (unwrapped)", "(x1, x2) wrapped", "holding torque [N·m]",
                       "classification", "eigenvalues", "runs ending there")
 
 

@@ -2,7 +2,10 @@
 
 Each function takes a :class:`qtoolkit.studies.comparison.runner.ComparisonResult` and returns a
 ``matplotlib.figure.Figure`` (not managed by pyplot, so nothing leaks). Where runs are compared
-they share one y-scale; legends sit outside the axes, above them.
+they share one y-scale; legends sit outside the axes, above them. The trajectories draw the
+angles as Section IV does (:mod:`qtoolkit.studies.paper_runs.figures`: modulo 2π, broken where they
+wrap, with the upright band) and beside the whole run a zoom on its first seconds
+(:func:`~qtoolkit.studies.paper_runs.figures.zoom_window`, the latest over the runs compared).
 """
 
 from __future__ import annotations
@@ -14,16 +17,16 @@ from typing import Any
 
 import numpy as np
 from matplotlib.figure import Figure
-from numpy.typing import NDArray
 
 from qtoolkit.core.conventions import wrap_paper_angles
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.files import write_figure
 from qtoolkit.core.params import AcrobotParams
-from qtoolkit.sim.metrics import UPRIGHT_BALL
+from qtoolkit.studies.paper_runs.figures import _angle_axis, broken_at_wraps, zoom_window
 
 __all__ = [
-    "PEAK_FLOOR", "comparison_figures", "default_labels", "effort_figure", "energy_figure", "trajectory_figure", "write_figures",
+    "PEAK_FLOOR", "comparison_figures", "default_labels", "effort_figure", "energy_figure", "trajectory_figure",
+    "trajectory_zoom", "write_figures",
 ]
 
 #: Linear range of the symlog torque axis [N·m]: the Spong controllers' bounds (±20, and the tuned
@@ -103,41 +106,60 @@ def _readable(figure, *, tick_size: float = _TICK_SIZE):
     return figure
 
 
-def _broken_at_wraps(t: NDArray[np.float64], angle: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-    """The wrapped angle with NaN inserted where it jumps by 2π (no vertical strokes)."""
-    jumps = np.flatnonzero(np.abs(np.diff(angle)) > np.pi)
-    return np.insert(t, jumps + 1, np.nan), np.insert(angle, jumps + 1, np.nan)
-
-
-def trajectory_figure(result, *, plant: str, initial_state: str, controllers: Sequence[str] | None = None):
-    """x1, x2 (mod 2π, with the upright band), x3, x4 and u against time for the chosen runs."""
+def _trajectory_labels(result, plant: str, initial_state: str, controllers: Sequence[str] | None) -> list[str]:
     labels = [label for label in (controllers or default_labels(result, plant=plant, initial_state=initial_state))
               if (plant, initial_state, label) in result.runs]
     if not labels:
         raise InputError(f"no runs for plant {plant!r} from {initial_state!r}")
+    return labels
+
+
+def trajectory_zoom(result, *, plant: str, initial_state: str, controllers: Sequence[str] | None = None) -> tuple[float, float]:
+    """The time range [s] of the trajectories' zoom: Section IV's
+    (:func:`qtoolkit.studies.paper_runs.figures.zoom_window`: at least the first 3 s, and 1 s past
+    the largest |u|) for each run compared, the latest end over them."""
+    runs = [result.runs[(plant, initial_state, label)]
+            for label in _trajectory_labels(result, plant, initial_state, controllers)]
+    windows = [zoom_window(run.t, run.u) for run in runs]
+    return min(start for start, _ in windows), max(end for _, end in windows)
+
+
+def trajectory_figure(result, *, plant: str, initial_state: str, controllers: Sequence[str] | None = None):
+    """x1, x2 (mod 2π, with the upright band), x3, x4 and u against time for the chosen runs: the
+    whole run on the left, its first seconds (:func:`trajectory_zoom`) on the right, each row on one
+    y-scale."""
+    labels = _trajectory_labels(result, plant, initial_state, controllers)
+    zoom = trajectory_zoom(result, plant=plant, initial_state=initial_state, controllers=labels)
     styles = _styles(result)
-    figure = Figure(figsize=(7.0, 6.4), layout="constrained")
-    axes = figure.subplots(5, 1, sharex=True)
-    names = ("x1 mod 2π\n[rad]", "x2 mod 2π\n[rad]", "x3 [rad/s]", "x4 [rad/s]", "u [N·m]")
+    figure = Figure(figsize=(7.0, 7.2), layout="constrained")
+    axes = figure.subplots(5, 2, sharex="col", sharey="row", gridspec_kw={"width_ratios": (1.25, 1.0)})
+    names = ("x1 mod 2π [rad]", "x2 mod 2π [rad]", "x3 [rad/s]", "x4 [rad/s]", "u [N·m]")
     for label in labels:
         run = result.runs[(plant, initial_state, label)]
         wrapped = wrap_paper_angles(run.x)
-        series = (_broken_at_wraps(run.t, wrapped[:, 0]), _broken_at_wraps(run.t, wrapped[:, 1]),
-                  (run.t, run.x[:, 2]), (run.t, run.x[:, 3]), (run.t, run.u))
-        for axis, (times, values) in zip(axes, series):
-            axis.plot(times, values, linewidth=0.9, label=label, **styles.get(label, {}))
-    for axis, name in zip(axes, names):
-        axis.set_ylabel(name)
+        inside = run.t <= zoom[1] + 1e-9  # the zoom draws its own samples only (no lines beyond its edge)
+        for column, part in ((0, slice(None)), (1, inside)):
+            t, x, u = run.t[part], run.x[part], run.u[part]
+            series = (broken_at_wraps(t, wrapped[part, 0]), broken_at_wraps(t, wrapped[part, 1]),
+                      (t, x[:, 2]), (t, x[:, 3]), (t, u))
+            for axis, (times, values) in zip(axes[:, column], series):
+                axis.plot(times, values, linewidth=0.9, label=label, **styles.get(label, {}))
+    for row, name in enumerate(names):
+        if row < 2:
+            for axis in axes[row]:
+                _angle_axis(axis, name)
+        axes[row, 0].set_ylabel(name)
+        axes[row, 1].set_ylabel("")
+    for axis in axes.flat:
         axis.grid(True, linewidth=0.3)
-    for axis in axes[:2]:
-        axis.axhspan(-UPRIGHT_BALL, UPRIGHT_BALL, color="0.8", zorder=0, linewidth=0)
-        axis.set_ylim(-np.pi * 1.05, np.pi * 1.05)
-        axis.set_yticks([-np.pi, -np.pi / 2, 0.0, np.pi / 2, np.pi], ["−π", "−π/2", "0", "π/2", "π"])
     largest = max(float(np.max(np.abs(result.runs[(plant, initial_state, label)].u), initial=0.0)) for label in labels)
-    _symlog(axes[-1], _TORQUE_LINEAR_RANGE, largest)
-    axes[-1].set_xlabel("t [s]")
-    axes[-1].set_xlim(0.0, result.duration)
-    handles, texts = axes[0].get_legend_handles_labels()
+    _symlog(axes[-1, 0], _TORQUE_LINEAR_RANGE, largest)
+    for axis, (start, end) in zip(axes[-1], ((0.0, result.duration), zoom)):
+        axis.set_xlabel("t [s]")
+        axis.set_xlim(start, end)
+    axes[0, 0].set_title(f"the whole run, 0–{result.duration:g} s")
+    axes[0, 1].set_title(f"zoom: the first {zoom[1] - zoom[0]:.3g} s")
+    handles, texts = axes[0, 0].get_legend_handles_labels()
     figure.legend(handles, texts, loc="outside upper center", ncol=min(len(texts), 4), fontsize=_LABEL_SIZE,
                   frameon=False)
     return _readable(figure)

@@ -7,8 +7,9 @@ independent ``solve_ivp`` integration (:mod:`qtoolkit.sim.reference`). Before ea
 :func:`qtoolkit.studies.comparison.start.analyse_start` asks whether the controller can leave the
 initial state at all.
 
-A :class:`~qtoolkit.studies.comparison.tuned_spong.TunedSpongChoice` (the Spong controller with
-searched parameters) runs on the plant it was tuned for only. An interrupted comparison (Ctrl-C,
+A choice tuned for one plant (:attr:`~qtoolkit.control.registry.ControllerChoice.tuned_for`, e.g.
+the Spong controller with searched parameters of
+:func:`~qtoolkit.studies.comparison.tuned_spong.tuned_spong_choice`) runs on that plant only. An interrupted comparison (Ctrl-C,
 SIGTERM) hands the runs already finished to ``on_interrupt`` before the interrupt goes on.
 """
 
@@ -143,21 +144,10 @@ class ComparisonResult:
         return {"drake": pairs}
 
 
-def _make_controller(choice: ControllerChoice, params):
-    """:func:`qtoolkit.control.registry.make_controller`, and a tuned Spong choice with its own parameters."""
-    parameters = getattr(choice, "parameters", None)
-    if choice.name == "spong" and parameters is not None:
-        from qtoolkit.control.spong import SpongControllerSpec
-
-        return SpongControllerSpec(params, controller_parameters=parameters)
-    return make_controller(choice, params)
-
-
 def _runs_on(choice: ControllerChoice, plant_name: str, limited_plants: Sequence[str]) -> bool:
     """Whether the comparison runs ``choice`` on the plant: a torque-limited choice on the limited
     plants only, a tuned choice on its own plant only."""
-    tuned_for = getattr(choice, "tuned_for", None)
-    return (choice.torque_limit is None or plant_name in limited_plants) and tuned_for in (None, plant_name)
+    return (choice.torque_limit is None or plant_name in limited_plants) and choice.tuned_for in (None, plant_name)
 
 
 def _run_case(plant_name: str, state_name: str, x0: tuple[float, ...], choice: ControllerChoice, *,
@@ -167,7 +157,7 @@ def _run_case(plant_name: str, state_name: str, x0: tuple[float, ...], choice: C
     started = time.perf_counter()
     plant = named_plant(plant_name)
     x0 = np.array(x0, dtype=float)
-    controller = _make_controller(choice, plant.params)
+    controller = make_controller(choice, plant.params)
     start = analyse_start(controller, plant.params, x0, torque_limit=choice.torque_limit)
     run = simulate_closed_loop(
         plant=plant, controller=controller, x0_paper=x0, duration=duration, integrator=integrator,

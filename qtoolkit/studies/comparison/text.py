@@ -11,12 +11,39 @@ from qtoolkit.studies.comparison.plan import DRAKE_TEST_STATES_SOURCE
 from qtoolkit.studies.comparison.start import ESCAPE_SIZE, ROUNDING_SIZE
 
 __all__ = [
-    "TABLE_COLUMNS", "comparison_notes", "cross_validation_text", "format_table", "outcome_text", "progress_line",
-    "table_cells"
+    "INTEGRATION_SCHEME_WORDS", "TABLE_COLUMNS", "comparison_notes", "cross_validation_text", "format_table",
+    "integrator_words", "outcome_text", "progress_line", "table_cells"
 ]
 
-TABLE_COLUMNS = ("plant", "initial state", "controller", "design", "outcome", "t_up [s]", "peak|u| [N·m]",
-                 "∫u² [N²m²s]", "peak|x3| [rad/s]", "peak|x4| [rad/s]", "solve_ivp", "start")
+TABLE_COLUMNS = ("plant", "initial state", "controller", "design", "outcome", "time to upright [s]",
+                 "peak |u| [N·m]", "∫u² dt [N²m²s]", "peak |x3| [rad/s]", "peak |x4| [rad/s]",
+                 "check by SciPy", "start")
+
+#: Drake's integration schemes (``pydrake.systems.analysis.GetIntegrationSchemes``) in words, for
+#: text a reader sees (the JSON and the command line keep Drake's names).
+INTEGRATION_SCHEME_WORDS = {
+    "bogacki_shampine3": "Drake's third-order Bogacki–Shampine integrator",
+    "cenic": "Drake's CENIC integrator",
+    "explicit_euler": "Drake's explicit Euler integrator",
+    "implicit_euler": "Drake's implicit Euler integrator",
+    "radau1": "Drake's first-order Radau integrator",
+    "radau3": "Drake's third-order Radau integrator",
+    "runge_kutta2": "Drake's second-order Runge–Kutta integrator",
+    "runge_kutta3": "Drake's third-order Runge–Kutta integrator",
+    "runge_kutta5": "Drake's fifth-order Runge–Kutta integrator",
+    "semi_explicit_euler": "Drake's semi-explicit Euler integrator",
+    "velocity_implicit_euler": "Drake's velocity-implicit Euler integrator",
+}
+
+
+def integrator_words(description: str) -> str:
+    """A run's integrator as a reader reads it: ``"runge_kutta5 (error-controlled, accuracy 1e-09,
+    max step 0.01 s)"`` (:attr:`qtoolkit.sim.simulation.ClosedLoopRun.integrator`) becomes
+    "Drake's fifth-order Runge–Kutta integrator (error-controlled, accuracy 1e-09, max step 0.01 s)";
+    a scheme not in :data:`INTEGRATION_SCHEME_WORDS` keeps its name with spaces for underscores."""
+    scheme, separator, details = description.partition(" ")
+    words = INTEGRATION_SCHEME_WORDS.get(scheme, scheme.replace("_", " "))
+    return words + separator + details
 
 
 def progress_line(index: int, total: int, row) -> str:

@@ -28,7 +28,8 @@ dimension of one problem, a stated criterion, the work checked against a budget 
 Drake's own gains and bound, and the scaled set, are judged by the same criterion, so the
 report can say what the search gained. The tuned law is then run like every other controller
 of the comparison, in a Drake diagram cross-validated by ``solve_ivp``
-(:class:`TunedSpongChoice`), and :func:`batch_verdicts` gives the batch simulator's verdicts
+(:func:`tuned_spong_choice`: a :class:`~qtoolkit.control.registry.ControllerChoice` that carries
+the parameters and the plant they were tuned for), and :func:`batch_verdicts` gives the batch simulator's verdicts
 for the same states, to check the one against the other.
 """
 
@@ -57,7 +58,7 @@ from qtoolkit.studies.batch.study import (
 
 __all__ = [
     "CONFIRM_CANDIDATES", "NEAR_HANGING_SPREAD", "RANGE_FACTOR", "SEARCHED_PARAMETERS", "SPREAD_RATE",
-    "TUNING_SAMPLES", "TUNING_SEED", "TUNING_STATES", "ArmScaling", "SpongTuning", "TunedSpongChoice",
+    "TUNING_SAMPLES", "TUNING_SEED", "TUNING_STATES", "ArmScaling", "SpongTuning",
     "arm_scaling", "batch_verdicts", "criterion_states", "run_spong_tuning", "scaled_parameters",
     "spong_tuning_estimate", "tuned_spong_choice",
 ]
@@ -350,43 +351,12 @@ def _cached_tuning(plant: AcrobotParams, samples: int, states: int, seed: int) -
     return run_spong_tuning(plant=plant, samples=samples, states=states, seed=seed)
 
 
-@dataclass(frozen=True)
-class TunedSpongChoice(ControllerChoice):
-    """The re-implemented Spong controller with searched parameters, for one plant only.
-
-    A :class:`~qtoolkit.control.registry.ControllerChoice` named ``"spong"`` (its batch family)
-    that carries its :class:`~qtoolkit.control.spong.SpongControllerParameters` and the plant it
-    was tuned for; the comparison runs it on that plant only
-    (:func:`qtoolkit.studies.comparison.runner.run_comparison`).
-    """
-
-    parameters: SpongControllerParameters | None = None
-    tuned_for: str = "table1"
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        if self.name != "spong" or not isinstance(self.parameters, SpongControllerParameters):
-            raise InputError("a tuned Spong choice is the spong controller with SpongControllerParameters")
-
-    @property
-    def label(self) -> str:
-        text = f"spong tuned ±{self.parameters.torque_bound:.3g}"
-        return text if self.torque_limit is None else f"{text} |u|≤{self.torque_limit:g}"
-
-    @property
-    def long_label(self) -> str:
-        return f"Spong tuned for {self.tuned_for} (searched gains, ±{self.parameters.torque_bound:.3g} N·m)"
-
-    def design_description(self, plant_name: str) -> str:
-        return f"{plant_name} (incl. damping), tuned gains"
-
-
 def tuned_spong_choice(plant_name: str = "table1", *, samples: int = TUNING_SAMPLES, states: int = TUNING_STATES,
-                       seed: int = TUNING_SEED) -> tuple[TunedSpongChoice, SpongTuning]:
+                       seed: int = TUNING_SEED) -> tuple[ControllerChoice, SpongTuning]:
     """The tuned controller for the named plant (:func:`qtoolkit.robots.registry.named_plant`) and its
     search, computed once per process for the same arguments."""
     from qtoolkit.robots.registry import named_plant
 
     plant = named_plant(plant_name)
     tuning = _cached_tuning(plant.params, int(samples), int(states), int(seed))
-    return TunedSpongChoice("spong", parameters=tuning.chosen, tuned_for=plant.name), tuning
+    return ControllerChoice.spong(parameters=tuning.chosen, tuned_for=plant.name), tuning

@@ -1,0 +1,146 @@
+"""Sections computed side by side (qtoolkit.report.schedule): who runs where, and the same report either way.
+
+The sections here are module-level functions, so that the section worker (a spawned process,
+which imports this module by name) can run them; each writes the pid of the process that built it
+into its text, so a test can see where it ran.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import re
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import pytest  # noqa: E402
+from matplotlib.figure import Figure as MplFigure  # noqa: E402
+from pypdf import PdfReader  # noqa: E402
+
+from qtoolkit.core.errors import ComputationFailed  # noqa: E402
+from qtoolkit.report import registry  # noqa: E402
+from qtoolkit.report.blocks import Anchor, Claim, Figure, Heading, SectionOutput, Text  # noqa: E402
+from qtoolkit.report.builder import build_report  # noqa: E402
+from qtoolkit.report.context import Section  # noqa: E402
+from qtoolkit.report.schedule import plan_sections  # noqa: E402
+
+DATE = datetime.date(2026, 1, 1)
+
+
+def _quiet(_line: str) -> None:
+    pass
+
+
+def _output(key: str, context) -> SectionOutput:
+    figure = MplFigure(figsize=(3, 2))
+    figure.add_subplot().plot([0, 1, 2], [context.seed, 1, 0])
+    context.progress(f"inner line of {key}")
+    return SectionOutput(
+        blocks=[Heading(f"Section {key}"), Anchor(f"{key}-evidence"), Text(f"built by pid {os.getpid()}"),
+                Figure(figure, caption=f"A figure of {key}.")],
+        claims=[Claim(f"claim_{key}", f"statement {key}", "holds", f"reason {key}", f"{key}-evidence")],
+    )
+
+
+def build_alpha(context) -> SectionOutput:
+    return _output("alpha", context)
+
+
+def build_beta(context) -> SectionOutput:
+    return _output("beta", context)
+
+
+def build_gamma(context) -> SectionOutput:
+    return _output("gamma", context)
+
+
+def build_broken(_context) -> SectionOutput:
+    raise ZeroDivisionError("boom in the worker")
+
+
+ALPHA = Section("alpha", "Alpha", build_alpha, cost=10.0)
+BETA = Section("beta", "Beta", build_beta, cost=4.0)
+GAMMA = Section("gamma", "Gamma", build_gamma, uses=("beta",), cost=4.0)
+
+
+def _pids(path: Path) -> dict[str, int]:
+    """{section key: the pid its text names}."""
+    text = "\n".join(page.extract_text() for page in PdfReader(str(path)).pages)
+    return {key: int(pid) for key, pid in re.findall(r"Section (alpha|beta|gamma)\s+built by pid (\d+)", text)}
+
+
+# -- the plan ----------------------------------------------------------------------------------------
+
+
+def test_sections_that_share_results_stay_together_and_the_heaviest_group_runs_here() -> None:
+    plan = plan_sections([ALPHA, BETA, GAMMA], workers=2)
+    assert [section.key for section in plan.local] == ["alpha"]
+    assert [section.key for section in plan.worker] == ["beta", "gamma"]
+
+
+def test_one_worker_or_a_local_function_keeps_everything_here() -> None:
+    assert plan_sections([ALPHA, BETA, GAMMA], workers=1).worker == ()
+    local = Section("local", "Local", lambda context: _output("local", context), uses=("alpha",))
+    plan = plan_sections([ALPHA, BETA, GAMMA, local], workers=2)
+    assert {section.key for section in plan.local} >= {"alpha", "local"}
+
+
+def test_keep_here_pulls_a_group_into_this_process() -> None:
+    plan = plan_sections([ALPHA, BETA, GAMMA], workers=2, keep_here=("gamma",))
+    assert {section.key for section in plan.local} >= {"beta", "gamma"}
+
+
+def test_the_report_s_own_groups_keep_every_reused_result_in_one_process() -> None:
+    """Every section that reuses another's cached result runs in the same process as it."""
+    plan = plan_sections(registry.SECTIONS, workers=2)
+    lane = {section.key: "local" for section in plan.local} | {section.key: "worker" for section in plan.worker}
+    for section in registry.SECTIONS:
+        for used in section.uses:
+            assert lane[section.key] == lane[used], (section.key, used)
+    assert plan.worker, "the report's sections should fill both processes"
+
+
+# -- running ------------------------------------------------------------------------------------------
+
+
+def test_worker_sections_run_in_another_process_and_the_report_is_the_same(tmp_path: Path) -> None:
+    lines: list[str] = []
+    side = build_report(tmp_path / "side.pdf", sections=[ALPHA, BETA, GAMMA], progress=lines.append, date=DATE,
+                        workers=2)
+    alone = build_report(tmp_path / "alone.pdf", sections=[ALPHA, BETA, GAMMA], progress=_quiet, date=DATE,
+                         workers=1)
+    pids_side, pids_alone = _pids(side.path), _pids(alone.path)
+    assert pids_side["alpha"] == os.getpid() and pids_side["beta"] == pids_side["gamma"] != os.getpid()
+    assert set(pids_alone.values()) == {os.getpid()}
+    assert [claim.id for claim in side.claims] == [claim.id for claim in alone.claims] == [
+        "claim_alpha", "claim_beta", "claim_gamma"]  # report order, whatever finished first
+    assert side.page_count == alone.page_count
+    assert "inner line of beta" in lines  # the worker's progress reaches the caller's sink
+    assert list(side.section_seconds)[:3] == ["alpha", "beta", "gamma"]
+
+
+def test_a_failing_worker_section_is_named_nothing_is_written_and_the_worker_is_gone(tmp_path: Path) -> None:
+    out = tmp_path / "r.pdf"
+    broken = Section("broken", "Broken in the worker", build_broken, cost=1.0)
+    with pytest.raises(ComputationFailed, match="'Broken in the worker' failed: ZeroDivisionError: boom in the worker"):
+        build_report(out, sections=[ALPHA, broken], progress=_quiet, date=DATE, workers=2)
+    assert not out.exists()
+    children = [entry for entry in Path("/proc").iterdir() if entry.name.isdigit()
+                and _parent_of(entry) == os.getpid() and "spawn_main" in _command_of(entry)]
+    assert children == []
+
+
+def _parent_of(entry: Path) -> int | None:
+    try:
+        return int((entry / "stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _command_of(entry: Path) -> str:
+    try:
+        return (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+    except OSError:
+        return ""
