@@ -18,8 +18,10 @@ venv: $(STAMP)
 report: $(STAMP)
 	$(BIN)/qtoolkit report
 
+# One worker per core (pytest-xdist), each test file on one worker, so that a file's shared
+# fixtures are built once; `pytest` alone runs the same suite in one process.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n auto --dist loadfile
 
 clean:
 	rm -rf $(VENV) reports/out .pytest_cache

@@ -40,6 +40,21 @@ def two_quick_reports(tmp_path_factory):
     return results
 
 
+def test_the_text_of_the_run_and_study_sections_has_no_code(two_quick_reports) -> None:
+    """test_report_front's scan for code in typeset text (which builds the symbolic sections in full
+    mode) over this module's whole quick report: the sections of runs and studies have the same
+    text in both modes (the full mode adds rows and states), so their integrators, cross-check,
+    criteria and table columns are in words or typeset, not as the code names them."""
+    from test_report_front import STUDY_SECTIONS, _code_in
+
+    text = _text(two_quick_reports[0].path)
+    for section in registry.SECTIONS:
+        if section.key in STUDY_SECTIONS:
+            assert section.title in text, section.title
+    problems = _code_in(text)
+    assert not problems, problems[:10]
+
+
 def test_every_section_and_claim_is_present_with_a_verdict(two_quick_reports) -> None:
     result = two_quick_reports[0]
     text = _text(result.path)

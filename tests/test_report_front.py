@@ -27,7 +27,8 @@ DATE = datetime.date(2026, 1, 1)
 #: The sections this test file holds to "no code in the typeset text" (the others' text is theirs).
 TYPESET_SECTIONS = ("conventions", "crosscheck", "paper_claims", "sweep", "zeta", "involutivity", "eigenvalues")
 #: The sections of runs and studies, held to the same (their text and tables name integrators,
-#: criteria and table columns: Drake's runge_kutta5, SciPy's solve_ivp, zero_order_hold, t_up, k_e).
+#: criteria and table columns: Drake's runge_kutta5, SciPy's solve_ivp, zero_order_hold, t_up, k_e);
+#: scanned in test_report.py, over the quick report that module builds anyway.
 STUDY_SECTIONS = ("simulations", "comparison", "doa", "gains", "robustness")
 #: What code looks like in typeset text: powers and products written with stars, snake_case
 #: identifiers (runge_kutta5, solve_ivp, t_up, k_e, observation_1), Greek letters spelt out, square
@@ -349,17 +350,3 @@ def _code_in(text: str) -> list[tuple[str, str, str]]:
     text = text[: text.rindex("Reproducibility")]  # command lines and versions are what they are
     return [(name, match.group(0), text[max(0, match.start() - 40): match.end() + 40].replace("\n", " "))
             for name, pattern in CODE_PATTERNS.items() for match in pattern.finditer(text)]
-
-
-@pytest.mark.slow
-def test_the_text_of_the_run_and_study_sections_has_no_code(tmp_path: Path) -> None:
-    """The same scan over the sections of runs and studies, built in quick mode (their text is the
-    same in both modes; the full mode adds rows and states): the integrators, the cross-check, the
-    criteria and the table columns in words or typeset, not as the code names them."""
-    from qtoolkit.report import registry
-
-    sections = [section for section in registry.SECTIONS if section.key in STUDY_SECTIONS]
-    assert len(sections) == len(STUDY_SECTIONS)
-    result = build_report(tmp_path / "quick.pdf", quick=True, sections=sections, progress=_quiet, date=DATE)
-    problems = _code_in(_text(result.path))
-    assert not problems, problems[:10]

@@ -49,11 +49,20 @@ def build_alpha(context) -> SectionOutput:
 
 
 def build_beta(context) -> SectionOutput:
+    context.cached("beta:pid", os.getpid)
     return _output("beta", context)
 
 
 def build_gamma(context) -> SectionOutput:
     return _output("gamma", context)
+
+
+def build_delta(context) -> SectionOutput:
+    """Reuses beta's cached result: the pid of the process that computed it (see the shipping test)."""
+    output = _output("delta", context)
+    computed_by = context.cached("beta:pid", os.getpid)
+    output.blocks.append(Text(f"beta's result computed by pid {computed_by}"))
+    return output
 
 
 def build_broken(_context) -> SectionOutput:
@@ -63,6 +72,7 @@ def build_broken(_context) -> SectionOutput:
 ALPHA = Section("alpha", "Alpha", build_alpha, cost=10.0)
 BETA = Section("beta", "Beta", build_beta, cost=4.0)
 GAMMA = Section("gamma", "Gamma", build_gamma, uses=("beta",), cost=4.0)
+DELTA = Section("delta", "Delta", build_delta, uses=("beta",), cost=6.0)
 
 
 def _pids(path: Path) -> dict[str, int]:
@@ -92,14 +102,35 @@ def test_keep_here_pulls_a_group_into_this_process() -> None:
     assert {section.key for section in plan.local} >= {"beta", "gamma"}
 
 
-def test_the_report_s_own_groups_keep_every_reused_result_in_one_process() -> None:
-    """Every section that reuses another's cached result runs in the same process as it."""
+def test_the_report_s_own_plan_never_computes_a_reused_result_twice() -> None:
+    """A worker section uses only worker sections; a section here that uses a worker section runs
+    after every section here that does not (so it waits as late as possible)."""
     plan = plan_sections(registry.SECTIONS, workers=2)
-    lane = {section.key: "local" for section in plan.local} | {section.key: "worker" for section in plan.worker}
-    for section in registry.SECTIONS:
-        for used in section.uses:
-            assert lane[section.key] == lane[used], (section.key, used)
-    assert plan.worker, "the report's sections should fill both processes"
+    worker = {section.key for section in plan.worker}
+    assert worker and plan.local, "the report's sections should fill both processes"
+    for section in plan.worker:
+        assert set(section.uses) <= worker, section.key
+    waits = [bool(set(section.uses) & worker) for section in plan.local]
+    assert waits == sorted(waits), [section.key for section in plan.local]
+    assert {section.key for section in (*plan.local, *plan.worker)} == {section.key for section in registry.SECTIONS}
+
+
+def test_the_plan_is_the_shortest_predicted_split() -> None:
+    """Of the allowed splits, the plan's predicted build is the shortest (every split tried here)."""
+    from itertools import product
+
+    from qtoolkit.report.schedule import predicted_seconds
+
+    sections = [ALPHA, BETA, GAMMA, DELTA]
+    plan = plan_sections(sections, workers=2)
+    chosen = predicted_seconds(plan.local, plan.worker)
+    for lanes in product((False, True), repeat=len(sections)):
+        worker = [section for section, moved in zip(sections, lanes) if moved]
+        keys = {section.key for section in worker}
+        if any(not set(section.uses) <= keys for section in worker):
+            continue
+        local = [section for section, moved in zip(sections, lanes) if not moved]
+        assert chosen <= predicted_seconds(local, worker) + 1e-9, (keys, chosen)
 
 
 # -- running ------------------------------------------------------------------------------------------
@@ -119,6 +150,30 @@ def test_worker_sections_run_in_another_process_and_the_report_is_the_same(tmp_p
     assert side.page_count == alone.page_count
     assert "inner line of beta" in lines  # the worker's progress reaches the caller's sink
     assert list(side.section_seconds)[:3] == ["alpha", "beta", "gamma"]
+
+
+def test_a_section_here_gets_the_worker_s_cached_result_instead_of_computing_it() -> None:
+    """Beta in the worker caches its pid; delta here reuses it: it receives the worker's value
+    (computed once, there), after beta has arrived."""
+    from qtoolkit.core.params import AcrobotParams
+    from qtoolkit.report.context import ReportContext
+    from qtoolkit.report.schedule import SectionPlan, run_sections
+
+    context = ReportContext(seed=1, quick=True, params=AcrobotParams.table1(), date=DATE, progress=_quiet)
+    order: list[str] = []
+    outputs = {}
+
+    def finished(section, output, _seconds) -> None:
+        order.append(section.key)
+        outputs[section.key] = output
+
+    run_sections(SectionPlan(local=(DELTA,), worker=(BETA,)), context, build_here=lambda section: section.build(context),
+                 finished=finished)
+    assert order == ["beta", "delta"]
+    worker_pid = context.computed("beta:pid")
+    assert worker_pid != os.getpid()
+    texts = [block.text for block in outputs["delta"].blocks if isinstance(block, Text)]
+    assert f"beta's result computed by pid {worker_pid}" in texts
 
 
 def test_a_failing_worker_section_is_named_nothing_is_written_and_the_worker_is_gone(tmp_path: Path) -> None:

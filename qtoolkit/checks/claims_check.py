@@ -33,6 +33,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import sympy as sp
 
+from qtoolkit.core import notation
 from qtoolkit.core.errors import InputError
 from qtoolkit.core.numerics import central_difference_jacobian, decimal_rational
 from qtoolkit.derivations.claims import claims_of, controller_of
@@ -137,6 +138,24 @@ class ClaimLoop:
             return sigma * float(spec.scalar_torque_paper(*q_joint[0], *v_joint[0]))
 
         return control
+
+    def builtin_expression(self) -> sp.Expr:
+        """u(q, v) of the builtin law in the file's coordinates as one sympy expression with numbers:
+        σ u(x) of the law's own expression (``law_in_paper_x``) at x = (A q + o, A v), the joint map
+        written out (the acrobot's joints are the paper's x), so that Drake evaluates it in C++."""
+        spec, _, _ = self.builtin()
+        a, offset = self.map.a, self.map.offset
+
+        def number(value: float) -> sp.Expr:
+            return sp.Integer(int(value)) if float(value).is_integer() else sp.Float(float(value), precision=53)
+
+        q, v = self.derivation.q, self.derivation.v
+        joints = [sum((number(a[row, column]) * q[column] for column in range(self.n)), number(offset[row]))
+                  for row in range(self.n)]
+        rates = [sum((number(a[row, column]) * v[column] for column in range(self.n)), sp.Integer(0))
+                 for row in range(self.n)]
+        law = spec.law_in_paper_x()
+        return number(self.context.sigma) * law.xreplace(dict(zip(notation.STATE, [*joints, *rates])))
 
     def use_python_control(self, law) -> None:
         """Evaluate u through the (imported) python law ``law(q, v)``."""
@@ -622,7 +641,7 @@ def run_spec(loop: ClaimLoop, torque_limit: float | None, *, allow_python: bool)
         return ClosedLoopSpec(control=loop.control_expression, **common)
     if controller.form == "python":
         return ClosedLoopSpec(control=None, python_control=_python_controller(loop, allow_python=allow_python), **common)
-    return ClosedLoopSpec(control=None, python_control=loop.builtin_control(), **common)
+    return ClosedLoopSpec(control=loop.builtin_expression(), **common)
 
 
 def _python_controller(loop: ClaimLoop, *, allow_python: bool):

@@ -457,6 +457,10 @@ class SpongControllerSpec(_SpongSpec):
     def __repr__(self) -> str:
         return f"SpongControllerSpec(name={self.name!r}, params={self.params!r})"
 
+    def law_in_paper_x(self):
+        """u(x) as a sympy expression with numbers (:meth:`SpongLaw.law_in_paper_x`)."""
+        return self.law.law_in_paper_x
+
     def make_system(self):
         """A new ``SymbolicVectorSystem`` evaluating :attr:`SpongLaw.law_in_paper_x` in C++: input 0
         Drake's θ (4), output 0 the elbow torque (1) [N·m] (Drake's controller names them

@@ -41,6 +41,20 @@ class ReportContext:
             self._cache[key] = compute()
         return self._cache[key]
 
+    def cache_keys(self) -> frozenset[str]:
+        """The keys computed so far."""
+        return frozenset(self._cache)
+
+    def cache_entries(self, keys) -> dict[str, object]:
+        """The cached results under ``keys`` (what a section worker sends back with a section)."""
+        return {key: self._cache[key] for key in keys}
+
+    def adopt(self, entries: dict[str, object]) -> None:
+        """Results another process of this build computed (the section worker), as if computed
+        here; a key already computed here keeps its own value."""
+        for key, value in entries.items():
+            self._cache.setdefault(key, value)
+
     def computed(self, key: str) -> object | None:
         """What ``cached(key, …)`` computed, or None when no section has asked for it."""
         return self._cache.get(key)
@@ -55,7 +69,8 @@ class Section:
     """One section of the report: a key, a title, and a function that computes its content.
 
     ``uses``: the keys of the sections whose cached results (``ReportContext.cached``) this one
-    reuses; the builder runs such sections in one process (:mod:`qtoolkit.report.schedule`).
+    reuses; the builder never computes such a result twice: the sections run in one process, or
+    the used one in the section worker and this one here after it (:mod:`qtoolkit.report.schedule`).
     ``cost``: a hint of the section's share of a full build's time [s, roughly], for balancing the
     sections between processes; the report's contents never depend on it.
     """

@@ -23,25 +23,26 @@ from qtoolkit.report.sections import (
 
 __all__ = ["SECTIONS"]
 
-#: ``uses`` names the sections whose cached results a section reuses (they run in one process);
-#: ``cost`` is a rough share of a full build [s] for balancing the two processes
-#: (:mod:`qtoolkit.report.schedule`), measured by ``analysis/report_timing.py``.
+#: ``uses`` names the sections whose cached results a section reuses (computed once: see
+#: :mod:`qtoolkit.report.schedule`); ``cost`` is a section's share of a full build [s] for splitting
+#: the sections between the two processes: warm full build, ``analysis/report_timing.py``, on the
+#: 2-core AMD EPYC of 2026-12-25.
 SECTIONS: list[Section] = [
-    Section("conventions", "Conventions and parameters", conventions.build, cost=0.1),
-    Section("crosscheck", "Section II: the model against Pinocchio and Drake", crosscheck.build, cost=2.0),
-    Section("paper_claims", "The paper's claims, checked as a derivation file", paper_claims.build, cost=20.0),
-    Section("sweep", "Section III: the quotient method, equation by equation", sweep.build, cost=3.0),
-    Section("zeta", "ζ: closed form, continuation and the claimed singularity", zeta.build, cost=0.1),
+    Section("conventions", "Conventions and parameters", conventions.build, cost=0.6),
+    Section("crosscheck", "Section II: the model against Pinocchio and Drake", crosscheck.build, cost=2.6),
+    Section("paper_claims", "The paper's claims, checked as a derivation file", paper_claims.build, cost=21.0),
+    Section("sweep", "Section III: the quotient method, equation by equation", sweep.build, cost=3.8),
+    Section("zeta", "ζ: closed form, continuation and the claimed singularity", zeta.build, cost=0.3),
     Section("involutivity", "Involutivity: acrobot, pendubot and cart-pole", involutivity.build,
-            uses=("paper_claims",), cost=5.0),
+            uses=("paper_claims",), cost=12.0),
     Section("eigenvalues", "The controller linearised at the upright", eigenvalues.build,
-            uses=("paper_claims",), cost=0.3),
+            uses=("paper_claims",), cost=0.5),
     Section("simulations", "Section IV: the paper's simulations, rerun", simulations.build,
-            uses=("paper_claims",), cost=15.0),
+            uses=("paper_claims",), cost=18.5),
     Section("comparison", "Comparison with Drake's energy-based swing-up", comparison.build,
-            uses=("simulations",), cost=60.0),
+            uses=("simulations",), cost=43.0),
     # Batch studies (qtoolkit.studies.batch); a further study is one more line here.
-    Section("doa", "Domain of attraction", studies.build_domain_of_attraction, cost=25.0),
-    Section("gains", "Gains and torque limits", studies.build_gains, cost=15.0),
+    Section("doa", "Domain of attraction", studies.build_domain_of_attraction, cost=9.5),
+    Section("gains", "Gains and torque limits", studies.build_gains, cost=13.5),
     Section("robustness", "Robustness", studies.build_robustness, cost=5.0),
 ]

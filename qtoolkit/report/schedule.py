@@ -6,14 +6,17 @@ with either. :func:`plan_sections` splits them into two lanes, and :func:`run_se
 lane in this process while a second process (spawned, so no thread or half-initialised library
 state is copied) computes the other.
 
-Which sections must share a process is declared, not guessed: a section lists in
+Which results a section reuses is declared, not guessed: a section lists in
 :attr:`~qtoolkit.report.context.Section.uses` the sections whose cached results it reuses
-(``ReportContext.cached``), and every group of sections joined that way runs in one process, so
-nothing is computed twice. The groups are then balanced between the lanes by their
-:attr:`~qtoolkit.report.context.Section.cost` (a hint of each section's share of a full build;
-results never depend on it: every section computes the same numbers in either process, from the
-same seed). A section whose ``build`` is not a module-level function (a test's local function)
-cannot be named to another process and stays here, with its group.
+(``ReportContext.cached``), and nothing is computed twice. A section in the worker runs with every
+section it uses in the worker too; a section here may use one of the worker's: the worker sends
+back, with each section, the results it cached, and the section here waits for them. The split
+is the one with the shortest predicted build (:func:`plan_sections`: every split that keeps those
+rules, at most 2^14, timed by the sections' :attr:`~qtoolkit.report.context.Section.cost`, a hint
+of each one's share of a full build). Results never depend on the split: every section computes
+the same numbers in either process, from the same seed. A section whose ``build`` is not a
+module-level function (a test's local function) cannot be named to another process and stays
+here.
 
 The worker never outlives the build (it ignores Ctrl-C and SIGTERM, asks the kernel to kill it
 when the parent dies, and is terminated when the build ends early). Its results come back pickled
@@ -37,7 +40,8 @@ from qtoolkit.core.processes import interrupts_held, start_pool_worker
 from qtoolkit.report.blocks import SectionOutput
 from qtoolkit.report.context import ReportContext, Section
 
-__all__ = ["SectionPlan", "plan_sections", "run_sections", "WORKER_POLL_SECONDS"]
+__all__ = ["MAX_CANDIDATES", "SectionPlan", "WORKER_POLL_SECONDS", "WORKER_START_COST", "plan_sections",
+           "predicted_seconds", "run_sections"]
 
 #: How often [s] the waiting build checks that the worker is still alive (a worker killed from
 #: outside is reported within this time instead of being waited for).
@@ -46,7 +50,8 @@ WORKER_POLL_SECONDS = 0.2
 
 @dataclass(frozen=True)
 class SectionPlan:
-    """Which sections run here (``local``) and which in the worker (``worker``), each in report order."""
+    """Which sections run here (``local``, in the order they run: see :func:`plan_sections`) and
+    which in the worker (``worker``, in report order)."""
 
     local: tuple[Section, ...]
     worker: tuple[Section, ...]
@@ -70,56 +75,76 @@ def _resolve(module: str, qualname: str):
     return target
 
 
-def _groups(sections: Sequence[Section]) -> list[list[Section]]:
-    """Sections joined by ``uses`` (transitively), each group in report order."""
-    index = {section.key: position for position, section in enumerate(sections)}
-    parent = list(range(len(sections)))
+#: The predicted delay [s] before the worker's first section starts (a spawned interpreter's
+#: imports): with it, a tie goes to this process, which starts at once.
+WORKER_START_COST = 2.0
+#: At most this many sections (the costliest) are candidates for the worker: the plan tries every
+#: split of them (2^14 ≈ 16 000, a tenth of a second); the rest stay here.
+MAX_CANDIDATES = 14
 
-    def root(position: int) -> int:
-        while parent[position] != position:
-            parent[position] = parent[parent[position]]
-            position = parent[position]
-        return position
 
-    for position, section in enumerate(sections):
-        for used in section.uses:
-            if used in index:
-                parent[root(position)] = root(index[used])
-    grouped: dict[int, list[Section]] = {}
-    for position, section in enumerate(sections):
-        grouped.setdefault(root(position), []).append(section)
-    return list(grouped.values())
+def _lane_order(local: Sequence[Section], worker_keys: frozenset[str]) -> tuple[Section, ...]:
+    """This process's order: the sections that need nothing from the worker first, then those
+    that wait for the worker's results, each group in report order."""
+    free = [section for section in local if not set(section.uses) & worker_keys]
+    waiting = [section for section in local if set(section.uses) & worker_keys]
+    return (*free, *waiting)
+
+
+def predicted_seconds(local: Sequence[Section], worker: Sequence[Section]) -> float:
+    """When a build with this split would end, by the sections' costs: the worker runs its
+    sections one after the other from :data:`WORKER_START_COST`; this process runs :func:`_lane_order`,
+    each waiting section starting no earlier than the worker sections it uses have ended."""
+    ends: dict[str, float] = {}
+    clock = WORKER_START_COST
+    for section in worker:
+        clock += section.cost
+        ends[section.key] = clock
+    worker_end = clock
+    clock = 0.0
+    for section in _lane_order(local, frozenset(ends)):
+        clock = max([clock, *(ends[key] for key in section.uses if key in ends)]) + section.cost
+    return max(clock, worker_end if worker else 0.0)
 
 
 def plan_sections(sections: Sequence[Section], *, workers: int, keep_here: Sequence[str] = ()) -> SectionPlan:
-    """Split ``sections`` into the two lanes (all here when ``workers`` < 2 or nothing can move).
+    """Split ``sections`` into this process's lane and the worker's, the split with the shortest
+    :func:`predicted_seconds` (all here when ``workers`` < 2 or nothing can move; of equal splits,
+    the first found, so the plan is the same every time).
 
-    ``keep_here``: keys of sections whose cached results this process needs afterwards (the HTML
-    version's animations need the paper's runs); their groups stay here.
+    A split is allowed when every worker section's ``uses`` are worker sections too (the worker
+    gets no results from here). ``keep_here``: keys of sections whose cached results this process
+    needs afterwards (the HTML version's animations need the paper's runs): they stay here.
     """
     sections = tuple(sections)
+    keys = {section.key for section in sections}
     if workers < 2 or len(sections) < 2:
         return SectionPlan(local=sections, worker=())
-    local_load = worker_load = 0.0
-    local: set[str] = set()
-    movable = []
-    for group in _groups(sections):
-        if any(section.key in keep_here or not _importable(section) for section in group):
-            local.update(section.key for section in group)
-            local_load += sum(section.cost for section in group)
-        else:
-            movable.append(group)
-    # Largest first, each to the lighter lane (ties here: this process starts at once, the worker
-    # only after its imports).
-    for group in sorted(movable, key=lambda group: -sum(section.cost for section in group)):
-        cost = sum(section.cost for section in group)
-        if local_load <= worker_load:
-            local.update(section.key for section in group)
-            local_load += cost
-        else:
-            worker_load += cost
-    return SectionPlan(local=tuple(section for section in sections if section.key in local),
-                       worker=tuple(section for section in sections if section.key not in local))
+    pinned = {section.key for section in sections if section.key in keep_here or not _importable(section)}
+    candidates = sorted((section for section in sections if section.key not in pinned),
+                        key=lambda section: -section.cost)[:MAX_CANDIDATES]
+    position = {section.key: index for index, section in enumerate(candidates)}
+    # A candidate may move only with the candidates it uses (a pinned or non-candidate use: never).
+    needs = []
+    for section in candidates:
+        used = [key for key in section.uses if key in keys]
+        needs.append(None if any(key not in position for key in used)
+                     else sum(1 << position[key] for key in used))
+    best, best_mask = predicted_seconds(sections, ()), 0
+    for mask in range(1, 1 << len(candidates)):
+        if any((mask >> index) & 1 and (needs[index] is None or needs[index] & ~mask)
+               for index in range(len(candidates))):
+            continue
+        moved = {candidates[index].key for index in range(len(candidates)) if (mask >> index) & 1}
+        local = [section for section in sections if section.key not in moved]
+        worker = [section for section in sections if section.key in moved]
+        seconds = predicted_seconds(local, worker)
+        if seconds < best - 1e-9:
+            best, best_mask = seconds, mask
+    moved = {candidates[index].key for index in range(len(candidates)) if (best_mask >> index) & 1}
+    worker = tuple(section for section in sections if section.key in moved)
+    local = _lane_order([section for section in sections if section.key not in moved], frozenset(moved))
+    return SectionPlan(local=local, worker=worker)
 
 
 # -- the worker ------------------------------------------------------------------------------------
@@ -135,9 +160,10 @@ def _section_worker(parent_pid: int, settings: dict, tasks: list[tuple[str, str,
     with figure_style():
         for key, module, qualname in tasks:
             started = time.perf_counter()
+            before = context.cache_keys()
             try:
                 output = _resolve(module, qualname)(context)
-                data = pickle.dumps(output)
+                data = pickle.dumps((output, context.cache_entries(context.cache_keys() - before)))
             except InputError as error:
                 messages.send(("input_error", key, str(error)))
                 return
@@ -154,7 +180,7 @@ class _Worker:
     def __init__(self, sections: Sequence[Section], context: ReportContext) -> None:
         self._sections = {section.key: section for section in sections}
         self._progress = context.progress
-        self._arrived: list[tuple[Section, SectionOutput, float]] = []
+        self._arrived: list[tuple[Section, SectionOutput, float, dict]] = []
         self._lock = threading.Lock()
         self._received = 0
         self.error: BaseException | None = None
@@ -188,17 +214,18 @@ class _Worker:
             if kind == "progress":
                 self._progress(key)
             elif kind == "done":
-                output = pickle.loads(message[3])  # our own child's bytes, through our own pipe
+                output, entries = pickle.loads(message[3])  # our own child's bytes, through our own pipe
                 with self._lock:
-                    self._arrived.append((self._sections[key], output, message[2]))
+                    self._arrived.append((self._sections[key], output, message[2], entries))
                 self._received += 1
             elif kind == "input_error":
                 self.error = InputError(message[2])
             else:
                 self.error = ComputationFailed(f"report section '{self._sections[key].title}' failed: {message[2]}")
 
-    def finished(self) -> list[tuple[Section, SectionOutput, float]]:
-        """The sections that arrived since the last call (raises the worker's error, if any)."""
+    def finished(self) -> list[tuple[Section, SectionOutput, float, dict]]:
+        """The sections that arrived since the last call, each with the results it cached (raises
+        the worker's error, if any)."""
         if self.error is not None:
             raise self.error
         with self._lock:
@@ -222,24 +249,43 @@ def run_sections(
     plan: SectionPlan, context: ReportContext, *, build_here: Callable[[Section], SectionOutput],
     finished: Callable[[Section, SectionOutput, float], None],
 ) -> None:
-    """Compute every section of ``plan``: ``build_here(section)`` for the local lane, the worker
-    lane in the worker. ``finished(section, output, seconds)`` is called on this (the main) thread
-    as each section is done: a worker's section after the local section during which it arrived,
-    and at the end as each arrives."""
+    """Compute every section of ``plan``: ``build_here(section)`` for the local lane, in its order,
+    the worker lane in the worker. ``finished(section, output, seconds)`` is called on this (the
+    main) thread as each section is done: a worker's section after the local section during which
+    it arrived (its cached results then adopted by ``context``), and while a local section waits
+    for the worker sections it uses, and at the end, as each arrives."""
     worker = _Worker(plan.worker, context) if plan.worker else None
+    in_worker = frozenset(section.key for section in plan.worker)
+    arrived_keys: set[str] = set()
+
+    def hand_over() -> None:
+        for section, output, seconds, entries in (worker.finished() if worker is not None else ()):
+            context.adopt(entries)
+            arrived_keys.add(section.key)
+            finished(section, output, seconds)
+
     try:
         for section in plan.local:
+            waiting_for = set(section.uses) & in_worker
+            while not waiting_for <= arrived_keys:
+                hand_over()  # raises the worker's error, if it failed
+                if waiting_for <= arrived_keys:
+                    break
+                if not worker.running():
+                    hand_over()
+                    if not waiting_for <= arrived_keys:
+                        raise ComputationFailed("the report's section worker ended without the sections "
+                                                f"{sorted(waiting_for - arrived_keys)}")
+                    break
+                time.sleep(WORKER_POLL_SECONDS / 4)
             started = time.perf_counter()
             output = build_here(section)
             finished(section, output, time.perf_counter() - started)
-            for arrived in (worker.finished() if worker is not None else ()):
-                finished(*arrived)
+            hand_over()
         while worker is not None and worker.running():
             time.sleep(WORKER_POLL_SECONDS)
-            for arrived in worker.finished():
-                finished(*arrived)
-        for arrived in (worker.finished() if worker is not None else ()):
-            finished(*arrived)
+            hand_over()
+        hand_over()
     finally:
         if worker is not None:
             worker.stop()

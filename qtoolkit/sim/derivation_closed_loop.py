@@ -16,7 +16,7 @@ The controller converts s to the derivation's coordinates with the joint map
 ``[σ e_k]`` is a ``MatrixGain`` putting σ u on the actuated joint k and zero elsewhere: into the
 plant's actuation port when the URDF declares an actuator on that joint, otherwise into its
 applied-generalized-force port. ``[∫u² dt]`` is one continuous state with ė = u² (a
-``SymbolicVectorSystem``; in symbolic mode the controller's own state), so the control effort is
+``SymbolicVectorSystem`` fed by u, in both modes), so the control effort is
 integrated by the same integrator as the robot, not summed over a log. The state holds
 :data:`EFFORT_SCALE` · ∫u² dt: Drake's error control weighs every continuous state alike, and
 unscaled, a torque spike of 3e4 N·m (the quotient law from hanging near t = 1.09 s) makes the
@@ -60,7 +60,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from qtoolkit.core.conventions import DerivationJointMap
 from qtoolkit.core.errors import InputError
 from qtoolkit.model.codegen import compile_plain
-from qtoolkit.model.drake_expressions import sympy_to_drake
+from qtoolkit.model.drake_expressions import symbolic_function_system, sympy_to_drake
 from qtoolkit.robots.joint_space import ChainRobot
 from qtoolkit.sim.diagram import subsystem_state_indices
 from qtoolkit.sim.reference import REFERENCE_METHOD, REFERENCE_TOLERANCE
@@ -399,13 +399,13 @@ def _call_python_control(control, x: NDArray[np.float64], n: int) -> float:
 
 
 def _symbolic_controller(spec: ClosedLoopSpec, wiring: _PlantWiring):
-    """u = sat(law(x(s))) as a ``SymbolicVectorSystem`` that also carries the ∫u² state.
+    """u = sat(law(x(s))) as a ``SymbolicVectorSystem`` (:func:`symbolic_function_system`).
 
-    (Drake's stateless ``SymbolicVectorSystem`` aborts when a diagram asks it for its time
-    derivatives, so the effort integral is this system's state: ė = u², output u.)
+    The ∫u² state is a system of its own fed by u, as in leaf mode: a state ė = u² in this system
+    would make Drake evaluate the law's tree three times per derivative (twice in u·u, once for
+    the output), measured 2.4× slower on the paper file's runs.
     """
     from pydrake import symbolic
-    from pydrake.systems.primitives import SymbolicVectorSystem
 
     n = spec.n
     plant_state = [symbolic.Variable(f"s{index}") for index in range(2 * n)]
@@ -419,8 +419,7 @@ def _symbolic_controller(spec: ClosedLoopSpec, wiring: _PlantWiring):
     u = sympy_to_drake(spec.control, dict(zip((*spec.q, *spec.v), derivation)))
     if spec.torque_limit is not None:
         u = symbolic.max(-spec.torque_limit, symbolic.min(spec.torque_limit, u))
-    effort = symbolic.Variable("integral_u_squared")
-    return SymbolicVectorSystem(state=[effort], input=plant_state, dynamics=[EFFORT_SCALE * (u * u)], output=[u])
+    return symbolic_function_system(plant_state, [u])
 
 
 def _resolve_mode(spec: ClosedLoopSpec, mode: str) -> str:
@@ -449,7 +448,7 @@ class DerivationClosedLoop:
     diagram: Any
     plant: Any
     controller: Any
-    effort: Any  # the system whose one continuous state is ∫u² dt (the controller itself in symbolic mode)
+    effort: Any  # the system whose one continuous state is ∫u² dt, fed by the controller's u
     wiring: _PlantWiring
     mode: str
 
@@ -503,14 +502,11 @@ def build_derivation_closed_loop(spec: ClosedLoopSpec, *, mode: Mode = "auto") -
     to_joint.set_name(f"sigma_to_{wiring.input_name}")
     builder.Connect(controller.get_output_port(0), to_joint.get_input_port())
     builder.Connect(to_joint.get_output_port(), wiring.input_port)
-    effort = controller
-    if mode == "leaf":
-        energy, applied = symbolic.Variable("integral_u_squared"), symbolic.Variable("u")
-        effort = builder.AddSystem(SymbolicVectorSystem(state=[energy], input=[applied],
-                                                        dynamics=[EFFORT_SCALE * (applied * applied)],
-                                                        output=[energy]))
-        effort.set_name("integral_u_squared")
-        builder.Connect(controller.get_output_port(0), effort.get_input_port(0))
+    energy, applied = symbolic.Variable("integral_u_squared"), symbolic.Variable("u")
+    effort = builder.AddSystem(SymbolicVectorSystem(state=[energy], input=[applied],
+                                                    dynamics=[EFFORT_SCALE * (applied * applied)], output=[energy]))
+    effort.set_name("integral_u_squared")
+    builder.Connect(controller.get_output_port(0), effort.get_input_port(0))
     return DerivationClosedLoop(builder.Build(), plant, controller, effort, wiring, mode)
 
 
