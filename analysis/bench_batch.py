@@ -67,27 +67,32 @@ def bench_batch(params: AcrobotParams, *, runs: int, duration: float, controller
     return {"state_steps": result.state_steps, "wall_s": wall, "state_steps_per_s": result.state_steps / wall}
 
 
-def bench_numpy(params: AcrobotParams, *, runs: int, steps: int, controller: ControllerChoice) -> dict:
-    """The same law and model, RK4 in plain numpy over all runs at once (no kernel)."""
+def bench_numpy(params: AcrobotParams, *, runs: int, steps: int, controller: ControllerChoice, repeats: int) -> dict:
+    """The same law and model, RK4 in plain numpy over all runs at once (no kernel); the best of
+    ``repeats`` timings from the same start, as for the kernel."""
     from qtoolkit.model.dynamics import AcrobotModel
 
     law = make_controller(controller, params)
     model = AcrobotModel(params)
-    x = _initial_states(runs, BATCH_SEED)
+    start = _initial_states(runs, BATCH_SEED)
     h = DEFAULT_STEP
 
     def rates(state):
         return model.xdot(state, law.torque_paper(state))
 
-    rates(x[:4])
-    started = time.perf_counter()
-    for _ in range(steps):
-        k1 = rates(x)
-        k2 = rates(x + h / 2 * k1)
-        k3 = rates(x + h / 2 * k2)
-        k4 = rates(x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    wall = time.perf_counter() - started
+    rates(start[:4])
+    walls = []
+    for _ in range(repeats):
+        x = start
+        started = time.perf_counter()
+        for _ in range(steps):
+            k1 = rates(x)
+            k2 = rates(x + h / 2 * k1)
+            k3 = rates(x + h / 2 * k2)
+            k4 = rates(x + h * k3)
+            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        walls.append(time.perf_counter() - started)
+    wall = min(walls)
     return {"state_steps": runs * steps, "wall_s": wall, "state_steps_per_s": runs * steps / wall}
 
 
@@ -157,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     kernels = {}
     for name, controller in CONTROLLERS.items():
         batch = bench_batch(params, runs=args.runs, duration=3.0, controller=controller, repeats=args.repeats)
-        numpy_figures = bench_numpy(params, runs=args.runs, steps=20, controller=controller)
+        numpy_figures = bench_numpy(params, runs=args.runs, steps=20, controller=controller, repeats=args.repeats)
         kernels[name] = {"batch_state_steps_per_s": batch["state_steps_per_s"],
                          "numpy_state_steps_per_s": numpy_figures["state_steps_per_s"],
                          "ratio_to_numpy": batch["state_steps_per_s"] / numpy_figures["state_steps_per_s"]}
