@@ -1,8 +1,8 @@
 """Child processes that never outlive qtoolkit, and signals held while one starts.
 
-Every process qtoolkit starts — the report's figure worker, the comparison's workers, the child
-that compiles a batch kernel — ends when qtoolkit ends, however it ends (Ctrl-C, SIGTERM,
-SIGKILL): :func:`die_with_parent`, run first thing in the child. A pool's children also ignore
+Every process qtoolkit starts — the report's figure and section workers, the comparison's
+workers, the child that compiles a batch kernel — ends when qtoolkit ends, however it ends (Ctrl-C,
+SIGTERM, SIGKILL): :func:`die_with_parent`, run first thing in the child. A pool's children also ignore
 Ctrl-C and SIGTERM (:func:`start_pool_worker`): only the parent handles them, and stops them.
 While a pool's first worker starts, the parent holds those signals back (:func:`interrupts_held`).
 """
@@ -90,6 +90,12 @@ def interrupts_held():
     if threading.current_thread() is not threading.main_thread():
         yield
         return
+    # CPython's resource tracker, started by a process's first spawn, blocks both signals for its
+    # own start and then unblocks them, whatever the mask was: a worker spawned after it inside
+    # the held section would start with them unblocked. So it is started first, here.
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
     numbers = (signal.SIGINT, signal.SIGTERM)
     held: list[int] = []
 

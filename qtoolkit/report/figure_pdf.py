@@ -24,7 +24,6 @@ import multiprocessing
 import os
 import pickle
 from concurrent.futures import Future, ProcessPoolExecutor
-from multiprocessing import resource_tracker
 
 import matplotlib
 
@@ -139,10 +138,6 @@ class FigurePrinter:
             return
         pickled = {id(figure): pickle.dumps(figure) for figure in figures
                    if id(figure) not in self._pending and id(figure) not in self._done}
-        if self._executor is None:
-            # Started first, outside the held section: starting it unblocks the signals that the
-            # section blocks (CPython blocks them for its own spawn, then unblocks them).
-            resource_tracker.ensure_running()
         with interrupts_held():  # the first submit starts the worker
             if self._executor is None:
                 # spawn: a fork would copy the parent's threads and half-initialised library state.

@@ -276,14 +276,12 @@ def _run_cases(cases: list, run_case: Callable, record: Callable[[int, tuple], N
         import multiprocessing
         import os
         from concurrent.futures import ProcessPoolExecutor, as_completed
-        from multiprocessing import resource_tracker
 
         from qtoolkit.core.processes import interrupts_held, start_pool_worker
 
         # spawn, not fork: the parent holds Drake and compiled-law state that a fork would copy
         # half-initialised into the children. The workers die with this process, however it ends,
         # and on an error or an interrupt the queued cases are dropped, not waited for.
-        resource_tracker.ensure_running()  # before the held section: starting it unblocks signals
         with interrupts_held():
             pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                        initializer=start_pool_worker, initargs=(os.getpid(),))
