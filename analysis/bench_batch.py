@@ -31,6 +31,7 @@ import numpy as np
 
 from qtoolkit.control.registry import ControllerChoice, make_controller
 from qtoolkit.core.machine import cpu_model, load_average, vector_flags
+from qtoolkit.core.numerics import rk4_steps
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.core.sampling import sample_paper_states
 from qtoolkit.paper.section4 import GAINS_AS_PRINTED
@@ -83,14 +84,8 @@ def bench_numpy(params: AcrobotParams, *, runs: int, steps: int, controller: Con
     rates(start[:4])
     walls = []
     for _ in range(repeats):
-        x = start
         started = time.perf_counter()
-        for _ in range(steps):
-            k1 = rates(x)
-            k2 = rates(x + h / 2 * k1)
-            k3 = rates(x + h / 2 * k2)
-            k4 = rates(x + h * k3)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        rk4_steps(rates, start, step=h, steps=steps)
         walls.append(time.perf_counter() - started)
     wall = min(walls)
     return {"state_steps": runs * steps, "wall_s": wall, "state_steps_per_s": runs * steps / wall}

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from qtoolkit.control.registry import ControllerChoice
+from qtoolkit.core.numerics import rk4_steps
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.method.backward import QuotientLaw
 from qtoolkit.model.dynamics import AcrobotModel
@@ -36,14 +37,7 @@ def _numpy_rk4(angles: str, states: np.ndarray, *, step: float, steps: int) -> n
     def rates(x):
         return model.xdot(x, law.torque(x))
 
-    x = np.array(states, dtype=float)
-    for _ in range(steps):
-        k1 = rates(x)
-        k2 = rates(x + step / 2 * k1)
-        k3 = rates(x + step / 2 * k2)
-        k4 = rates(x + step * k3)
-        x = x + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    return x
+    return rk4_steps(rates, states, step=step, steps=steps)
 
 
 @pytest.mark.slow

@@ -8,7 +8,7 @@ import numpy as np
 import sympy as sp
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["central_difference_jacobian", "decimal_rational", "exact_rational"]
+__all__ = ["central_difference_jacobian", "decimal_rational", "exact_rational", "rk4_steps"]
 
 
 def exact_rational(value: float) -> sp.Rational:
@@ -40,3 +40,17 @@ def central_difference_jacobian(
         offset[index] = step * max(1.0, abs(x[index])) if relative else step
         columns.append((np.asarray(function(x + offset)) - np.asarray(function(x - offset))) / (2.0 * offset[index]))
     return np.column_stack(columns)
+
+
+def rk4_steps(rates: Callable[[NDArray[np.float64]], NDArray[np.float64]], x: ArrayLike, *, step: float,
+              steps: int) -> NDArray[np.float64]:
+    """``steps`` classical RK4 steps of ẋ = rates(x) from ``x`` (any leading axes: numpy-vectorised
+    over runs), in plain numpy: the reference the batch kernel is tested and benchmarked against."""
+    x = np.array(x, dtype=float)
+    for _ in range(steps):
+        k1 = rates(x)
+        k2 = rates(x + step / 2 * k1)
+        k3 = rates(x + step / 2 * k2)
+        k4 = rates(x + step * k3)
+        x = x + step / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return x
