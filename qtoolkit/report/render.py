@@ -313,7 +313,7 @@ class PdfRenderer:
         for row in block.rows:
             if len(row) != columns:
                 raise ValueError(f"table row has {len(row)} cells, header has {columns}: {row}")
-        header = [escape(text) for text in block.header]
+        header = [_cell_markup(text) for text in block.header]
         body = [[_cell_markup(text) for text in row] for row in block.rows]
         weights = block.widths or (1.0,) * columns
         font_size = block.font_size

@@ -218,11 +218,12 @@ def gain_search_rows(search: GainSearch) -> list[tuple[str, str]]:
     ]
 
 
-PARETO_HEADER = ("k1, k2, k3, k4", "peak |u| [N·m]", "peak velocity [rad/s]", "time to upright [s]", "")
+PARETO_HEADER = ("k1, k2, k3, k4", "peak |u| [N·m]", "peak velocity [rad/s]", "time to upright [s]", "note")
 
 
 def pareto_rows(search: GainSearch) -> list[tuple[str, ...]]:
-    """The front, sorted by peak torque: gains and the three objectives."""
+    """The front, sorted by peak torque: gains, the three objectives, and "paper" on the paper's gains
+    when they are on it."""
     indices = np.flatnonzero(search.pareto)
     indices = indices[np.argsort(search.peak_torque[indices])]
     return [
