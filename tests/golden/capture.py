@@ -120,7 +120,11 @@ def normalised_report_text(text: str) -> str:
     # every commit and between machines; what the report says does not.
     collapsed = re.sub(r"commit [0-9a-f]{40} \((?:working tree as committed|with uncommitted changes in the working "
                        r"tree)\)|not a git checkout", "<source revision>", collapsed)
-    return re.sub(r"machine .*? \d+ cores? \([^)]*\)", "machine <machine>", collapsed)
+    collapsed = re.sub(r"machine .*? \d+ cores? \([^)]*\)", "machine <machine>", collapsed)
+    # Its software table names the installed versions, which a fresh install may raise (the
+    # dependencies are ranges): the packages it names are part of the text, their versions not.
+    return re.sub(r"software version .*? The software that computed it\.",
+                  lambda match: re.sub(r"\b\d+(?:\.\d+)+\S*", "<version>", match.group(0)), collapsed)
 
 
 def report_text(seed: int = REPORT_SEED) -> str:
