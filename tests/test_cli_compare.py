@@ -94,9 +94,10 @@ def test_workers_default_to_every_available_core():
 @pytest.mark.parametrize(("signal_number", "workers", "exit_code"),
                          [(signal.SIGINT, "1", 130), (signal.SIGTERM, "2", 143)])
 def test_an_interrupt_keeps_the_runs_already_finished(signal_number, workers, exit_code):
-    # Eight 10-s runs (quotient in both angle treatments, both Spongs, from two states) of about a
-    # second or more each: the signal is sent when the first has finished, while the others run.
-    arguments = ["--duration", "10", "--plants", "drake", "--controllers", "spong,drake_spong,quotient",
+    # Eight 30-s runs (quotient in both angle treatments, both Spongs, from two states) of about a
+    # second each: the signal is sent when the first has finished, while the others run. (At 10 s
+    # a run takes 0.2-0.5 s, and on a loaded machine all eight once finished before the signal.)
+    arguments = ["--duration", "30", "--plants", "drake", "--controllers", "spong,drake_spong,quotient",
                  f"--x0={DRAKE_TEST_X0}", "--x0=0.3,0.2,0,0", "--workers", workers, "--json"]
     process = subprocess.Popen([sys.executable, "-m", "qtoolkit", "compare", *arguments], stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
