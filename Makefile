@@ -18,10 +18,10 @@ venv: $(STAMP)
 report: $(STAMP)
 	$(BIN)/qtoolkit report
 
-# One worker per core (pytest-xdist), each test file on one worker, so that a file's shared
-# fixtures are built once; `pytest` alone runs the same suite in one process.
+# One process: under pytest-xdist (tried, issue 14) two workers compiling the same batch kernel
+# on a cold cache raced on its files, and a loaded worker missed the interrupt test's window.
 test: $(STAMP)
-	$(BIN)/python -m pytest -n auto --dist loadfile
+	$(BIN)/python -m pytest
 
 clean:
 	rm -rf $(VENV) reports/out .pytest_cache
