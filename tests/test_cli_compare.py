@@ -99,8 +99,11 @@ def test_an_interrupt_keeps_the_runs_already_finished(signal_number, workers, ex
     # a run takes 0.2-0.5 s, and on a loaded machine all eight once finished before the signal.)
     arguments = ["--duration", "30", "--plants", "drake", "--controllers", "spong,drake_spong,quotient",
                  f"--x0={DRAKE_TEST_X0}", "--x0=0.3,0.2,0,0", "--workers", workers, "--json"]
+    # Ctrl-C's default disposition in the child, as in a terminal: a test runner started in the
+    # background by a shell without job control inherits SIGINT ignored, and so would the child.
     process = subprocess.Popen([sys.executable, "-m", "qtoolkit", "compare", *arguments], stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
+                               stderr=subprocess.PIPE, text=True,
+                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         for line in process.stderr:
             if line.startswith("[1/8]"):
