@@ -19,7 +19,7 @@ report: $(STAMP)
 	$(BIN)/qtoolkit report
 
 # One process: under pytest-xdist (tried, issue 14) two workers compiling the same batch kernel
-# on a cold cache raced on its files, and a loaded worker missed the interrupt test's window.
+# on a cold cache raced on its files (README, Caches).
 test: $(STAMP)
 	$(BIN)/python -m pytest
 
