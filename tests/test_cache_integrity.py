@@ -168,3 +168,18 @@ def test_an_edited_batch_kernel_is_rebuilt_not_imported(tmp_path: Path) -> None:
     assert module.read_bytes() == original, "regenerated from the toolkit's expressions"
     quiet = _kernel(prefix, folder)
     assert quiet.returncode == 0 and quiet.stderr == "", "the rebuilt kernel verifies"
+
+
+def test_two_processes_building_the_same_kernel_on_a_cold_cache_both_get_it(tmp_path: Path) -> None:
+    """Without the build lock, the second found the first's files unverified (half-written) and
+    deleted them under it (a FileNotFoundError under a parallel test run)."""
+    prefix, folder = tmp_path / "prefix", tmp_path / "batch"
+    started = [subprocess.Popen([sys.executable, "-c", _KERNEL_SCRIPT, str(prefix), str(folder)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    outputs = [process.communicate(timeout=600) for process in started]
+    results = [(process.returncode, out, err) for process, (out, err) in zip(started, outputs)]
+    assert [code for code, _out, _err in results] == [0, 0], [err for _code, _out, err in results]
+    assert [err for _code, _out, err in results] == ["", ""], "neither found the other's files damaged"
+    assert len({out for _code, out, _err in results}) == 1
+    quiet = _kernel(prefix, folder)
+    assert (quiet.returncode, quiet.stderr, quiet.stdout) == (0, "", results[0][1]), "the kernel built verifies"

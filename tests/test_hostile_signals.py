@@ -215,6 +215,41 @@ def test_a_clean_up_that_hangs_after_sigterm_is_cut_short() -> None:
     assert err.splitlines() == [f"qtoolkit eig: terminated (SIGTERM; its clean-up took longer than {TEST_GRACE_S:g} s)"]
 
 
+_INTERRUPTED_WHILE_A_MODULE_LOADS = """
+import ctypes, sys
+import qtoolkit.cli.commands.eig as eig
+import qtoolkit.cli.main as cli
+
+def loading(args):
+    # What a compiled module's loading does (pydrake's): Python run through PyRun_String, where
+    # the Ctrl-C lands.
+    run = ctypes.pythonapi.PyRun_String
+    run.restype = ctypes.py_object
+    run.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.py_object, ctypes.py_object]
+    run(b"raise KeyboardInterrupt", 257, {}, {})  # 257: Py_file_input
+
+eig.run = loading
+if sys.argv[1] == "unanswered":
+    cli.forget_handled_interrupt = lambda: None
+sys.exit(cli.main(["eig"]))
+"""
+
+
+@pytest.mark.parametrize(("variant", "status"), [("answered", 130), ("unanswered", -signal.SIGINT)])
+def test_a_ctrl_c_caught_while_a_compiled_module_loads_ends_with_exit_code_130(
+    tmp_path: Path, variant: str, status: int
+) -> None:
+    """CPython 3.11 takes such an interrupt for an unhandled one and kills itself with SIGINT at
+    exit (status -2, the flaky ctrl-c-group case above); the command line forgets it once answered.
+    The "unanswered" case shows that this test sees the difference. Run with ``-m``, as ``python -m
+    qtoolkit`` is (``-c`` exits through another path, which never looks at that record)."""
+    (tmp_path / "interrupted_while_loading.py").write_text(_INTERRUPTED_WHILE_A_MODULE_LOADS)
+    result = subprocess.run([sys.executable, "-m", "interrupted_while_loading", variant], cwd=tmp_path,
+                            capture_output=True, text=True, timeout=REFUSAL_TIMEOUT_S)
+    assert result.returncode == status, result.stderr
+    assert result.stderr.splitlines() == ["qtoolkit eig: interrupted"]
+
+
 _COMPILE_IN_A_FOLDER = """
 import sys
 from pathlib import Path

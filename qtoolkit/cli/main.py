@@ -27,6 +27,7 @@ from contextlib import contextmanager
 
 from qtoolkit.cli import commands
 from qtoolkit.core import text_table
+from qtoolkit.core.processes import forget_handled_interrupt
 from qtoolkit.core.errors import ComputationFailed, InputError
 
 __all__ = [
@@ -189,6 +190,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_TERMINATED
     except KeyboardInterrupt:
         print(f"qtoolkit {args.command}: interrupted", file=sys.stderr)
+        forget_handled_interrupt()  # else a Ctrl-C caught in a module's loading ends the process by SIGINT
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         return 0

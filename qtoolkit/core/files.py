@@ -11,6 +11,10 @@ A *set* of files that belong together (a batch study's npz data and its figures)
 are complete do they replace their targets, one atomic rename each; if a rename fails, the ones
 already made are undone, so a failure leaves the previous set as it was. :func:`check_output_targets`
 checks the folder and every target before a long computation, without creating anything.
+
+A cache entry that several processes may build at once (a batch kernel, on a cold cache, under a
+parallel test run or two shells) is built under :func:`exclusive_lock`: one builds it, the others
+wait and then find it built.
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ from pathlib import Path
 from qtoolkit.core.errors import InputError
 
 __all__ = [
-    "atomic_output_path", "atomic_output_set", "check_output_directory", "check_output_file", "check_output_targets",
+    "exclusive_lock", "atomic_output_path", "atomic_output_set", "check_output_directory", "check_output_file", "check_output_targets",
     "check_regular_file", "read_regular_file",
     "check_writable_directory", "write_atomically", "write_figure",
 ]
@@ -69,6 +73,25 @@ def atomic_output_path(path: str | Path, *, suffix: str | None = None) -> Iterat
     finally:
         if os.path.exists(temporary):
             os.unlink(temporary)
+
+
+@contextmanager
+def exclusive_lock(path: str | Path) -> Iterator[None]:
+    """Hold an advisory lock on ``path`` (created if missing, left in place) for the block; wait
+    while another process holds it. The kernel releases it when its holder ends, however it ends
+    (SIGKILL included), so a killed builder never blocks the next one. Where ``fcntl`` does not
+    exist (Windows) the block runs unlocked."""
+    try:
+        import fcntl
+    except ImportError:
+        yield
+        return
+    descriptor = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
+    try:
+        fcntl.flock(descriptor, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(descriptor)  # closing the only descriptor releases the lock
 
 
 def write_atomically(path: str | Path, data: bytes | str) -> Path:

@@ -17,7 +17,10 @@ import sys
 import threading
 import time
 
-__all__ = ["PARENT_POLL_SECONDS", "available_cores", "die_with_parent", "interrupts_held", "start_pool_worker"]
+__all__ = [
+    "PARENT_POLL_SECONDS", "available_cores", "die_with_parent", "forget_handled_interrupt", "interrupts_held",
+    "start_pool_worker",
+]
 
 #: prctl(2) option PR_SET_PDEATHSIG (linux/prctl.h): the signal the kernel sends this process
 #: when the thread that created it ends.
@@ -113,3 +116,27 @@ def interrupts_held():
             signal.signal(number, handler)
         for number in dict.fromkeys(held):
             signal.raise_signal(number)
+
+
+#: ``PyRun_String``'s start symbol for a single expression (Python.h's ``Py_eval_input``).
+_PY_EVAL_INPUT = 258
+
+
+def forget_handled_interrupt() -> None:
+    """Tell the interpreter that the last Ctrl-C was handled, so that it exits with the code returned.
+
+    CPython 3.11 records a KeyboardInterrupt that escapes *any* ``PyRun_String`` call as "unhandled",
+    and when the process ends it then kills itself with SIGINT (exit status -2, no traceback), even
+    though the exception was caught afterwards and the program returned its own exit code. Compiled
+    modules run Python that way while they load (pydrake's, among others), so a Ctrl-C landing while
+    one loads made ``qtoolkit report`` die by SIGINT after printing its one line (about one Ctrl-C in
+    thirty, in tests/test_hostile_signals.py). Each ``PyRun_String`` clears that record before it runs
+    (CPython's ``run_eval_code_obj``), so one that evaluates ``None`` forgets it; a Ctrl-C that truly
+    escapes the program is recorded again by the outermost run. Called only where the interrupt was
+    caught and answered.
+    """
+    run = ctypes.pythonapi.PyRun_String
+    run.restype = ctypes.py_object
+    run.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.py_object, ctypes.py_object]
+    namespace: dict = {}
+    run(b"None", _PY_EVAL_INPUT, namespace, namespace)

@@ -59,6 +59,7 @@ from qtoolkit.control.registry import KERNEL_FAMILIES
 from qtoolkit.core import notation
 from qtoolkit.core.cache_integrity import installation_key, safe_directory, sign, verify, warn_once
 from qtoolkit.core.errors import ComputationFailed, InputError
+from qtoolkit.core.files import exclusive_lock
 
 __all__ = [
     "CODY_WAITE_PART_BITS", "EXPRESSION_FAMILY_PREFIX", "KEPT_EXPRESSION_FAMILIES", "KERNEL_FAMILIES", "KERNEL_FASTMATH", "LANES",
@@ -737,36 +738,39 @@ def _load(family: str, lanes: int) -> ModuleType:
         directory, key = _private_directory(), None
     module_name = _module_name(family, lanes)
     path = directory / f"{module_name}.py"
-    existing = _module_files(directory, module_name)
-    if any(item.exists() for item in existing) and (key is None or not _verified(directory, module_name, key)):
-        if path.exists() and key is not None:
-            warn_once(f"discarded the cached {family} batch kernel: not written by this installation or damaged "
-                      "(its authentication tags do not match); rebuilding it")
-        _remove_module(directory, module_name)
-    if not path.exists():
-        _remove_other_generations(directory, family, keep=module_name, lanes=lanes)
-        if family in _EXPRESSION_KERNELS:
-            _prune_expression_families(directory, keep=module_name)
-        source = generate_module_source(family, lanes=lanes)
-        # Atomic, and never replacing an existing file: numba invalidates its cache on a new mtime.
-        handle, temporary = tempfile.mkstemp(dir=directory, prefix=f".{module_name}.", suffix=".tmp")
-        try:
-            with os.fdopen(handle, "w", encoding="utf-8") as stream:
-                stream.write(source)
+    # Another process may be building the same module (a cold cache under a parallel test run): it
+    # would otherwise find this one's files unverified, half-written, and delete them.
+    with exclusive_lock(directory / f".{module_name}.lock"):
+        existing = _module_files(directory, module_name)
+        if any(item.exists() for item in existing) and (key is None or not _verified(directory, module_name, key)):
+            if path.exists() and key is not None:
+                warn_once(f"discarded the cached {family} batch kernel: not written by this installation or damaged "
+                          "(its authentication tags do not match); rebuilding it")
+            _remove_module(directory, module_name)
+        if not path.exists():
+            _remove_other_generations(directory, family, keep=module_name, lanes=lanes)
+            if family in _EXPRESSION_KERNELS:
+                _prune_expression_families(directory, keep=module_name)
+            source = generate_module_source(family, lanes=lanes)
+            # Atomic, and never replacing an existing file: numba invalidates its cache on a new mtime.
+            handle, temporary = tempfile.mkstemp(dir=directory, prefix=f".{module_name}.", suffix=".tmp")
             try:
-                os.link(temporary, path)
-            except FileExistsError:
-                pass
-            except OSError:  # a file system without hard links
-                if not path.exists():
-                    os.replace(temporary, path)
-        finally:
-            if os.path.exists(temporary):
-                os.unlink(temporary)
-    if not os.environ.get(_COMPILING_CHILD) and not _numba_index_exists(directory, module_name):
-        _compile_in_a_child(path, module_name, family)
-    if key is not None:
-        _write_manifest(directory, module_name, key)
+                with os.fdopen(handle, "w", encoding="utf-8") as stream:
+                    stream.write(source)
+                try:
+                    os.link(temporary, path)
+                except FileExistsError:
+                    pass
+                except OSError:  # a file system without hard links
+                    if not path.exists():
+                        os.replace(temporary, path)
+            finally:
+                if os.path.exists(temporary):
+                    os.unlink(temporary)
+        if not os.environ.get(_COMPILING_CHILD) and not _numba_index_exists(directory, module_name):
+            _compile_in_a_child(path, module_name, family)
+        if key is not None:
+            _write_manifest(directory, module_name, key)
     return load_module_file(path, module_name)
 
 
