@@ -250,6 +250,34 @@ def test_a_ctrl_c_caught_while_a_compiled_module_loads_ends_with_exit_code_130(
     assert result.stderr.splitlines() == ["qtoolkit eig: interrupted"]
 
 
+_A_LIBRARY_TURNS_THE_SIGNAL_INTO_ITS_OWN_ERROR = """
+import signal, sys
+import qtoolkit.cli.commands.eig as eig
+import qtoolkit.cli.main as cli
+
+def loading(args):
+    try:  # what pybind11 does when a module's initialisation is interrupted
+        signal.raise_signal(getattr(signal, sys.argv[1]))
+    except KeyboardInterrupt:
+        raise ImportError("initialization failed") from None
+
+eig.run = loading
+sys.exit(cli.main(["eig"]))
+"""
+
+
+@pytest.mark.parametrize(("name", "status", "line"), [("SIGINT", 130, "qtoolkit eig: interrupted"),
+                                                      ("SIGTERM", EXIT_TERMINATED, "qtoolkit eig: terminated (SIGTERM)")])
+def test_a_signal_that_a_library_turns_into_an_import_error_still_ends_the_command_as_that_signal(
+    name: str, status: int, line: str
+) -> None:
+    """A Ctrl-C during ``import pydrake.all`` or ``import mujoco`` raises ``ImportError: initialization
+    failed`` (measured: 2 of 28 moments during mujoco's import); that is one line, not a traceback."""
+    result = subprocess.run([sys.executable, "-c", _A_LIBRARY_TURNS_THE_SIGNAL_INTO_ITS_OWN_ERROR, name],
+                            capture_output=True, text=True, timeout=REFUSAL_TIMEOUT_S)
+    assert (result.returncode, result.stderr.splitlines()) == (status, [line])
+
+
 _COMPILE_IN_A_FOLDER = """
 import sys
 from pathlib import Path

@@ -131,11 +131,13 @@ class _TerminationHandler:
     code; its children die with it (they were started with a parent-death signal).
     """
 
-    def __init__(self, command: str) -> None:
+    def __init__(self, command: str, received: list[int]) -> None:
         self._command = command
+        self._received = received
         self._deadline: threading.Timer | None = None
 
-    def __call__(self, _signal_number, _frame) -> None:
+    def __call__(self, signal_number, _frame) -> None:
+        self._received.append(signal_number)
         if self._deadline is None:
             self._deadline = threading.Timer(TERMINATION_GRACE_SECONDS, self._end_now)
             self._deadline.daemon = True
@@ -157,17 +159,42 @@ class _TerminationHandler:
 
 
 @contextmanager
-def _sigterm_handled(command: str) -> Iterator[_TerminationHandler | None]:
-    """SIGTERM raises :class:`Terminated` while the command runs (main thread only; restored after)."""
+def _signals_handled(command: str) -> Iterator[list[int]]:
+    """While the command runs, SIGTERM raises :class:`Terminated` and both it and Ctrl-C are recorded
+    (main thread only; the handlers are restored after). Yields the signals received, in order.
+
+    The record is for an interrupt that a library turns into an error of its own: a compiled
+    module that Ctrl-C interrupts while it loads raises ``ImportError: initialization failed``
+    (pybind11's modules: pydrake, mujoco). After a signal, that error is the signal's doing."""
+    received: list[int] = []
     if threading.current_thread() is not threading.main_thread():
-        yield None
+        yield received
         return
-    handler = _TerminationHandler(command)
-    previous = signal.signal(signal.SIGTERM, handler)
+    termination = _TerminationHandler(command, received)
+    previous_terminate = signal.signal(signal.SIGTERM, termination)
+    previous_interrupt = signal.getsignal(signal.SIGINT)
+    if previous_interrupt is signal.default_int_handler:
+        def interrupt(signal_number, frame) -> None:
+            received.append(signal_number)
+            signal.default_int_handler(signal_number, frame)
+
+        signal.signal(signal.SIGINT, interrupt)
     try:
-        yield handler
+        yield received
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        termination.disarm()
+        signal.signal(signal.SIGTERM, previous_terminate)
+        if previous_interrupt is signal.default_int_handler:
+            signal.signal(signal.SIGINT, previous_interrupt)
+
+
+def _ended_by_signal(command: str, terminated: bool) -> int:
+    if terminated:
+        print(f"qtoolkit {command}: terminated (SIGTERM)", file=sys.stderr)
+        return EXIT_TERMINATED
+    print(f"qtoolkit {command}: interrupted", file=sys.stderr)
+    forget_handled_interrupt()  # else a Ctrl-C caught in a module's loading ends the process by SIGINT
+    return EXIT_INTERRUPTED
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -175,28 +202,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(attach_negative_values(sys.argv[1:] if argv is None else argv))
     text_table.set_wrapping(not args.wide)
-    handler = None
-    try:
-        with _sigterm_handled(args.command) as handler:
+    with _signals_handled(args.command) as received:
+        try:
             return int(args.run(args))
-    except InputError as error:
-        print(f"qtoolkit {args.command}: error: {error}", file=sys.stderr)
-        return 2
-    except ComputationFailed as error:
-        print(f"qtoolkit {args.command}: failed: {error}", file=sys.stderr)
-        return 1
-    except Terminated:
-        print(f"qtoolkit {args.command}: terminated (SIGTERM)", file=sys.stderr)
-        return EXIT_TERMINATED
-    except KeyboardInterrupt:
-        print(f"qtoolkit {args.command}: interrupted", file=sys.stderr)
-        forget_handled_interrupt()  # else a Ctrl-C caught in a module's loading ends the process by SIGINT
-        return EXIT_INTERRUPTED
-    except BrokenPipeError:
-        return 0
-    finally:
-        if handler is not None:
-            handler.disarm()
+        except KeyboardInterrupt as interrupt:  # Terminated too
+            return _ended_by_signal(args.command, terminated=isinstance(interrupt, Terminated))
+        except Exception as error:
+            if received:  # the error is the signal's doing (see _signals_handled)
+                return _ended_by_signal(args.command, terminated=received[0] == signal.SIGTERM)
+            if isinstance(error, InputError):
+                print(f"qtoolkit {args.command}: error: {error}", file=sys.stderr)
+                return 2
+            if isinstance(error, ComputationFailed):
+                print(f"qtoolkit {args.command}: failed: {error}", file=sys.stderr)
+                return 1
+            if isinstance(error, BrokenPipeError):
+                return 0
+            raise
 
 
 if __name__ == "__main__":
