@@ -136,6 +136,7 @@ def test_the_plan_is_the_shortest_predicted_split() -> None:
 # -- running ------------------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_worker_sections_run_in_another_process_and_the_report_is_the_same(tmp_path: Path) -> None:
     lines: list[str] = []
     side = build_report(tmp_path / "side.pdf", sections=[ALPHA, BETA, GAMMA], progress=lines.append, date=DATE,
@@ -199,3 +200,28 @@ def _command_of(entry: Path) -> str:
         return (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
     except OSError:
         return ""
+
+
+def test_a_ctrl_c_held_while_the_worker_starts_stops_the_worker(monkeypatch) -> None:
+    """A Ctrl-C that arrives while the worker starts is held, then raised as the start ends, before
+    run_sections holds the worker: the worker must be stopped there (it ran on, and printed a
+    BrokenPipeError traceback once this process stopped reading)."""
+    import contextlib
+
+    from qtoolkit.core.params import AcrobotParams
+    from qtoolkit.report import schedule
+    from qtoolkit.report.context import ReportContext
+
+    @contextlib.contextmanager
+    def interrupted_during_the_start():
+        yield
+        raise KeyboardInterrupt  # what interrupts_held does with a signal it held
+
+    monkeypatch.setattr(schedule, "interrupts_held", interrupted_during_the_start)
+    context = ReportContext(seed=1, quick=True, params=AcrobotParams.table1(), date=DATE, progress=_quiet)
+    with pytest.raises(KeyboardInterrupt):
+        schedule.run_sections(schedule.SectionPlan(local=(ALPHA,), worker=(BETA,)), context,
+                              build_here=lambda section: section.build(context), finished=lambda *_: None)
+    children = [entry for entry in Path("/proc").iterdir() if entry.name.isdigit()
+                and _parent_of(entry) == os.getpid() and "spawn_main" in _command_of(entry)]
+    assert children == []

@@ -157,20 +157,27 @@ def _section_worker(parent_pid: int, settings: dict, tasks: list[tuple[str, str,
     from qtoolkit.report.figure_pdf import figure_style
 
     context = ReportContext(progress=lambda line: messages.send(("progress", line)), **settings)
-    with figure_style():
-        for key, module, qualname in tasks:
-            started = time.perf_counter()
-            before = context.cache_keys()
-            try:
-                output = _resolve(module, qualname)(context)
-                data = pickle.dumps((output, context.cache_entries(context.cache_keys() - before)))
-            except InputError as error:
-                messages.send(("input_error", key, str(error)))
-                return
-            except Exception as error:  # noqa: BLE001 - the parent names the section
-                messages.send(("failed", key, f"{type(error).__name__}: {error}"))
-                return
-            messages.send(("done", key, time.perf_counter() - started, data))
+    try:
+        with figure_style():
+            for key, module, qualname in tasks:
+                started = time.perf_counter()
+                before = context.cache_keys()
+                try:
+                    output = _resolve(module, qualname)(context)
+                    data = pickle.dumps((output, context.cache_entries(context.cache_keys() - before)))
+                except InputError as error:
+                    messages.send(("input_error", key, str(error)))
+                    return
+                except BrokenPipeError:
+                    raise
+                except Exception as error:  # noqa: BLE001 - the parent names the section
+                    messages.send(("failed", key, f"{type(error).__name__}: {error}"))
+                    return
+                messages.send(("done", key, time.perf_counter() - started, data))
+    except BrokenPipeError:
+        # The parent stopped reading (interrupted, it is ending, and this process dies with it):
+        # nobody is left to tell, so no traceback either.
+        return
 
 
 class _Worker:
@@ -193,8 +200,18 @@ class _Worker:
         # Started from the main thread: the kernel's parent-death signal follows the starting thread.
         self._process = spawn.Process(target=_section_worker, args=(os.getpid(), settings, tasks, writer),
                                       name="qtoolkit-section-worker", daemon=True)
-        with interrupts_held():
-            self._process.start()
+        try:
+            with interrupts_held():
+                self._process.start()
+        except BaseException:
+            # A signal held during the start is raised here, before the caller holds this worker
+            # (so its clean-up cannot stop it): stop it now.
+            if self._process.pid is not None:
+                self._process.kill()
+                self._process.join()
+            writer.close()
+            self._messages.close()
+            raise
         writer.close()  # the worker's end: this process only reads, and sees the pipe end with the worker
         self._reader = threading.Thread(target=self._read, name="qtoolkit-section-results", daemon=True)
         self._reader.start()
