@@ -142,8 +142,8 @@ def integrate_reference(
     )
     limit = None if torque_limit is None else float(torque_limit)
 
-    def torque(x: NDArray[np.float64]) -> float:
-        value = law(x[0], x[1], x[2], x[3])
+    def torque(x1: float, x2: float, x3: float, x4: float) -> float:
+        value = law(x1, x2, x3, x4)
         return value if limit is None else min(max(value, -limit), limit)
 
     evaluations = 0
@@ -152,7 +152,10 @@ def integrate_reference(
     def rhs(_time: float, x: NDArray[np.float64]) -> list[float]:
         nonlocal evaluations
         evaluations += 1
-        return xdot(x[0], x[1], x[2], x[3], torque(x))
+        # Python floats, not numpy scalars: the math-module law and model run 3-6x faster on them
+        # (measured: the quotient law 23 -> 7.7 us, Spong 33 -> 5.9 us, the model 10 -> 4.1 us).
+        x1, x2, x3, x4 = x.tolist()
+        return xdot(x1, x2, x3, x4, torque(x1, x2, x3, x4))
 
     def escaped(_time: float, x: NDArray[np.float64]) -> float:
         return divergence_bound - float(np.max(np.abs(x)))
@@ -207,7 +210,7 @@ def integrate_reference(
         if len(t) == 0 or t[-1] < end:
             t = np.append(t, end)
         x = solution.sol(t).T
-    u = np.array([torque(state) for state in x])
+    u = np.array([torque(*state) for state in x.tolist()])
     return ClosedLoopRun(
         t=t, x=x, u=u, controller=controller.name, plant=plant_name,
         integrator=f"scipy solve_ivp {method} (rtol {rtol:g}, atol {atol:g})", torque_limit=limit,
