@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.qtoolkit-installed
 
-.PHONY: report test venv clean
+.PHONY: report test test-slow venv clean
 
 # (Re)install when pyproject.toml changes; an editable install, so code edits need no reinstall.
 $(STAMP): pyproject.toml
@@ -18,10 +18,14 @@ venv: $(STAMP)
 report: $(STAMP)
 	$(BIN)/qtoolkit report
 
-# One process: under pytest-xdist (tried, issue 14) two workers compiling the same batch kernel
-# on a cold cache raced on its files (README, Caches).
+# Two processes (pytest-xdist, one per core; a file's tests stay in one process, so its module
+# fixtures are built once). The slow suite (long end-to-end checks and exhaustive sweeps, marked
+# `slow`) is left to `make test-slow`, which CI runs after this.
 test: $(STAMP)
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -m "not slow" -n auto --dist loadfile
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -m slow -n auto --dist loadfile
 
 clean:
 	rm -rf $(VENV) reports/out .pytest_cache

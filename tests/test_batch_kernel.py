@@ -40,8 +40,7 @@ def _numpy_rk4(angles: str, states: np.ndarray, *, step: float, steps: int) -> n
     return rk4_steps(rates, states, step=step, steps=steps)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("angles", ["unwrapped", "wrapped"])
+@pytest.mark.parametrize("angles", ["unwrapped", pytest.param("wrapped", marks=pytest.mark.slow)])
 def test_a_small_map_equals_a_plain_numpy_rk4(angles):
     """A 10 × 10 map of the angles over 10 s: the same end states as numpy's RK4 of QuotientLaw,
     so the same verdicts. The two evaluate the law in different operation orders (CSE, polynomial

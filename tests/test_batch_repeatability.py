@@ -66,6 +66,7 @@ np.savez(sys.argv[2], **result.arrays())
 """
 
 
+@pytest.mark.slow
 def test_a_freshly_built_kernel_and_the_cached_one_give_the_same_bits(tmp_path: Path):
     """Run 1 generates, compiles (in a child) and runs; run 2 loads everything from the cache."""
     folder = tmp_path / "batch"

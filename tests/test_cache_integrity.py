@@ -68,6 +68,7 @@ def filled(tmp_path: Path) -> tuple[Path, Path]:
     return prefix, cache
 
 
+@pytest.mark.slow
 def test_a_pickle_planted_for_a_real_command_is_never_loaded(tmp_path: Path) -> None:
     """The probe's attack: `qtoolkit eig` with every entry it reads replaced by a planted pickle."""
     prefix, cache, marker = tmp_path / "prefix", tmp_path / "cache", tmp_path / "pwned"
@@ -153,6 +154,7 @@ def _kernel(prefix: Path, folder: Path) -> subprocess.CompletedProcess:
                           text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_an_edited_batch_kernel_is_rebuilt_not_imported(tmp_path: Path) -> None:
     prefix, folder, marker = tmp_path / "prefix", tmp_path / "batch", tmp_path / "pwned"
     built = _kernel(prefix, folder)
@@ -170,6 +172,7 @@ def test_an_edited_batch_kernel_is_rebuilt_not_imported(tmp_path: Path) -> None:
     assert quiet.returncode == 0 and quiet.stderr == "", "the rebuilt kernel verifies"
 
 
+@pytest.mark.slow
 def test_two_processes_building_the_same_kernel_on_a_cold_cache_both_get_it(tmp_path: Path) -> None:
     """Without the build lock, the second found the first's files unverified (half-written) and
     deleted them under it (a FileNotFoundError under a parallel test run)."""

@@ -50,7 +50,7 @@ def test_bad_input_is_one_line_and_exit_code_2(arguments, fragment, tmp_path):
     assert not (tmp_path / "out").exists()  # nothing half-written
 
 
-@pytest.mark.parametrize("command", ["doa", "tune", "robustness"])
+@pytest.mark.parametrize("command", ["doa", *(pytest.param(name, marks=pytest.mark.slow) for name in ("tune", "robustness"))])
 def test_unreachable_scheduler_is_one_line_and_exit_code_2(command, tmp_path):
     completed = _run(command, "--scheduler", f"tcp://127.0.0.1:{_unused_port()}", "--out", str(tmp_path / "out"),
                      timeout=120.0)
@@ -76,6 +76,7 @@ def test_doa_json_contract_on_a_tiny_grid(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["doa_quotient_wrapped.npz", "doa_quotient_wrapped_map.pdf"]
 
 
+@pytest.mark.slow
 def test_tune_json_contract_on_a_tiny_search(tmp_path):
     completed = _run("tune", "--samples", "3", "--doa-grid", "2", "--doa-candidates", "1", "--doa-screen-grid", "2",
                      "--limits", "20,inf",
@@ -92,6 +93,7 @@ def test_tune_json_contract_on_a_tiny_search(tmp_path):
     assert (tmp_path / "tune.npz").exists() and (tmp_path / "tune_pareto.pdf").exists()
 
 
+@pytest.mark.slow
 def test_robustness_json_contract_quick(tmp_path):
     completed = _run("robustness", "--quick", "--repeats", "1", "--duration", "2", "--json", "--out", str(tmp_path))
     assert completed.returncode == 0, completed.stderr

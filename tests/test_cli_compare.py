@@ -92,7 +92,7 @@ def test_workers_default_to_every_available_core():
 
 
 @pytest.mark.parametrize(("signal_number", "workers", "exit_code"),
-                         [(signal.SIGINT, "1", 130), (signal.SIGTERM, "2", 143)])
+                         [(signal.SIGINT, "1", 130), pytest.param(signal.SIGTERM, "2", 143, marks=pytest.mark.slow)])
 def test_an_interrupt_keeps_the_runs_already_finished(signal_number, workers, exit_code):
     # Eight 30-s runs (quotient in both angle treatments, both Spongs, from two states) of about a
     # second each: the signal is sent when the first has finished, while the others run. (At 10 s

@@ -78,6 +78,7 @@ def test_diverging_run_exits_1_with_partial_output(tmp_path):
 SLOW_DECAY = "-0.08,0.2,0,0"
 
 
+@pytest.mark.slow
 def test_still_approaching_warns_with_a_duration_that_shows_the_arrival():
     short = _simulate("--plant", "drake", "--x0", SLOW_DECAY, "--duration", "4", "--json")
     assert short.returncode == 0, short.stderr
@@ -94,7 +95,7 @@ def test_still_approaching_warns_with_a_duration_that_shows_the_arrival():
     assert "warning:" not in long.stderr
 
 
-@pytest.mark.parametrize("suffix", [".png", ".pdf"])
+@pytest.mark.parametrize("suffix", [".png", pytest.param(".pdf", marks=pytest.mark.slow)])
 def test_plot(tmp_path, suffix):
     path = tmp_path / f"run{suffix}"
     result = _simulate("--x0", GENTLE, "--duration", "2.5", "--plot", str(path))

@@ -50,6 +50,7 @@ def cartpole():
     return _check(_text("cartpole_textbook"))
 
 
+@pytest.mark.slow
 def test_the_bundled_pendubot_claims(pendubot):
     claims = _claims(pendubot)
     assert claims["upright_equilibrium"].verdict == "holds"
@@ -80,6 +81,7 @@ def test_eigenvalues_three_ways_agree(cartpole):
     assert all(excess <= 1.0 for excess in evidence["match_excess"].values())
 
 
+@pytest.mark.slow
 def test_a_failing_eigenvalue_claim_gives_gains_that_make_it_hold(pendubot, tmp_path):
     gains = _claims(pendubot)["design_poles"].evidence["gains_that_would_hold"]
     text = _text("pendubot_textbook")
@@ -181,6 +183,7 @@ def test_a_python_controller_that_fails_gets_one_line_and_exit_code_2(body, frag
     assert len(completed.stderr.strip().splitlines()) == 1 and fragment in completed.stderr
 
 
+@pytest.mark.slow
 def test_a_diverging_run_exits_1_with_its_partial_figures(tmp_path):
     # Positive feedback of the cart's velocity: ẍ grows like e^(50 t / (m_c + m_p)).
     text = _without_claims(_text("cartpole_textbook"))
@@ -212,6 +215,7 @@ def test_a_bad_claim_gets_one_line_and_exit_code_2(claim, fragment, tmp_path):
     assert len(completed.stderr.strip().splitlines()) == 1 and fragment in completed.stderr, completed.stderr
 
 
+@pytest.mark.slow
 def test_the_validation_report_of_a_derivation_is_a_pdf_with_findings_first(tmp_path):
     from pypdf import PdfReader
 

@@ -94,6 +94,7 @@ def _cell(item, q1: float, q2: float) -> tuple[int, int]:
     return i, j
 
 
+@pytest.mark.slow
 def test_the_pendubot_map_agrees_with_its_claims_and_with_drake(pendubot_map):
     item = pendubot_map
     assert item.kernel_rate_difference <= RATE_AGREEMENT

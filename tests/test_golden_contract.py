@@ -20,7 +20,16 @@ CONTRACT = json.loads((capture.HERE / "json_key_paths.json").read_text())
 URDF_DIGESTS = json.loads((capture.HERE / "urdf_sha256.json").read_text())
 
 
-@pytest.mark.parametrize("name", sorted(CONTRACT))
+#: The contracts that take 4 s or more (measured): in the slow suite; the other commands' stay in `make test`.
+SLOW_CONTRACTS = frozenset({"check_cartpole", "compare", "equations", "robustness", "tune"})
+
+
+def test_every_slow_contract_is_a_contract() -> None:
+    assert SLOW_CONTRACTS <= set(CONTRACT)
+
+
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.slow) if name in SLOW_CONTRACTS else name
+                                  for name in sorted(CONTRACT)])
 def test_json_key_paths_and_exit_code_unchanged(name: str) -> None:
     frozen = CONTRACT[name]
     code, data, stderr = capture.run_json(frozen["arguments"])

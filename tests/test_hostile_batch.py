@@ -316,6 +316,7 @@ class _Log:
             time.sleep(0.05)
 
 
+@pytest.mark.slow
 def test_a_scheduler_killed_mid_run_is_one_line_and_exit_code_1(tmp_path):
     address = f"tcp://127.0.0.1:{_unused_port()}"
     children = []

@@ -58,6 +58,7 @@ def test_an_animation_keeps_its_overlay_of_controller_time_and_torque_inside_the
     assert "names the controller and shows the time and the torque" in page
 
 
+@pytest.mark.slow
 def test_report_html_is_written_with_the_pdf_and_its_page_links_resolve(tmp_path) -> None:
     """build_report(html=…) on three quick sections (the eigenvalue findings name the paper file's
     claims, so its section comes too): one self-contained file, every in-page link lands."""
