@@ -24,8 +24,15 @@ def test_every_command_is_registered() -> None:
 
 
 @pytest.mark.parametrize("command", COMMANDS)
-def test_help_of_each_command(command: str) -> None:
-    completed = _run(command, "--help")
+def test_help_of_each_command(command: str, cli_in_process) -> None:
+    completed = cli_in_process(command, "--help")
+    assert completed.returncode == 0
+    assert "usage: qtoolkit" in completed.stdout
+
+
+def test_help_through_the_real_process() -> None:
+    """One command's help in a fresh interpreter, as a user asks for it."""
+    completed = _run("report", "--help")
     assert completed.returncode == 0
     assert "usage: qtoolkit" in completed.stdout
 
@@ -40,8 +47,16 @@ def test_version() -> None:
     "arguments",
     [("no-such-command",), ("crosscheck", "--no-such-flag"), ("crosscheck", "--samples", "many"), ()],
 )
-def test_usage_errors_are_one_line_with_exit_code_2(arguments: tuple[str, ...]) -> None:
-    completed = _run(*arguments)
+def test_usage_errors_are_one_line_with_exit_code_2(arguments: tuple[str, ...], cli_in_process) -> None:
+    _assert_usage_error(cli_in_process(*arguments))
+
+
+def test_a_usage_error_through_the_real_process_is_one_line_with_exit_code_2() -> None:
+    """One of the cases above in a fresh interpreter, as a user types it."""
+    _assert_usage_error(_run("no-such-command"))
+
+
+def _assert_usage_error(completed) -> None:
     assert completed.returncode == 2
     assert len(completed.stderr.strip().splitlines()) == 1, completed.stderr
     assert "Traceback" not in completed.stderr

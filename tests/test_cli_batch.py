@@ -40,8 +40,17 @@ BAD_INPUTS = [
 
 
 @pytest.mark.parametrize("arguments, fragment", BAD_INPUTS, ids=[" ".join(a) for a, _ in BAD_INPUTS])
-def test_bad_input_is_one_line_and_exit_code_2(arguments, fragment, tmp_path):
-    completed = _run(*arguments, "--out", str(tmp_path / "out"))
+def test_bad_input_is_one_line_and_exit_code_2(arguments, fragment, tmp_path, cli_in_process):
+    _assert_refused(cli_in_process(*arguments, "--out", str(tmp_path / "out")), fragment, tmp_path)
+
+
+def test_bad_input_through_the_real_process_is_one_line_and_exit_code_2(tmp_path):
+    """One of the cases above in a fresh interpreter, as a user runs it."""
+    (arguments, fragment), = [case for case in BAD_INPUTS if case[0] == ("doa", "--grid", "0")]
+    _assert_refused(_run(*arguments, "--out", str(tmp_path / "out")), fragment, tmp_path)
+
+
+def _assert_refused(completed, fragment, tmp_path) -> None:
     assert completed.returncode == 2, completed.stderr
     lines = completed.stderr.strip().splitlines()
     assert len(lines) == 1, completed.stderr

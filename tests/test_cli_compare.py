@@ -69,8 +69,16 @@ def test_text_table_and_figures(tmp_path):
         (["--workers", "0"], "--workers"),
     ],
 )
-def test_bad_input_is_one_line_exit_2(arguments, message):
-    result = _compare(*arguments)
+def test_bad_input_is_one_line_exit_2(arguments, message, cli_in_process):
+    _assert_refused(cli_in_process("compare", *arguments), message)
+
+
+def test_bad_input_through_the_real_process_is_one_line_exit_2():
+    """One of the cases above in a fresh interpreter, as a user runs it."""
+    _assert_refused(_compare("--x0", "nan,0,0,0"), "--x0")
+
+
+def _assert_refused(result, message) -> None:
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and message in result.stderr
     assert "Traceback" not in result.stderr and result.stdout == ""

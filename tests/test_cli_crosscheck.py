@@ -62,8 +62,13 @@ def assert_one_line_input_error(completed: subprocess.CompletedProcess, fragment
     ],
     ids=lambda value: value if isinstance(value, str) else Path(value[-1]).stem,
 )
-def test_bad_input_is_one_line_exit_two(arguments, fragment):
-    assert_one_line_input_error(crosscheck(*arguments), fragment)
+def test_bad_input_is_one_line_exit_two(arguments, fragment, cli_in_process):
+    assert_one_line_input_error(cli_in_process("crosscheck", *arguments), fragment)
+
+
+def test_bad_input_through_the_real_process_is_one_line_exit_two():
+    """One of the cases above in a fresh interpreter, as a user runs it."""
+    assert_one_line_input_error(crosscheck("--urdf", str(DATA / "does_not_exist.urdf")), "URDF file not found")
 
 
 def test_unreadable_urdf_is_one_line_exit_two(tmp_path):

@@ -23,6 +23,12 @@ def json_run() -> subprocess.CompletedProcess:
     return run("--json", "--samples", "12", "--seed", "3")
 
 
+@pytest.fixture(scope="module")
+def table_run() -> subprocess.CompletedProcess:
+    """The default output (a table), of the same samples and seed as the JSON run."""
+    return run("--samples", "12", "--seed", "3")
+
+
 def test_json_run_exits_zero_with_the_documented_keys(json_run):
     assert json_run.returncode == 0, json_run.stderr
     content = json.loads(json_run.stdout)
@@ -41,12 +47,12 @@ def test_json_run_exits_zero_with_the_documented_keys(json_run):
     assert all(check["passed"] for check in content["self_consistency"]["checks"])
 
 
-def test_the_table_shows_the_one_verdict_per_claim_as_the_json_does(json_run):
+def test_the_table_shows_the_one_verdict_per_claim_as_the_json_does(json_run, table_run):
     """One verdict per claim everywhere: the table's verdict column is the JSON's claim_verdict
     (holds with qualification where the main premise holds and another reading fails)."""
     verdicts = {entry["id"]: entry["claim_verdict"] for entry in json.loads(json_run.stdout)["equations"]}
     assert "holds with qualification" in verdicts.values(), "eq. (7), ζ, eq. (9) and y3d hold only with qualification"
-    table = run("--samples", "12", "--seed", "3")
+    table = table_run
     assert table.returncode == 0, table.stderr
     lines = table.stdout.splitlines()
     for identifier, verdict in verdicts.items():
@@ -58,8 +64,8 @@ def test_the_table_shows_the_one_verdict_per_claim_as_the_json_does(json_run):
             f"{counts['fails']} fail") in table.stdout
 
 
-def test_the_default_output_is_a_table_naming_every_check():
-    completed = run("--samples", "6")
+def test_the_default_output_is_a_table_naming_every_check(table_run):
+    completed = table_run
     assert completed.returncode == 0, completed.stderr
     for identifier in CHECK_IDS:
         assert f"\n{identifier} " in completed.stdout
@@ -78,8 +84,16 @@ def test_the_default_output_is_a_table_naming_every_check():
         ["--no-such-flag"],
     ],
 )
-def test_bad_input_is_one_line_on_stderr_and_exit_code_2(arguments):
-    completed = run(*arguments, timeout=60)
+def test_bad_input_is_one_line_on_stderr_and_exit_code_2(arguments, cli_in_process):
+    _assert_refused(cli_in_process("equations", *arguments))
+
+
+def test_bad_input_through_the_real_process_is_one_line_on_stderr_and_exit_code_2():
+    """One of the cases above in a fresh interpreter, as a user runs it."""
+    _assert_refused(run("--samples", "many", timeout=60))
+
+
+def _assert_refused(completed) -> None:
     assert completed.returncode == 2
     assert completed.stdout == ""
     lines = completed.stderr.strip().splitlines()

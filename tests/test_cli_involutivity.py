@@ -127,9 +127,17 @@ def not_input_affine_urdf(tmp_path) -> str:
     ],
     ids=["unknown-system", "missing-urdf", "two-inputs", "urdf-symbolic", "both-sources", "samples-0", "seed"],
 )
-def test_bad_input_is_one_line_and_exit_code_2(arguments, message, tmp_path):
+def test_bad_input_is_one_line_and_exit_code_2(arguments, message, tmp_path, cli_in_process):
     arguments = tuple(not_input_affine_urdf(tmp_path) if a == "TWO_INPUTS" else a for a in arguments)
-    completed = run_cli(*arguments)
+    _assert_refused(cli_in_process("involutivity", *arguments), message)
+
+
+def test_bad_input_through_the_real_process_is_one_line_and_exit_code_2():
+    """One of the cases above in a fresh interpreter, as a user runs it."""
+    _assert_refused(run_cli("--urdf", "/nonexistent/robot.urdf"), "not found")
+
+
+def _assert_refused(completed, message) -> None:
     assert completed.returncode == 2
     assert completed.stdout == ""
     lines = completed.stderr.strip().splitlines()

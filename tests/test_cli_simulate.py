@@ -132,10 +132,21 @@ def test_plot(tmp_path, suffix):
     ],
     ids=lambda arguments: " ".join(arguments) or "no-x0",
 )
-def test_bad_input_is_one_line_exit_2(arguments, tmp_path):
+def test_bad_input_is_one_line_exit_2(arguments, tmp_path, monkeypatch, cli_in_process):
+    monkeypatch.chdir(tmp_path)
+    _assert_refused(cli_in_process("simulate", *arguments), tmp_path)
+
+
+@pytest.mark.parametrize("arguments", [["--x0", "nan,0,0,0"], []], ids=["nan", "no-x0"])
+def test_bad_input_through_the_real_process_is_one_line_exit_2(arguments, tmp_path):
+    """Two of the cases above in a fresh interpreter, as a user runs them."""
     result = subprocess.run(
         [sys.executable, "-m", "qtoolkit", "simulate", *arguments], capture_output=True, text=True, timeout=300, cwd=tmp_path
     )
+    _assert_refused(result, tmp_path)
+
+
+def _assert_refused(result, tmp_path) -> None:
     assert result.returncode == 2, result.stderr
     assert len(result.stderr.strip().splitlines()) == 1, result.stderr
     assert "Traceback" not in result.stderr

@@ -315,10 +315,21 @@ BAD_EDITS = [
 
 
 @pytest.mark.parametrize(("label", "old", "new", "key"), BAD_EDITS, ids=[case[0] for case in BAD_EDITS])
-def test_a_bad_file_gets_one_line_naming_file_and_key_and_exit_code_2(label, old, new, key, tmp_path):
+def test_a_bad_file_gets_one_line_naming_file_and_key_and_exit_code_2(label, old, new, key, tmp_path, cli_in_process):
     path = tmp_path / "bad.toml"
     path.write_text(_edited(_text("cartpole_textbook"), old, new), encoding="utf-8")
-    completed = _cli(str(path))
+    _assert_refused(cli_in_process("check", str(path)), label, key)
+
+
+def test_a_bad_file_through_the_real_process_gets_one_line_and_exit_code_2(tmp_path):
+    """One of the cases above in a fresh interpreter, as a user runs it."""
+    (label, old, new, key), = [case for case in BAD_EDITS if case[0] == "call outside the whitelist"]
+    path = tmp_path / "bad.toml"
+    path.write_text(_edited(_text("cartpole_textbook"), old, new), encoding="utf-8")
+    _assert_refused(_cli(str(path)), label, key)
+
+
+def _assert_refused(completed, label, key) -> None:
     assert completed.returncode == 2, label
     assert len(completed.stderr.strip().splitlines()) == 1 and "Traceback" not in completed.stderr
     assert "bad.toml" in completed.stderr and key in completed.stderr, completed.stderr
@@ -330,11 +341,11 @@ def test_a_bad_file_gets_one_line_naming_file_and_key_and_exit_code_2(label, old
     ("not toml at all [", "TOML"),
     (None, "bad.toml"),
 ])
-def test_a_file_that_is_not_a_derivation_gets_one_line_and_exit_code_2(content, fragment, tmp_path):
+def test_a_file_that_is_not_a_derivation_gets_one_line_and_exit_code_2(content, fragment, tmp_path, cli_in_process):
     path = tmp_path / "bad.toml"
     if content is not None:
         path.write_text(content, encoding="utf-8")
-    completed = _cli(str(path))
+    completed = cli_in_process("check", str(path))
     assert completed.returncode == 2
     assert len(completed.stderr.strip().splitlines()) == 1 and "Traceback" not in completed.stderr
     assert fragment in completed.stderr, completed.stderr

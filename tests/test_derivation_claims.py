@@ -207,10 +207,10 @@ def test_a_diverging_run_exits_1_with_its_partial_figures(tmp_path):
     ('[[claims]]\nkind = "equilibrium"\nstate = [0, 0, 0]\n', "claims[1].state"),
     ('[[claims]]\nkind = "equilibrium"\nstate = [0, 0, 0, nan]\n', "claims[1].state"),
 ])
-def test_a_bad_claim_gets_one_line_and_exit_code_2(claim, fragment, tmp_path):
+def test_a_bad_claim_gets_one_line_and_exit_code_2(claim, fragment, tmp_path, cli_in_process):
     path = tmp_path / "bad.toml"
     path.write_text(_without_claims(_text("cartpole_textbook")) + claim, encoding="utf-8")
-    completed = _cli(str(path), "--samples", str(SAMPLES))
+    completed = cli_in_process("check", str(path), "--samples", str(SAMPLES))
     assert completed.returncode == 2
     assert len(completed.stderr.strip().splitlines()) == 1 and fragment in completed.stderr, completed.stderr
 
