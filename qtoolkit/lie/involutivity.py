@@ -36,6 +36,7 @@ from qtoolkit.core.errors import ComputationFailed, InputError
 from qtoolkit.core.jsonable import finite_or_none
 from qtoolkit.lie import brackets as lie
 from qtoolkit.model import systems
+from qtoolkit.model.cache import persistent
 from qtoolkit.paper.distributions import PAPER_CLAIMS, PaperClaim
 
 __all__ = [
@@ -255,7 +256,14 @@ def symbolic_engine(name: str) -> lie.SymbolicLieEngine:
 
 @lru_cache(maxsize=None)
 def general_parameter_results(name: str) -> tuple[GeneralParameterResult, ...]:
-    """Δ0 and Δ1 of a named system with its parameters as symbols (cached)."""
+    """Δ0 and Δ1 of a named system with its parameters as symbols (cached per process and on disk,
+    like the derivations: 1-2 s of exact algebra per system, measured, that depend on the code alone)."""
+    if name not in systems.SYSTEM_NAMES:  # also keeps the cache entry's name one of three
+        raise InputError(f"unknown system {name!r} (choose from {', '.join(systems.SYSTEM_NAMES)})")
+    return persistent(f"involutivity_general_{name}")(lambda: _general_parameter_results(name))()
+
+
+def _general_parameter_results(name: str) -> tuple[GeneralParameterResult, ...]:
     model = systems.named_system(name, parameters="symbols")
     parameters = model.parameter_symbols
     engine = lie.SymbolicLieEngine(
