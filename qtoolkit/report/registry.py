@@ -28,21 +28,21 @@ __all__ = ["SECTIONS"]
 #: the sections between the two processes: warm full build, ``analysis/report_timing.py``, on the
 #: 2-core AMD EPYC of 2026-12-25.
 SECTIONS: list[Section] = [
-    Section("conventions", "Conventions and parameters", conventions.build, cost=0.6),
-    Section("crosscheck", "Section II: the model against Pinocchio and Drake", crosscheck.build, cost=2.6),
-    Section("paper_claims", "The paper's claims, checked as a derivation file", paper_claims.build, cost=21.0),
-    Section("sweep", "Section III: the quotient method, equation by equation", sweep.build, cost=3.8),
+    Section("conventions", "Conventions and parameters", conventions.build, cost=0.5),
+    Section("crosscheck", "Section II: the model against Pinocchio and Drake", crosscheck.build, cost=2.2),
+    Section("paper_claims", "The paper's claims, checked as a derivation file", paper_claims.build, cost=25.9),
+    Section("sweep", "Section III: the quotient method, equation by equation", sweep.build, cost=2.7),
     Section("zeta", "ζ: closed form, continuation and the claimed singularity", zeta.build, cost=0.3),
     Section("involutivity", "Involutivity: acrobot, pendubot and cart-pole", involutivity.build,
-            uses=("paper_claims",), cost=12.0),
+            uses=("paper_claims",), cost=8.6),
     Section("eigenvalues", "The controller linearised at the upright", eigenvalues.build,
             uses=("paper_claims",), cost=0.5),
     Section("simulations", "Section IV: the paper's simulations, rerun", simulations.build,
-            uses=("paper_claims",), cost=18.5),
+            uses=("paper_claims",), cost=7.7),
     Section("comparison", "Comparison with Drake's energy-based swing-up", comparison.build,
-            uses=("simulations",), cost=43.0),
+            uses=("simulations",), cost=40.9),
     # Batch studies (qtoolkit.studies.batch); a further study is one more line here.
-    Section("doa", "Domain of attraction", studies.build_domain_of_attraction, cost=9.5),
-    Section("gains", "Gains and torque limits", studies.build_gains, cost=13.5),
-    Section("robustness", "Robustness", studies.build_robustness, cost=5.0),
+    Section("doa", "Domain of attraction", studies.build_domain_of_attraction, cost=7.6),
+    Section("gains", "Gains and torque limits", studies.build_gains, cost=9.5),
+    Section("robustness", "Robustness", studies.build_robustness, cost=3.5),
 ]
