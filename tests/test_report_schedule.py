@@ -183,9 +183,13 @@ def test_a_failing_worker_section_is_named_nothing_is_written_and_the_worker_is_
     with pytest.raises(ComputationFailed, match="'Broken in the worker' failed: ZeroDivisionError: boom in the worker"):
         build_report(out, sections=[ALPHA, broken], progress=_quiet, date=DATE, workers=2)
     assert not out.exists()
-    children = [entry for entry in Path("/proc").iterdir() if entry.name.isdigit()
-                and _parent_of(entry) == os.getpid() and "spawn_main" in _command_of(entry)]
-    assert children == []
+    assert _spawned_children() == []
+
+
+def _spawned_children() -> list[Path]:
+    """This process's children started by multiprocessing's spawn, from /proc."""
+    return [entry for entry in Path("/proc").iterdir() if entry.name.isdigit()
+            and _parent_of(entry) == os.getpid() and "spawn_main" in _command_of(entry)]
 
 
 def _parent_of(entry: Path) -> int | None:
@@ -222,6 +226,4 @@ def test_a_ctrl_c_held_while_the_worker_starts_stops_the_worker(monkeypatch) -> 
     with pytest.raises(KeyboardInterrupt):
         schedule.run_sections(schedule.SectionPlan(local=(ALPHA,), worker=(BETA,)), context,
                               build_here=lambda section: section.build(context), finished=lambda *_: None)
-    children = [entry for entry in Path("/proc").iterdir() if entry.name.isdigit()
-                and _parent_of(entry) == os.getpid() and "spawn_main" in _command_of(entry)]
-    assert children == []
+    assert _spawned_children() == []

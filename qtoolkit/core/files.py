@@ -31,9 +31,9 @@ from pathlib import Path
 from qtoolkit.core.errors import InputError
 
 __all__ = [
-    "exclusive_lock", "atomic_output_path", "atomic_output_set", "check_output_directory", "check_output_file", "check_output_targets",
-    "check_regular_file", "read_regular_file",
-    "check_writable_directory", "write_atomically", "write_figure",
+    "atomic_output_path", "atomic_output_set", "check_output_directory", "check_output_file", "check_output_targets",
+    "check_regular_file", "check_writable_directory", "exclusive_lock", "read_regular_file", "write_atomically",
+    "write_figure",
 ]
 
 

@@ -200,17 +200,15 @@ class _Worker:
         # Started from the main thread: the kernel's parent-death signal follows the starting thread.
         self._process = spawn.Process(target=_section_worker, args=(os.getpid(), settings, tasks, writer),
                                       name="qtoolkit-section-worker", daemon=True)
+        self._reader: threading.Thread | None = None
         try:
             with interrupts_held():
                 self._process.start()
         except BaseException:
             # A signal held during the start is raised here, before the caller holds this worker
             # (so its clean-up cannot stop it): stop it now.
-            if self._process.pid is not None:
-                self._process.kill()
-                self._process.join()
             writer.close()
-            self._messages.close()
+            self.stop()
             raise
         writer.close()  # the worker's end: this process only reads, and sees the pipe end with the worker
         self._reader = threading.Thread(target=self._read, name="qtoolkit-section-results", daemon=True)
@@ -255,10 +253,12 @@ class _Worker:
     def stop(self) -> None:
         """End the worker at once: it ignores SIGTERM (the group's signals are this process's to
         handle) and holds nothing that needs a clean-up, so SIGKILL (its children die with it)."""
-        if self._process.is_alive():
-            self._process.kill()
-        self._process.join()
-        self._reader.join(timeout=2 * WORKER_POLL_SECONDS)
+        if self._process.pid is not None:  # started
+            if self._process.is_alive():
+                self._process.kill()
+            self._process.join()
+        if self._reader is not None:
+            self._reader.join(timeout=2 * WORKER_POLL_SECONDS)
         self._messages.close()
 
 
