@@ -30,7 +30,7 @@ import time
 import numpy as np
 
 from qtoolkit.control.registry import ControllerChoice, make_controller
-from qtoolkit.core.machine import cpu_model, load_average, vector_flags
+from qtoolkit.core.machine import cpu_model, load_average, speed_probe, vector_flags
 from qtoolkit.core.numerics import rk4_steps
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.core.sampling import sample_paper_states
@@ -181,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
                    "llvm_vector_features": list(codegen.host_vector_features())},
         "machine": {"lscpu_model": cpu_model(), "vector_flags": list(vector_flags()), "cores": os.cpu_count(),
                     "threads": available_cores(), "load_average_before": load_before, "load_average_after": load_after,
-                    "python": sys.version.split()[0], "numba": numba.__version__},
+                    "python": sys.version.split()[0], "numba": numba.__version__, "speed_probe_s": speed_probe()},
     }
     if args.json:
         print(json.dumps(figures, indent=2))
@@ -189,7 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     machine, kernel = figures["machine"], figures["kernel"]
     print(f"machine: {machine['lscpu_model']}, {machine['cores']} cores, {machine['threads']} kernel threads; vector "
           f"units {' '.join(machine['vector_flags']) or 'none named'}; load average {load_before[0]:.2f} before, "
-          f"{load_after[0]:.2f} after")
+          f"{load_after[0]:.2f} after; speed probe {machine['speed_probe_s']:.3f} s (qtoolkit.core.machine.speed_probe)")
     print(f"kernel: {kernel['lanes']} lanes, fastmath {', '.join(kernel['fastmath'])}; RK4 step {DEFAULT_STEP:g} s, "
           f"best of {args.repeats}")
     print("state-steps per second, and the kernel's ratio to numpy's RK4 of the same law:")

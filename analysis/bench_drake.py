@@ -31,7 +31,7 @@ import numpy as np
 
 from qtoolkit.control.quotient import QuotientControllerSpec
 from qtoolkit.control.spong import DrakeSpongControllerSpec, SpongControllerSpec
-from qtoolkit.core.machine import cpu_model, load_average, vector_flags
+from qtoolkit.core.machine import cpu_model, load_average, speed_probe, vector_flags
 from qtoolkit.core.params import AcrobotParams
 from qtoolkit.paper.section4 import GAINS_AS_PRINTED, INITIAL_STATES_AS_PRINTED
 from qtoolkit.robots.registry import plant_from_params
@@ -120,14 +120,15 @@ def main(argv: list[str] | None = None) -> int:
         "accuracy": DEFAULT_ACCURACY, "max_step_s": DEFAULT_MAX_STEP, "repeats": args.repeats,
         "machine": {"cpu": cpu_model(), "vector_flags": list(vector_flags()), "cores": os.cpu_count(),
                     "load_average_before": load_before, "load_average_after": load_after, "python": sys.version.split()[0],
-                    "drake": version("drake")},
+                    "drake": version("drake"), "speed_probe_s": speed_probe()},
     }
     if args.json:
         print(json.dumps(output, indent=2))
         return 0
     machine = output["machine"]
     print(f"machine: {machine['cpu']}, {machine['cores']} cores, vector flags {' '.join(machine['vector_flags'])}; load average {load_before[0]:.2f} before, "
-          f"{load_after[0]:.2f} after; Drake {machine['drake']}")
+          f"{load_after[0]:.2f} after; Drake {machine['drake']}; speed probe {machine['speed_probe_s']:.3f} s "
+          "(qtoolkit.core.machine.speed_probe)")
     print(f"Table I acrobot from {tuple(round(value, 3) for value in START)}, {args.duration:g} s, {DEFAULT_INTEGRATOR} "
           f"at {DEFAULT_ACCURACY:g}; integrator steps per wall second (best of {args.repeats}), "
           "and how many times faster Drake's C++ controller is:")

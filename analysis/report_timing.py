@@ -26,7 +26,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from qtoolkit.core.machine import cpu_model, load_average, vector_flags
+from qtoolkit.core.machine import cpu_model, load_average, speed_probe, vector_flags
 
 #: A section's progress line: "[ 3/12] <title> <seconds> s".
 _SECTION_LINE = re.compile(r"^\[\s*(\d+)/(\d+)\]\s+(.*?)\s+([0-9.]+) s$")
@@ -65,6 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--only", choices=("quick", "full"), help="time one mode only")
     args = parser.parse_args(argv)
     load_before = load_average()
+    probe_before = speed_probe()
     builds = []
     with tempfile.TemporaryDirectory(prefix="qtoolkit-report-timing-") as folder:
         folder = Path(folder)
@@ -75,13 +76,17 @@ def main(argv: list[str] | None = None) -> int:
         for quick in (True, False):
             if args.only is None or args.only == ("quick" if quick else "full"):
                 builds.append(time_build(quick=quick, cache=None, folder=folder))
-    figures = {"machine": {"lscpu_model": cpu_model(), "cores": os.cpu_count(), "vector_flags": list(vector_flags())},
+    figures = {"machine": {"lscpu_model": cpu_model(), "cores": os.cpu_count(), "vector_flags": list(vector_flags()),
+                           "speed_probe_s": [probe_before, speed_probe()]},
                "load_average_before": list(load_before), "load_average_after": list(load_average()), "builds": builds}
     if args.json:
         print(json.dumps(figures, indent=2))
         return 0
     print(f"machine: {cpu_model()}, {os.cpu_count()} cores, vector units {' '.join(vector_flags()) or 'none named'}")
     print(f"load average before {load_before[0]:.2f}, after {figures['load_average_after'][0]:.2f} (1 min)")
+    before, after = figures["machine"]["speed_probe_s"]
+    print(f"speed probe (qtoolkit.core.machine.speed_probe, one core; smaller is faster): {before:.3f} s before, "
+          f"{after:.3f} s after")
     for build in builds:
         print(f"\nqtoolkit report{' --quick' if build['mode'] == 'quick' else ''} ({build['caches']} caches): "
               f"{build['wall_s']:.1f} s wall, {build['pages']} pages, sections {build['sum_of_sections_s']:.1f} s "

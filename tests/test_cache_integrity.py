@@ -186,3 +186,98 @@ def test_two_processes_building_the_same_kernel_on_a_cold_cache_both_get_it(tmp_
     assert len({out for _code, out, _err in results}) == 1
     quiet = _kernel(prefix, folder)
     assert (quiet.returncode, quiet.stderr, quiet.stdout) == (0, "", results[0][1]), "the kernel built verifies"
+
+
+# -- entries per variant (a cached function with arguments) ----------------------------------------
+
+
+@pytest.fixture()
+def private_cache(tmp_path: Path, monkeypatch) -> Path:
+    cache = tmp_path / "cache"
+    cache.mkdir(mode=0o700)
+    monkeypatch.setenv("QTOOLKIT_CACHE_DIR", str(cache))
+    monkeypatch.delenv("QTOOLKIT_NO_CACHE", raising=False)
+    return cache
+
+
+def test_each_variant_is_computed_once_and_keeps_its_own_value(private_cache: Path) -> None:
+    from qtoolkit.model.cache import persistent, variant_of
+
+    calls: list[int] = []
+
+    def cached(argument: int) -> int:
+        def compute() -> int:
+            calls.append(argument)
+            return argument * 10
+        return persistent("variant_probe", variant=variant_of(argument))(compute)()
+
+    assert [cached(1), cached(2), cached(1), cached(2)] == [10, 20, 10, 20]
+    assert calls == [1, 2], "each variant computed once, then read"
+    assert len(list(private_cache.glob("variant_probe~*.pickle"))) == 2
+
+
+def test_at_most_max_variants_are_kept_the_most_recently_used(private_cache: Path) -> None:
+    import os
+
+    from qtoolkit.model.cache import MAX_VARIANTS, persistent, variant_of
+
+    def cached(argument: int) -> int:
+        return persistent("variant_probe", variant=variant_of(argument))(lambda: argument)()
+
+    for argument in range(MAX_VARIANTS):
+        cached(argument)
+    entries = sorted(private_cache.glob("variant_probe~*.pickle"))
+    for age, entry in enumerate(entries):  # distinct, increasing ages whatever the clock's resolution
+        os.utime(entry, ns=(10**18 + age, 10**18 + age))
+    oldest = entries[0]
+    first_variant = oldest.name.split("~")[1].split("-")[0]
+    chosen = next(argument for argument in range(MAX_VARIANTS) if variant_of(argument) == first_variant)
+    cached(chosen)  # used again: now the most recent
+    cached(MAX_VARIANTS)  # one more variant: the least recently used one goes
+    kept = sorted(private_cache.glob("variant_probe~*.pickle"))
+    assert len(kept) == MAX_VARIANTS
+    assert oldest in kept, "the entry read last is kept"
+    assert entries[1] not in kept, "the least recently used entry is discarded"
+
+
+@pytest.mark.parametrize("variant", ["", "ABC", "../x", "0" * 65, "a b"])
+def test_a_variant_that_is_not_short_lower_case_hex_is_refused(variant: str) -> None:
+    from qtoolkit.model.cache import persistent
+
+    with pytest.raises(ValueError, match="cache variant"):
+        persistent("variant_probe", variant=variant)
+
+
+def test_cached_equation_checks_and_exact_involutivity_equal_fresh_ones(tmp_path: Path, monkeypatch) -> None:
+    """The two study results cached per argument (Section III's checks, the exact Lie engine's values)
+    read back equal to their computation on a cache without them (the derivations copied in, so
+    that only these two are computed)."""
+    import shutil
+
+    import numpy as np
+
+    from qtoolkit.model.cache import cache_directory
+
+    cache = tmp_path / "cache"
+    cache.mkdir(mode=0o700)
+    for entry in cache_directory().glob("*.pickle"):
+        if "~" not in entry.name:
+            shutil.copy2(entry, cache / entry.name)
+    monkeypatch.setenv("QTOOLKIT_CACHE_DIR", str(cache))
+    monkeypatch.delenv("QTOOLKIT_NO_CACHE", raising=False)
+
+    from qtoolkit.checks.equations import run_equation_checks
+    from qtoolkit.lie.involutivity import run_study
+
+    def both():
+        report = run_equation_checks(samples=4, seed=5)
+        study = run_study("pendubot", samples=3, seed=5, methods=("symbolic",), general_parameters=False)
+        values = [result.assessment.min_singular_value for result in study.distributions]
+        return report.to_json(), values
+
+    written = both()
+    assert sorted(path.name.split("~")[0] for path in cache.glob("*~*.pickle")) == [
+        "equation_checks", "involutivity_symbolic_pendubot"]
+    read = both()
+    assert written[0] == read[0]
+    assert np.array_equal(written[1], read[1])

@@ -296,6 +296,20 @@ def test_the_machine_is_named_as_lscpu_names_it() -> None:
     assert front_matter.machine_description().startswith(model)
 
 
+def test_the_speed_probe_is_the_least_of_its_timings_of_a_fixed_workload(monkeypatch) -> None:
+    """What the benchmarks print beside their figures to compare sessions: seconds, positive, and the
+    smallest of the repeats (so one timing disturbed by other work does not count)."""
+    from qtoolkit.core import machine
+
+    clock = iter([0.0, 3.0, 10.0, 11.0, 20.0, 22.0])  # timings 3, 1 and 2 s
+    monkeypatch.setattr(machine, "SPEED_PROBE_ITERATIONS", 10)
+    monkeypatch.setattr(machine.time, "perf_counter", lambda: next(clock))
+    assert machine.speed_probe(repeats=3) == 1.0
+    monkeypatch.undo()
+    probe = machine.speed_probe(repeats=1)
+    assert 0.0 < probe < 60.0
+
+
 # -- mathematics typeset ---------------------------------------------------------------------------------
 
 
@@ -350,3 +364,4 @@ def _code_in(text: str) -> list[tuple[str, str, str]]:
     text = text[: text.rindex("Reproducibility")]  # command lines and versions are what they are
     return [(name, match.group(0), text[max(0, match.start() - 40): match.end() + 40].replace("\n", " "))
             for name, pattern in CODE_PATTERNS.items() for match in pattern.finditer(text)]
+

@@ -36,7 +36,7 @@ from qtoolkit.model.dynamics import AcrobotModel
 from qtoolkit.paper import section3a
 
 __all__ = [
-    "CONSTANTS", "GAIN_RANGE", "INPUT_RANGE", "RATE_HALF_WIDTH", "X", "Z_HAT", "CheckContext", "Coordinates",
+    "CONSTANTS", "GAIN_RANGE", "INPUT_RANGE", "RATE_HALF_WIDTH", "X", "Z_HAT", "CheckContext", "Coordinates", "check_context_inputs",
     "coordinate_readings", "printed_phi_inverse", "toolkit_w_inverse"
 ]
 
@@ -111,7 +111,7 @@ def coordinate_readings() -> dict[str, Coordinates]:
     }
 
 
-def _check_context_inputs(params: AcrobotParams, samples: int, seed: int) -> None:
+def check_context_inputs(params: AcrobotParams, samples: int, seed: int) -> None:
     if not isinstance(params, AcrobotParams):
         raise InputError(f"params must be AcrobotParams, got {type(params).__name__}")
     if params.b1 != 0.0 or params.b2 != 0.0:
@@ -136,7 +136,7 @@ class CheckContext:
     """
 
     def __init__(self, params: AcrobotParams, *, samples: int, seed: int) -> None:
-        _check_context_inputs(params, samples, seed)
+        check_context_inputs(params, samples, seed)
         self.params = params
         self.samples = samples
         self.seed = seed

@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import textwrap
 
+import numpy as np
+
 from qtoolkit.checks import (
     backward_sweep_checks,
     equilibria,
@@ -36,12 +38,13 @@ from qtoolkit.checks import (
     second_reduction_checks,
 )
 from qtoolkit.checks.comparison import ATOL, RTOL
-from qtoolkit.checks.context import CheckContext
+from qtoolkit.checks.context import CheckContext, check_context_inputs
 from qtoolkit.checks.display import display_string
 from qtoolkit.checks.equation_results import EquationCheck, EquationReport
 from qtoolkit.checks.equation_spec import EquationSpec, evaluate_spec
 from qtoolkit.checks.self_consistency import self_consistency
 from qtoolkit.core.params import AcrobotParams
+from qtoolkit.model.cache import persistent, variant_of
 
 __all__ = ["CHECKS", "CHECK_IDS", "evaluate_check", "format_table", "run_equation_checks"]
 
@@ -106,11 +109,17 @@ def run_equation_checks(
         for ``samples < 1``, a negative seed, or damped parameters.
     """
     params = AcrobotParams.table1() if params is None else params
-    context = CheckContext(params, samples=samples, seed=seed)
-    checks = tuple(evaluate_spec(spec, context) for spec in CHECKS)
-    return EquationReport(
-        checks, self_consistency(context, checks), params=params, samples=samples, seed=seed
-    )
+    check_context_inputs(params, samples, seed)
+    # Cached on disk like the derivations (seconds of sympy and code generation that depend on the
+    # code, the inputs and the numerical libraries alone; measured 3.5 s for 200 samples).
+    variant = variant_of(samples, seed, sorted(params.as_dict().items()), np.__version__)
+
+    def report() -> EquationReport:
+        context = CheckContext(params, samples=samples, seed=seed)
+        checks = tuple(evaluate_spec(spec, context) for spec in CHECKS)
+        return EquationReport(checks, self_consistency(context, checks), params=params, samples=samples, seed=seed)
+
+    return persistent("equation_checks", variant=variant)(report)()
 
 
 def format_table(report: EquationReport, *, width: int = 110) -> str:

@@ -36,7 +36,7 @@ from qtoolkit.core.errors import ComputationFailed, InputError
 from qtoolkit.core.jsonable import finite_or_none
 from qtoolkit.lie import brackets as lie
 from qtoolkit.model import systems
-from qtoolkit.model.cache import persistent
+from qtoolkit.model.cache import persistent, variant_of
 from qtoolkit.paper.distributions import PAPER_CLAIMS, PaperClaim
 
 __all__ = [
@@ -323,6 +323,19 @@ def _require_finite(values: lie.FieldValues, method: str) -> None:
 
 
 def _symbolic_results(
+    name: str, states: NDArray[np.float64], rank_tolerance: float
+) -> tuple[list[DistributionResult], lie.FieldValues, list[str]]:
+    """The exact engine's decisions and values at ``states`` (cached on disk per system, states and
+    tolerance, like the derivations: exact arithmetic that depends on the code and its inputs
+    alone; measured 2.9 s for the acrobot at 100 states)."""
+    states = np.ascontiguousarray(states, dtype=float)
+    variant = variant_of(name, states.shape, states.tobytes(), float(rank_tolerance), DISTRIBUTION_DEPTH,
+                         INVOLUTIVITY_DEPTH)
+    return persistent(f"involutivity_symbolic_{name}", variant=variant)(
+        lambda: _computed_symbolic_results(name, states, rank_tolerance))()
+
+
+def _computed_symbolic_results(
     name: str, states: NDArray[np.float64], rank_tolerance: float
 ) -> tuple[list[DistributionResult], lie.FieldValues, list[str]]:
     engine = symbolic_engine(name)

@@ -3,7 +3,10 @@
 The forward and backward sweeps and the closed-loop linearisation are seconds of sympy each,
 and every command needs some of them, so their results are pickled on disk. The cache key is a hash of every source file of the
 ``qtoolkit`` package together with the sympy and Python versions: any change to the code makes
-a new key, so a stale result can never be returned. Set ``QTOOLKIT_NO_CACHE=1`` to bypass the
+a new key, so a stale result can never be returned. A few exact studies whose results depend on
+the code and their arguments alone (Section III's equation checks, the exact Lie brackets at the
+sample states) are cached the same way, one entry per *variant* of their arguments
+(:func:`variant_of`, at most :data:`MAX_VARIANTS` kept). Set ``QTOOLKIT_NO_CACHE=1`` to bypass the
 cache, ``QTOOLKIT_CACHE_DIR`` to move it (default: ``<venv>/var/cache/qtoolkit``, never under
 the repository).
 
@@ -21,6 +24,7 @@ import hashlib
 import os
 import pickle
 import platform
+import re
 import sys
 import tempfile
 from collections.abc import Callable
@@ -29,7 +33,7 @@ from typing import TypeVar
 
 from qtoolkit.core.cache_integrity import TAG_BYTES, installation_key, safe_directory, sign, verify, warn_once
 
-__all__ = ["MAGIC", "cache_directory", "persistent", "source_fingerprint"]
+__all__ = ["MAGIC", "MAX_VARIANTS", "cache_directory", "persistent", "source_fingerprint", "variant_of"]
 
 #: The first bytes of every entry (the format's name and version).
 MAGIC = b"qtoolkit-cache 2\n"
@@ -58,8 +62,24 @@ def source_fingerprint() -> str:
     return digest.hexdigest()[:24]
 
 
-def persistent(name: str) -> Callable[[Callable[[], Result]], Callable[[], Result]]:
-    """Cache the result of a function without arguments on disk (see the module docstring)."""
+#: Entries of one name kept for the current sources when the cached function has arguments (one
+#: per :func:`persistent` ``variant``): the most recently used; older ones are discarded, so that
+#: running many seeds cannot fill the disk.
+MAX_VARIANTS = 8
+
+_VARIANT = re.compile(r"[0-9a-f]{1,64}")
+
+
+def persistent(name: str, *, variant: str | None = None) -> Callable[[Callable[[], Result]], Callable[[], Result]]:
+    """Cache the result of a function without arguments on disk (see the module docstring).
+
+    ``variant`` (lower-case hex, e.g. a digest of the arguments a closure was made with) keeps one
+    entry per variant under the same ``name``: at most :data:`MAX_VARIANTS` of them, the most
+    recently used.
+    """
+    if variant is not None and not _VARIANT.fullmatch(variant):
+        raise ValueError(f"a cache variant is 1-64 lower-case hex digits, got {variant!r}")
+    stem = name if variant is None else f"{name}~{variant}"
 
     def decorate(function: Callable[[], Result]) -> Callable[[], Result]:
         @functools.wraps(function)
@@ -70,20 +90,61 @@ def persistent(name: str) -> Callable[[Callable[[], Result]], Callable[[], Resul
             key = installation_key()
             if key is None or not safe_directory(directory):
                 return function()
-            path = directory / f"{name}-{source_fingerprint()}.pickle"
+            fingerprint = source_fingerprint()
+            path = directory / f"{stem}-{fingerprint}.pickle"
             found = _load(path, key)
             if found is not _MISSING:
+                if variant is not None:
+                    _touch(path)
                 return found
             result = function()
             for older in directory.glob(f"{name}-*.pickle"):  # entries of earlier sources: never read again
                 if older != path:
                     _discard(older)
+            if variant is not None:
+                _prune_variants(directory, name, fingerprint, keep=path)
             _store(path, result, key)
             return result
 
         return cached
 
     return decorate
+
+
+def variant_of(*parts: object) -> str:
+    """A :func:`persistent` variant: 16 hex digits of sha256 over the parts (bytes as they are,
+    anything else by its ``repr``)."""
+    digest = hashlib.sha256()
+    for part in parts:
+        data = part if isinstance(part, bytes) else repr(part).encode()
+        digest.update(len(data).to_bytes(8, "little") + data)
+    return digest.hexdigest()[:16]
+
+
+def _touch(path: Path) -> None:
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+
+
+def _prune_variants(directory: Path, name: str, fingerprint: str, *, keep: Path) -> None:
+    """Discard the variants of ``name`` written by earlier sources, and all but the
+    ``MAX_VARIANTS - 1`` most recently used of the current ones (``keep`` is about to be written)."""
+    current = []
+    for entry in directory.glob(f"{name}~*.pickle"):
+        if entry == keep:
+            continue
+        if not entry.name.endswith(f"-{fingerprint}.pickle"):
+            _discard(entry)
+            continue
+        try:
+            current.append((entry.stat().st_mtime_ns, entry.name, entry))
+        except OSError:
+            continue
+    current.sort(reverse=True)
+    for _mtime, _name, entry in current[MAX_VARIANTS - 1:]:
+        _discard(entry)
 
 
 _MISSING = object()
