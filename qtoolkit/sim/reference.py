@@ -53,8 +53,8 @@ REFERENCE_TOLERANCE = 1e-10
 _SAMPLE_COUNT_SLACK = 1e-9
 
 #: Most evaluations of ẋ the reference may make per simulated second, the first second counted
-#: whole [evaluations/s] (DOP853: 12 per step). The busiest runs measured peak below 9e3 (the
-#: quotient law behind a 20 N·m limit, 30 s; a Spong swing-up: 6e3); past this the closed loop is
+#: whole [evaluations/s] (DOP853: 12 per step, 3 more on a step that holds a sample). The busiest
+#: runs measured peak below 9e3 (the quotient law behind a 20 N·m limit, 30 s; a Spong swing-up: 6e3); past this the closed loop is
 #: too stiff for an explicit method and the reference stops as ``integrator_failed`` with what it
 #: has (~2–5 s of Python work per second of allowance here) instead of running for days, like the
 #: Drake run (:data:`qtoolkit.sim.simulation.MAX_STEPS_PER_SECOND`).
@@ -160,11 +160,14 @@ def integrate_reference(
     def escaped(_time: float, x: NDArray[np.float64]) -> float:
         return divergence_bound - float(np.max(np.abs(x)))
 
-    def over_allowance(time_: float, _x: NDArray[np.float64]) -> float:
+    last_step: list = [0.0, x0]  # the last accepted step's (t, x): where a failed integration stopped
+
+    def over_allowance(time_: float, x: NDArray[np.float64]) -> float:
         # solve_ivp calls this at the end of every accepted step: positive while the evaluations
         # are within the allowance; once they are not, it changes sign at that step's end, which
         # is where the terminal event then stops the integration (the root search on the step
         # sees stop − t, positive before it and zero at it).
+        last_step[:] = time_, np.array(x, dtype=float)
         if not too_stiff and evaluations > max_evaluations_per_second * max(time_, 1.0):
             too_stiff.append(time_)
         return 1.0 if not too_stiff else too_stiff[0] - time_
@@ -185,8 +188,11 @@ def integrate_reference(
     status, message = "ok", ""
     with np.errstate(divide="raise", invalid="raise", over="raise"):
         try:
+            # The states at the samples only (t_eval), not a dense output of every step: DOP853's
+            # interpolant costs 3 more evaluations of ẋ on each step it is built for, and most steps
+            # hold no sample (a step of a swing-up is ~2 ms, the samples 10 ms apart).
             solution = solve_ivp(
-                rhs, (0.0, duration), x0, method=method, rtol=rtol, atol=atol, dense_output=True,
+                rhs, (0.0, duration), x0, method=method, rtol=rtol, atol=atol, t_eval=sample_times,
                 events=(escaped, over_allowance),
             )
         except (FloatingPointError, ZeroDivisionError, OverflowError, ValueError) as error:
@@ -196,7 +202,9 @@ def integrate_reference(
     if solution is None:
         t, x = np.array([0.0]), x0[None, :]
     else:
-        end = float(solution.t[-1])
+        stopped = [(float(times[0]), states[0]) for times, states in zip(solution.t_events, solution.y_events)
+                   if len(times)]
+        end = stopped[0][0] if stopped else (float(duration) if solution.status == 0 else last_step[0])
         if solution.status == 1 and len(solution.t_events[0]):
             status, message = "diverged", f"diverged: the state reached |x_i| = {divergence_bound:g} at t = {end:.6g} s"
         elif solution.status == 1:
@@ -206,10 +214,10 @@ def integrate_reference(
                 "counted whole)")
         elif solution.status < 0:
             status, message = "integrator_failed", f"integrator failed: solve_ivp stopped at t = {end:.6g} s: {solution.message}"
-        t = sample_times[sample_times <= end]
-        if len(t) == 0 or t[-1] < end:
+        t, x = np.asarray(solution.t, dtype=float), np.asarray(solution.y, dtype=float).T
+        if len(t) == 0 or t[-1] < end:  # the stop, between samples: an event's state, or the last step's
             t = np.append(t, end)
-        x = solution.sol(t).T
+            x = np.vstack([x, stopped[0][1] if stopped else last_step[1]])
     u = np.array([torque(*state) for state in x.tolist()])
     return ClosedLoopRun(
         t=t, x=x, u=u, controller=controller.name, plant=plant_name,
