@@ -106,6 +106,27 @@ def test_scalar_path_equals_vectorised(mine, family):
     assert np.all(np.abs(single - mine.torque_theta(theta)) <= RELATIVE_TOLERANCE * scale)
 
 
+def test_drakes_controller_through_its_input_rewritten_in_place_equals_a_fresh_fixed_input(drake):
+    """The reference's path to Drake's controller (its fixed input value rewritten in place, which
+    must make Drake recompute the output) against a new context with the input fixed afresh, state
+    by state: a stale cached output would repeat the previous state's torque."""
+    from pydrake.examples import AcrobotSpongController
+
+    states = np.random.default_rng(7).uniform(-1.0, 1.0, size=(300, 4)) + np.array([np.pi, 0.0, 0.0, 0.0])
+    states[::3] = states[0]  # repeats between changes: an unchanged input is still read right
+    controller = AcrobotSpongController()
+    fresh = []
+    for theta in states:
+        context = controller.CreateDefaultContext()
+        controller.get_input_port(0).FixValue(context, theta)
+        fresh.append(controller.get_output_port(0).Eval(context)[0])
+    in_place = drake.torque_theta(states)
+    assert np.array_equal(in_place, np.array(fresh))
+    scalar = [drake.scalar_torque_paper(theta[0] - np.pi, *theta[1:]) for theta in states]
+    assert len(set(np.round(in_place, 6))) > 100, "the states give many different torques"
+    assert np.allclose(scalar, in_place, rtol=0.0, atol=1e-12)  # θ1 − π + π rounds by an ulp of π at most
+
+
 def test_symbolic_system_output_is_the_law(mine):
     from pydrake.systems.primitives import SymbolicVectorSystem
 
