@@ -15,6 +15,12 @@ which the pool's locks start, then exits by itself: it ends when every process h
 (the parent and the worker) has ended. While the worker starts, Ctrl-C and SIGTERM are held
 back and delivered right after (:func:`qtoolkit.core.processes.interrupts_held`), so that neither process is caught
 half-way through the hand-over.
+
+The typesetting's first pass needs only each figure's size, not its PDF. A figure with a layout
+engine is saved at its own size, so :func:`figure_box` gives its page size from the figure alone,
+exactly as the saved PDF states it; only a figure without one (saved with
+``bbox_inches="tight"``, its size known only after a draw) waits for its PDF. The drawing passes
+need the bytes, and by then the worker has had the first pass's time to finish.
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ import matplotlib
 
 from qtoolkit.core.processes import interrupts_held, start_pool_worker
 
-__all__ = ["FIGURE_STYLE", "FigurePrinter", "figure_pdf", "figure_style", "use_bundled_fonts"]
+__all__ = ["FIGURE_STYLE", "FigurePrinter", "figure_box", "figure_pdf", "figure_style", "pdf_box", "use_bundled_fonts"]
 
 matplotlib.use("Agg")
 from matplotlib import rc_context  # noqa: E402
@@ -89,14 +95,44 @@ def figure_style():
 def figure_pdf(figure) -> bytes:
     """``figure`` as a one-page vector PDF without a creation date (so the bytes are reproducible).
 
-    A figure with a layout engine (constrained or tight) already fits its canvas; the extra draw
-    that ``bbox_inches="tight"`` costs (a third of the save) is only spent on figures
-    without one.
+    A figure with a layout engine (constrained, or the placeholder that a call of
+    ``tight_layout`` leaves) already fits its canvas and is saved at its own size
+    (:func:`figure_box`); one without is cropped to its drawn content (``bbox_inches="tight"``).
     """
     buffer = io.BytesIO()
-    tight = None if figure.get_layout_engine() is not None else "tight"
-    figure.savefig(buffer, format="pdf", bbox_inches=tight, metadata={"CreationDate": None})
+    figure.savefig(buffer, format="pdf", bbox_inches="tight" if _saved_tight(figure) else None,
+                   metadata={"CreationDate": None})
     return buffer.getvalue()
+
+
+def _saved_tight(figure) -> bool:
+    """Whether :func:`figure_pdf` crops ``figure`` to its drawn content (it has no layout engine)."""
+    return figure.get_layout_engine() is None
+
+
+def figure_box(figure) -> tuple[float, float] | None:
+    """The page size [pt] (width, height) of :func:`figure_pdf` of ``figure``, without saving it;
+    None for a figure cropped to its content (its size is known only after a draw).
+
+    An uncropped figure's page is its size in inches × 72 pt, written by matplotlib's PDF backend
+    with ten decimals (:func:`~matplotlib.backends.backend_pdf.pdfRepr`): the value is read back
+    from those digits, as :func:`pdf_box` reads them from the file, so that the two agree to the
+    bit (72 × 6.2 is 446.40000000000003; the page says 446.4).
+    """
+    if _saved_tight(figure):
+        return None
+    from matplotlib.backends.backend_pdf import pdfRepr
+
+    width, height = figure.get_size_inches()
+    return float(pdfRepr(72 * width)), float(pdfRepr(72 * height))
+
+
+def pdf_box(data: bytes) -> tuple[float, float]:
+    """The size [pt] (width, height) of the first page of a PDF (its MediaBox)."""
+    from pypdf import PdfReader
+
+    box = PdfReader(io.BytesIO(data)).pages[0].mediabox
+    return float(box.width), float(box.height)
 
 
 def _pickled_figure_pdf(data: bytes) -> bytes:
@@ -110,7 +146,8 @@ class FigurePrinter:
 
     Use as a context manager (the worker is stopped on exit, also on an error or Ctrl-C).
     :meth:`submit` starts saving; :meth:`pdf` returns the bytes, saving in place whatever was not
-    submitted. Figures are keyed by identity, so they must stay alive (a report block holds them).
+    submitted; :meth:`box` gives the page size, waiting only for a cropped figure's PDF. Figures
+    are keyed by identity, so they must stay alive (a report block holds them).
     """
 
     def __init__(self, *, background: bool = True) -> None:
@@ -147,6 +184,12 @@ class FigurePrinter:
                 )
             for key, data in pickled.items():
                 self._pending[key] = self._executor.submit(_pickled_figure_pdf, data)
+
+    def box(self, figure) -> tuple[float, float]:
+        """The figure's page size [pt] (width, height): from the figure itself where that is exact
+        (:func:`figure_box`), else from its PDF (waiting for it)."""
+        box = figure_box(figure)
+        return box if box is not None else pdf_box(self.pdf(figure))
 
     def pdf(self, figure) -> bytes:
         """The figure's PDF bytes (waits for a background save; saves in place if none was started)."""

@@ -1,12 +1,16 @@
 """Typesetting the report's blocks into a PDF with reportlab (Platypus).
 
-Figures are matplotlib figures exported as PDF and stamped onto their pages with pypdf, so they
-stay vector graphics; formulas are laid out by matplotlib's mathtext and drawn as PDF text. One font family
+Figures are matplotlib figures exported as PDF and drawn on their pages as PDF Form XObjects
+(with pypdf), so they stay vector graphics exactly as matplotlib drew them; formulas are laid out
+by matplotlib's mathtext and drawn as PDF text. One font family
 (DejaVu Sans, shipped with matplotlib, which has the Greek letters and mathematical symbols the
 text needs) is used for text, tables and figures alike.
 
 Page references (the table of contents, and the page of each claim's evidence in the summary)
-are resolved by building the document repeatedly until every anchor's page is stable.
+are resolved by building the document repeatedly until every anchor's page is stable. The first
+pass only lays out: it needs each figure's size, which a figure with a layout engine gives
+without its saved PDF (:meth:`~qtoolkit.report.figure_pdf.FigurePrinter.box`), so the figures
+still being saved in the background are waited for only by the drawing passes.
 
 The renderer also numbers the figures ("Figure N." before each caption, in reading order), keeps a
 paragraph with the formula or figure it introduces, sizes table columns so that no word is broken
@@ -39,10 +43,11 @@ from reportlab.pdfbase.ttfonts import TTFont  # noqa: E402
 from reportlab.platypus import Flowable, KeepTogether, Paragraph, SimpleDocTemplate, Spacer  # noqa: E402
 from reportlab.platypus import PageBreak as PlatypusPageBreak, Table as PlatypusTable  # noqa: E402
 from reportlab.platypus import TableStyle  # noqa: E402
-from pypdf import PdfReader, PdfWriter, Transformation  # noqa: E402
+from pypdf import PdfReader, PdfWriter  # noqa: E402
+from pypdf.generic import ArrayObject, DecodedStreamObject, DictionaryObject, FloatObject, NameObject  # noqa: E402
 
 from qtoolkit.report.blocks import Anchor, Block, Figure, Heading, Math, PageBreak, Table, Text, advance_numbering
-from qtoolkit.report.figure_pdf import FigurePrinter
+from qtoolkit.report.figure_pdf import FigurePrinter, pdf_box
 
 FONT = "DejaVuSans"
 FONT_BOLD = "DejaVuSans-Bold"
@@ -269,8 +274,9 @@ class PdfRenderer:
         self.footer = footer
         self.styles = _styles()
         self.figures = FigurePrinter(background=False) if figures is None else figures
-        # Per pass: figure PDFs in story order, and where the drawing pass put each one.
-        self._placement_data: list[bytes] = []
+        # Per pass: the figures in story order with the page size [pt] the layout gave each, and
+        # where the drawing pass put each one.
+        self._placed: list[tuple[object, tuple[float, float]]] = []
         self._placements: list[tuple[int, int, float, float, float, float]] = []
         self._figure_number = 0
         #: Figures whose following text flows before them (see :attr:`_Layout.pushed_figures`).
@@ -282,13 +288,14 @@ class PdfRenderer:
         return Paragraph(_scripts(text), self.styles[style])
 
     def _figure(self, block: Figure) -> list[Flowable]:
-        """The figure's box and its numbered caption ("Figure N. …", numbered in reading order)."""
-        data = self.figures.pdf(block.figure)
-        box = PdfReader(io.BytesIO(data)).pages[0].mediabox
+        """The figure's box and its numbered caption ("Figure N. …", numbered in reading order).
+
+        Only the figure's page size is needed here, not its PDF (:meth:`FigurePrinter.box`)."""
+        box = self.figures.box(block.figure)
         width = TEXT_WIDTH * block.width
-        height = width * float(box.height) / float(box.width)
-        placeholder = _FigurePlaceholder(len(self._placement_data), width, height, self._placements)
-        self._placement_data.append(data)
+        height = width * box[1] / box[0]
+        placeholder = _FigurePlaceholder(len(self._placed), width, height, self._placements)
+        self._placed.append((block.figure, box))
         self._figure_number += 1
         placeholder.keepWithNext = 1  # the caption stays with its figure
         caption = self._paragraph(f"<b>Figure {self._figure_number}.</b> {block.caption}".rstrip(), "caption")
@@ -430,8 +437,8 @@ class PdfRenderer:
         ``front``, ``findings``, ``summary`` and each section's blocks are a list of blocks or a
         function ``layout -> blocks`` (which may print the pages of anchors, from the previous pass).
         ``sections`` is a sequence of (title, blocks). The first pass skips drawing figures and
-        formulas (only their sizes matter for layout); passes repeat until every page reference is
-        stable.
+        formulas (only their sizes matter for layout, so it waits for no figure's PDF but a
+        cropped one's); passes repeat until every page reference is stable.
         """
         layout = _Layout(pages={}, page_count=0)
         self._deferred = frozenset()
@@ -452,7 +459,7 @@ class PdfRenderer:
     def _build_once(self, front, findings, summary, sections, layout: _Layout, *, draw: bool) -> tuple[bytes, _Layout]:
         _Drawable.drawing_enabled = draw
         self._placements.clear()
-        self._placement_data.clear()
+        self._placed.clear()
         self._figure_number = 0
         buffer = io.BytesIO()
         document = _Document(
@@ -488,24 +495,78 @@ class PdfRenderer:
         return (self._place_figures(buffer.getvalue()) if draw else b""), layout
 
     def _place_figures(self, pdf: bytes) -> bytes:
-        """Stamp each figure's vector PDF onto its placeholder's page, scaled into its box.
+        """Draw each figure's vector PDF in its placeholder's box.
 
         reportlab cannot import PDF pages, and converting figures to reportlab drawings through
-        SVG is an order of magnitude slower; matplotlib's own PDF output merged with pypdf keeps
-        the figures exactly as matplotlib draws them.
+        SVG is an order of magnitude slower. Each figure's page becomes a Form XObject — its
+        content stream copied as it is (still compressed, never parsed) with its resources — that
+        its target page draws scaled into the box: ``q s 0 0 s x y cm /FigureN Do Q``. The figures
+        are exactly as matplotlib drew them; merging their content into the page's instead (pypdf's
+        ``merge_transformed_page``) parses and rewrites every stream, a quarter of the typesetting.
+        The layout's page size of every figure is checked against its PDF here.
         """
         writer = PdfWriter(clone_from=PdfReader(io.BytesIO(pdf)))
-        for index, page_number, x, y, width, _height in self._placements:
-            figure_page = PdfReader(io.BytesIO(self._placement_data[index])).pages[0]
-            box = figure_page.mediabox
-            scale = width / float(box.width)
-            transformation = (
-                Transformation().translate(-float(box.left), -float(box.bottom)).scale(scale).translate(x, y)
-            )
-            writer.pages[page_number - 1].merge_transformed_page(figure_page, transformation)
+        drawn: dict[int, list[str]] = {}
+        for number, (index, page_number, x, y, width, _height) in enumerate(self._placements, start=1):
+            figure, box = self._placed[index]
+            data = self.figures.pdf(figure)
+            if pdf_box(data) != box:
+                raise RuntimeError(f"figure {index + 1}: laid out as a {box} pt page, saved as {pdf_box(data)} pt")
+            name = f"/Figure{number}"
+            _page_xobjects(writer.pages[page_number - 1])[NameObject(name)] = _form_xobject(writer, data)
+            scale = _pdf_number(width / box[0])
+            drawn.setdefault(page_number, []).append(
+                f"q {scale} 0 0 {scale} {_pdf_number(x)} {_pdf_number(y)} cm {name} Do Q")
+        for page_number, operations in drawn.items():
+            _append_content(writer, writer.pages[page_number - 1], operations)
         out = io.BytesIO()
         writer.write(out)
         return out.getvalue()
+
+
+def _form_xobject(writer: PdfWriter, data: bytes):
+    """The first page of the PDF ``data`` as a Form XObject of ``writer`` (its content unparsed)."""
+    page = PdfReader(io.BytesIO(data)).pages[0]
+    if page.get("/Annots") and page["/Annots"].get_object():
+        raise ValueError("a report figure has links or other annotations, which a Form XObject cannot carry")
+    contents = page["/Contents"].get_object()
+    if isinstance(contents, ArrayObject):  # several streams: joined, as a reader would
+        form = DecodedStreamObject()
+        form.set_data(b"\n".join(part.get_object().get_data() for part in contents))
+    else:
+        form = contents.clone(writer, force_duplicate=True)
+    box = page.mediabox
+    form[NameObject("/Type")] = NameObject("/XObject")
+    form[NameObject("/Subtype")] = NameObject("/Form")
+    form[NameObject("/BBox")] = ArrayObject(FloatObject(value) for value in (box.left, box.bottom, box.right, box.top))
+    form[NameObject("/Matrix")] = ArrayObject(FloatObject(value) for value in (1, 0, 0, 1, -box.left, -box.bottom))
+    form[NameObject("/Resources")] = page["/Resources"].clone(writer, force_duplicate=True)
+    return form.indirect_reference if form.indirect_reference is not None else writer._add_object(form)
+
+
+def _page_xobjects(page) -> DictionaryObject:
+    """The page's own /XObject resources, for adding to (copied first: reportlab may share them)."""
+    resources = DictionaryObject(page.get("/Resources", DictionaryObject()).get_object())
+    xobjects = DictionaryObject(resources.get("/XObject", DictionaryObject()).get_object())
+    resources[NameObject("/XObject")] = xobjects
+    page[NameObject("/Resources")] = resources
+    return xobjects
+
+
+def _append_content(writer: PdfWriter, page, operations: list[str]) -> None:
+    """Append ``operations`` to the page's content, after its own (enclosed in q … Q)."""
+    contents = page.get("/Contents")
+    existing = contents.get_object() if contents is not None else ArrayObject()
+    parts = list(existing) if isinstance(existing, ArrayObject) else [contents]
+    before, after = DecodedStreamObject(), DecodedStreamObject()
+    before.set_data(b"q\n")
+    after.set_data(("Q\n" + "\n".join(operations) + "\n").encode("ascii"))
+    page[NameObject("/Contents")] = ArrayObject([writer._add_object(before), *parts, writer._add_object(after)])
+
+
+def _pdf_number(value: float) -> str:
+    """A number as pypdf writes it in a PDF (no exponent, at most eight significant decimals)."""
+    return FloatObject(value).myrepr()
 
 
 class _Drawable(Flowable):
