@@ -2,7 +2,8 @@
 
 Figures are matplotlib figures exported as PDF and drawn on their pages as PDF Form XObjects
 (with pypdf), so they stay vector graphics exactly as matplotlib drew them; formulas are laid out
-by matplotlib's mathtext and drawn as PDF text. One font family
+by matplotlib's mathtext (each layout computed once and kept on disk,
+:mod:`qtoolkit.report.formula_cache`) and drawn as PDF text. One font family
 (DejaVu Sans, shipped with matplotlib, which has the Greek letters and mathematical symbols the
 text needs) is used for text, tables and figures alike.
 
@@ -48,6 +49,7 @@ from pypdf.generic import ArrayObject, DecodedStreamObject, DictionaryObject, Fl
 
 from qtoolkit.report.blocks import Anchor, Block, Figure, Heading, Math, PageBreak, Table, Text, advance_numbering
 from qtoolkit.report.figure_pdf import FigurePrinter, pdf_box
+from qtoolkit.report.formula_cache import formula_layout
 
 FONT = "DejaVuSans"
 FONT_BOLD = "DejaVuSans-Bold"
@@ -614,36 +616,24 @@ class _MathFlowable(_Drawable):
 
     mathtext's vector layout gives each glyph (font file, size, character, position) and the
     rules (fraction bars, radicals); drawing them with reportlab keeps formulas as real,
-    extractable text, ~50× faster than an SVG round trip per formula. Scaled down to fit
+    extractable text, ~50× faster than an SVG round trip per formula. The layout is computed once
+    and kept on disk (:func:`~qtoolkit.report.formula_cache.formula_layout`). Scaled down to fit
     ``max_width``.
     """
 
-    _parser = None
     _registered: set[str] = set()
-    _layouts: dict[tuple[str, float], object] = {}
 
     def __init__(self, latex: str, font_size: float, max_width: float) -> None:
         super().__init__()
-        from matplotlib.font_manager import FontProperties
-        from matplotlib.mathtext import MathTextParser
-
         # Display-style fractions: mathtext's default \frac shrinks numerator and denominator.
-        latex = latex.replace(r"\frac{", r"\dfrac{")
-        key = (latex, font_size)
-        if key not in _MathFlowable._layouts:
-            if _MathFlowable._parser is None:
-                _MathFlowable._parser = MathTextParser("path")
-            _MathFlowable._layouts[key] = _MathFlowable._parser.parse(
-                f"${latex}$", dpi=72, prop=FontProperties(size=font_size)
-            )
-        parsed = _MathFlowable._layouts[key]
+        parsed = formula_layout(latex.replace(r"\frac{", r"\dfrac{"), font_size)
         self.parsed = parsed
         self.scale = min(1.0, max_width / parsed.width) if parsed.width else 1.0
         self.width = parsed.width * self.scale
         self.height = parsed.height * self.scale
         self.hAlign = "CENTER"
-        for font, *_rest in parsed.glyphs:
-            self._font_name(font.fname)
+        for font_file, *_rest in parsed.glyphs:
+            self._font_name(font_file)
 
     @classmethod
     def _font_name(cls, path: str) -> str:
@@ -661,8 +651,8 @@ class _MathFlowable(_Drawable):
         canvas.saveState()
         canvas.scale(self.scale, self.scale)
         baseline = self.parsed.depth
-        for font, size, character, _index, x, y in self.parsed.glyphs:
-            canvas.setFont(self._font_name(font.fname), size)
+        for font_file, size, character, x, y in self.parsed.glyphs:
+            canvas.setFont(self._font_name(font_file), size)
             canvas.drawString(x, baseline + y, chr(character))
         for x, y, width, height in self.parsed.rects:
             canvas.rect(x, baseline + y, width, height, stroke=0, fill=1)
