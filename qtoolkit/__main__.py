@@ -2,6 +2,6 @@
 
 import sys
 
-from qtoolkit.cli.main import main
+from qtoolkit.cli.main import console
 
-sys.exit(main())
+sys.exit(console())

@@ -86,3 +86,32 @@ def test_no_option_is_abbreviated() -> None:
         assert raised.value.code == 2
     subparsers = parser._subparsers._group_actions[0].choices  # noqa: SLF001 - argparse has no public API
     assert all(not subparser.allow_abbrev for subparser in subparsers.values())
+
+
+def test_the_console_exit_delivers_every_buffered_line_and_the_exit_code() -> None:
+    """``qtoolkit`` ends without the interpreter's teardown (:func:`qtoolkit.cli.main.console`): what
+    Python and a compiled library (C's printf) still hold in their buffers must reach a pipe, and the
+    command's exit code must be the process's."""
+    import subprocess
+    import sys
+
+    program = (
+        "import ctypes, sys\n"
+        "import qtoolkit.cli.main as cli\n"
+        "def fake_main():\n"
+        "    print('x' * 100000)\n"
+        "    ctypes.CDLL(None).printf(b'from C\\n')\n"
+        "    sys.stdout.write('last line')\n"
+        "    return 3\n"
+        "cli.main = fake_main\n"
+        "cli.console()\n"
+    )
+    import os
+
+    # Buffered, as a user's shell runs it (PYTHONUNBUFFERED would make C's stdout unbuffered too).
+    environment = {name: value for name, value in os.environ.items() if name != "PYTHONUNBUFFERED"}
+    finished = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=120,
+                              env=environment)
+    assert finished.returncode == 3, finished.stderr
+    assert finished.stdout.count("x") == 100000 and "from C" in finished.stdout
+    assert "last line" in finished.stdout

@@ -15,6 +15,7 @@ half-written) and the command ends with one line; a clean-up that takes longer t
 from __future__ import annotations
 
 import argparse
+import atexit
 import importlib
 import os
 import pkgutil
@@ -221,5 +222,41 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise
 
 
+def console() -> int:
+    """The ``qtoolkit`` console script and ``python -m qtoolkit``: :func:`main`, then the end of the
+    process without the interpreter's teardown of its objects.
+
+    Tearing down the modules and the millions of objects a report leaves (sympy's caches, the
+    sections' results) takes the interpreter 1.6 s after the quick report is written (measured)
+    and has nothing left to do. So the exit does what the interpreter's does first — waits for the
+    threads that are not daemons (idle executor workers are told to end), runs the exit handlers
+    (multiprocessing's, the batch kernels' temporary folder) — flushes the output streams, and
+    ends the process with the command's exit code. Tests call :func:`main` in their own process."""
+    code = main()
+    shutdown = getattr(threading, "_shutdown", None)  # CPython's own first step of its exit
+    if shutdown is None:
+        return code
+    shutdown()
+    atexit._run_exitfuncs()  # noqa: SLF001 - the exit handlers, as the interpreter's exit runs them
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe or stream: nothing more can reach it
+            pass
+    _flush_c_streams()
+    os._exit(code)
+
+
+def _flush_c_streams() -> None:
+    """Flush the C library's output buffers too (a compiled library's printf to a pipe), which
+    ``os._exit`` would otherwise drop."""
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # no C library to ask: nothing of it was buffered by us
+        pass
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(console())
