@@ -10,10 +10,12 @@ Evaluation cost. ``Expression::Evaluate`` walks the tree without memoising share
 (a product costs one ``std::pow`` per factor, a variable one hash lookup), and every
 ``SymbolicVectorSystem`` in a diagram costs about 1.5 µs per evaluation whatever its size
 (measured: a chain of pass-through systems, runge_kutta3 steps of an ``AcrobotPlant``). Splitting a
-law into a chain of systems at its common subexpressions therefore loses more than it saves: the
-quotient law (838 nodes as one tree, 276 after ``sympy.cse``) ran 15 % faster as two systems than
-as one, and slower as three or more. One system per law is what :func:`symbolic_function_system`
-builds.
+law into a chain of systems at its common subexpressions therefore gains little: the quotient law
+of the paper's derivation file (806 nodes as one tree, 270 after ``sympy.cse``) took 12.2 µs an
+evaluation as one system and 8.9 µs at best as two (the common subexpressions used at least 4
+times computed first; 12 splits by use count and size measured), with other rounding (6e-15
+relative), and chains of three or more were slower. One system per law is what
+:func:`symbolic_function_system` builds.
 """
 
 from __future__ import annotations
