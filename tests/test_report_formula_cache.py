@@ -63,13 +63,13 @@ def test_the_layout_follows_the_size_and_the_settings(cache: Path) -> None:
 
 def _planted(entry: Path) -> bytes:
     """A well-formed entry with another formula's glyphs, signed without the installation's key."""
-    body = json.loads(entry.read_bytes().split(b"\n", 2)[2])
+    body = json.loads(entry.read_bytes()[len(MAGIC) + cache_integrity.TAG_BYTES:])
     body["glyphs"] = [[body["glyphs"][0][0], 11.0, ord("X"), 0.0, 0.0]]
     data = json.dumps(body, sort_keys=True).encode()
-    return MAGIC + cache_integrity.sign(b"\0" * 32, entry.name, data).hex().encode() + b"\n" + data
+    return cache_integrity.signed_entry(b"\0" * 32, MAGIC, entry.name, data)
 
 
-@pytest.mark.parametrize("damage", ["planted", "garbage", "truncated", "empty", "another formula's", "not hex"])
+@pytest.mark.parametrize("damage", ["planted", "garbage", "truncated", "empty", "another formula's", "short tag"])
 def test_a_bad_entry_is_discarded_with_one_warning_recomputed_and_rewritten(
         cache: Path, monkeypatch, capsys, damage: str) -> None:
     with figure_style():
@@ -80,7 +80,7 @@ def test_a_bad_entry_is_discarded_with_one_warning_recomputed_and_rewritten(
         data = entry.read_bytes()
         entry.write_bytes({
             "planted": _planted(entry), "garbage": b"not a cache entry at all", "truncated": data[: len(data) // 2],
-            "empty": b"", "another formula's": other.read_bytes(), "not hex": MAGIC + b"z" * 64 + b"\n{}",
+            "empty": b"", "another formula's": other.read_bytes(), "short tag": MAGIC + b"z" * 5,
         }[damage])
         capsys.readouterr()
         _fresh(monkeypatch)

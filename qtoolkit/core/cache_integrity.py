@@ -28,7 +28,8 @@ import sys
 from pathlib import Path
 
 __all__ = [
-    "KEY_BYTES", "TAG_BYTES", "installation_key", "key_path", "safe_directory", "sign", "verify", "warn_once",
+    "KEY_BYTES", "TAG_BYTES", "discard", "installation_key", "key_path", "read_signed_entry", "safe_directory", "sign",
+    "signed_entry", "verify", "warn_once",
 ]
 
 #: Length of the installation key [bytes] (256 bits).
@@ -136,3 +137,41 @@ def sign(key: bytes, context: str, data: bytes) -> bytes:
 def verify(key: bytes, context: str, data: bytes, tag: bytes) -> bool:
     """Whether ``tag`` is :func:`sign` of ``data`` (in constant time)."""
     return hmac.compare_digest(sign(key, context, data), tag)
+
+
+def signed_entry(key: bytes, magic: bytes, name: str, body: bytes) -> bytes:
+    """A cache entry's bytes: ``magic`` (the format's name), the :func:`sign` tag of ``body`` bound to
+    the entry's file ``name``, then ``body`` (:func:`read_signed_entry` reads it back)."""
+    return magic + sign(key, name, body) + body
+
+
+def read_signed_entry(path: Path, key: bytes, magic: bytes, *, what: str = "cache entry") -> bytes | None:
+    """The body of the :func:`signed_entry` at ``path``, or None when there is none to use.
+
+    An entry that cannot be read counts as none (one warning); one that is not authentic —
+    planted, garbage, truncated, another installation's, another entry's moved into place — is
+    discarded with one warning (``what`` names it) and counts as none, so that its caller
+    recomputes and rewrites it."""
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None
+    except OSError as error:
+        warn_once(f"{what} {path.name} not read ({error.strerror}); recomputing")
+        return None
+    header = len(magic) + TAG_BYTES
+    body = data[header:]
+    if data.startswith(magic) and len(data) > header and verify(key, path.name, body, data[len(magic):header]):
+        return body
+    warn_once(f"discarded {what} {path.name}: not written by this installation or damaged "
+              "(its authentication tag does not match); recomputing")
+    discard(path)
+    return None
+
+
+def discard(path: Path) -> None:
+    """Remove a cache file if it is there (a cache that cannot be cleaned is only slower)."""
+    try:
+        path.unlink()
+    except OSError:
+        pass

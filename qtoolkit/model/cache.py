@@ -31,7 +31,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TypeVar
 
-from qtoolkit.core.cache_integrity import TAG_BYTES, installation_key, safe_directory, sign, verify, warn_once
+from qtoolkit.core.cache_integrity import (discard, installation_key, read_signed_entry, safe_directory, signed_entry,
+                                           warn_once)
 
 __all__ = ["MAGIC", "MAX_VARIANTS", "cache_directory", "persistent", "source_fingerprint", "variant_of"]
 
@@ -100,7 +101,7 @@ def persistent(name: str, *, variant: str | None = None) -> Callable[[Callable[[
             result = function()
             for older in directory.glob(f"{name}-*.pickle"):  # entries of earlier sources: never read again
                 if older != path:
-                    _discard(older)
+                    discard(older)
             if variant is not None:
                 _prune_variants(directory, name, fingerprint, keep=path)
             _store(path, result, key)
@@ -136,7 +137,7 @@ def _prune_variants(directory: Path, name: str, fingerprint: str, *, keep: Path)
         if entry == keep:
             continue
         if not entry.name.endswith(f"-{fingerprint}.pickle"):
-            _discard(entry)
+            discard(entry)
             continue
         try:
             current.append((entry.stat().st_mtime_ns, entry.name, entry))
@@ -144,7 +145,7 @@ def _prune_variants(directory: Path, name: str, fingerprint: str, *, keep: Path)
             continue
     current.sort(reverse=True)
     for _mtime, _name, entry in current[MAX_VARIANTS - 1:]:
-        _discard(entry)
+        discard(entry)
 
 
 _MISSING = object()
@@ -152,34 +153,15 @@ _MISSING = object()
 
 def _load(path: Path, key: bytes) -> object:
     """The entry's value, or ``_MISSING`` when there is none or it fails its tag (then discarded)."""
-    try:
-        with open(path, "rb") as handle:
-            data = handle.read()
-    except FileNotFoundError:
-        return _MISSING
-    except OSError as error:
-        warn_once(f"cache entry {path.name} not read ({error.strerror}); recomputing")
-        return _MISSING
-    header = len(MAGIC) + TAG_BYTES
-    body = data[header:]
-    if not (data.startswith(MAGIC) and len(data) > header and verify(key, path.name, body, data[len(MAGIC):header])):
-        warn_once(f"discarded cache entry {path.name}: not written by this installation or damaged "
-                  "(its authentication tag does not match); recomputing")
-        _discard(path)
+    body = read_signed_entry(path, key, MAGIC)
+    if body is None:
         return _MISSING
     try:
         return pickle.loads(body)  # authenticated: this installation wrote these bytes
     except Exception:  # noqa: BLE001 - an entry of ours that no longer loads (a library changed)
         warn_once(f"discarded cache entry {path.name}: it no longer loads; recomputing")
-        _discard(path)
+        discard(path)
         return _MISSING
-
-
-def _discard(path: Path) -> None:
-    try:
-        path.unlink()
-    except OSError:
-        pass
 
 
 def _store(path: Path, result: object, key: bytes) -> None:
@@ -191,7 +173,7 @@ def _store(path: Path, result: object, key: bytes) -> None:
         return
     try:
         with os.fdopen(descriptor, "wb") as handle:
-            handle.write(MAGIC + sign(key, path.name, body) + body)
+            handle.write(signed_entry(key, MAGIC, path.name, body))
         os.replace(temporary, path)
     except OSError:
         pass

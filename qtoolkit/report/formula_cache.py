@@ -31,16 +31,15 @@ from pathlib import Path
 
 import matplotlib
 
-from qtoolkit.core.cache_integrity import installation_key, safe_directory, sign, verify, warn_once
+from qtoolkit.core.cache_integrity import (discard, installation_key, read_signed_entry, safe_directory, signed_entry,
+                                           warn_once)
 from qtoolkit.core.files import write_atomically
 from qtoolkit.model.cache import cache_directory
 
 __all__ = ["MAGIC", "FormulaLayout", "formula_layout"]
 
 #: The first bytes of every entry (the format's name and version).
-MAGIC = b"qtoolkit-formula 1\n"
-#: Length of the hexadecimal HMAC tag that follows ``MAGIC`` [characters].
-_TAG_CHARACTERS = 64
+MAGIC = b"qtoolkit-formula 2\n"
 
 
 @dataclass(frozen=True)
@@ -130,23 +129,9 @@ def _font_digest(path: str) -> str | None:
 def _load(path: Path, key: bytes, identity: dict) -> FormulaLayout | None:
     """The entry's layout; None when there is none, its fonts changed, or it fails its tag or its
     form (then discarded, with one warning)."""
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
+    body = read_signed_entry(path, key, MAGIC, what="formula cache entry")
+    if body is None:
         return None
-    except OSError as error:
-        warn_once(f"formula cache entry {path.name} not read ({error.strerror}); recomputing")
-        return None
-    header = len(MAGIC) + _TAG_CHARACTERS + 1
-    body = data[header:]
-    tag = data[len(MAGIC):header - 1]
-    try:
-        authentic = (data.startswith(MAGIC) and data[header - 1:header] == b"\n"
-                     and verify(key, path.name, body, bytes.fromhex(tag.decode("ascii"))))
-    except ValueError:  # a tag that is not hexadecimal
-        authentic = False
-    if not authentic:
-        return _discarded(path, "not written by this installation or damaged (its authentication tag does not match)")
     try:
         entry = json.loads(body)
         layout = FormulaLayout(
@@ -168,10 +153,7 @@ def _load(path: Path, key: bytes, identity: dict) -> FormulaLayout | None:
 
 def _discarded(path: Path, reason: str) -> None:
     warn_once(f"discarded formula cache entry {path.name}: {reason}; recomputing")
-    try:
-        path.unlink()
-    except OSError:
-        pass
+    discard(path)
     return None
 
 
@@ -188,6 +170,6 @@ def _store(path: Path, key: bytes, identity: dict, layout: FormulaLayout) -> Non
         if older != path.parent and older.is_dir() and not older.is_symlink():
             shutil.rmtree(older, ignore_errors=True)
     try:
-        write_atomically(path, MAGIC + sign(key, path.name, body).hex().encode("ascii") + b"\n" + body)
+        write_atomically(path, signed_entry(key, MAGIC, path.name, body))
     except OSError:
         pass
