@@ -36,8 +36,8 @@ from qtoolkit.model.dynamics import AcrobotModel
 from qtoolkit.paper import section3a
 
 __all__ = [
-    "CONSTANTS", "GAIN_RANGE", "INPUT_RANGE", "RATE_HALF_WIDTH", "X", "Z_HAT", "CheckContext", "Coordinates", "check_context_inputs",
-    "coordinate_readings", "printed_phi_inverse", "toolkit_w_inverse"
+    "CONSTANTS", "GAIN_RANGE", "INPUT_RANGE", "RATE_HALF_WIDTH", "X", "Z_HAT", "CheckContext", "Coordinates",
+    "check_context_inputs", "coordinate_readings", "printed_phi_inverse", "toolkit_w_inverse"
 ]
 
 X = notation.STATE

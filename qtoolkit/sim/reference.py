@@ -54,10 +54,11 @@ _SAMPLE_COUNT_SLACK = 1e-9
 
 #: Most evaluations of ẋ the reference may make per simulated second, the first second counted
 #: whole [evaluations/s] (DOP853: 12 per step, 3 more on a step that holds a sample). The busiest
-#: runs measured peak below 9e3 (the quotient law behind a 20 N·m limit, 30 s; a Spong swing-up: 6e3); past this the closed loop is
-#: too stiff for an explicit method and the reference stops as ``integrator_failed`` with what it
-#: has (~2–5 s of Python work per second of allowance here) instead of running for days, like the
-#: Drake run (:data:`qtoolkit.sim.simulation.MAX_STEPS_PER_SECOND`).
+#: runs measured peak below 9e3 (the quotient law behind a 20 N·m limit, 30 s; a Spong swing-up:
+#: 6e3); past this the closed loop is too stiff for an explicit method and the reference stops as
+#: ``integrator_failed`` with what it has (~2–5 s of Python work per second of allowance here)
+#: instead of running for days, like the Drake run
+#: (:data:`qtoolkit.sim.simulation.MAX_STEPS_PER_SECOND`).
 MAX_EVALUATIONS_PER_SECOND = 1e5
 
 #: Final-state tolerance of :func:`cross_validate` [rad, rad/s], on the angle-wrapped difference.
