@@ -99,10 +99,11 @@ def persistent(name: str, *, variant: str | None = None) -> Callable[[Callable[[
                     _touch(path)
                 return found
             result = function()
-            for older in directory.glob(f"{name}-*.pickle"):  # entries of earlier sources: never read again
-                if older != path:
-                    discard(older)
-            if variant is not None:
+            if variant is None:
+                for older in directory.glob(f"{name}-*.pickle"):  # entries of earlier sources: never read again
+                    if older != path:
+                        discard(older)
+            else:
                 _prune_variants(directory, name, fingerprint, keep=path)
             _store(path, result, key)
             return result
