@@ -227,3 +227,25 @@ def test_a_ctrl_c_held_while_the_worker_starts_stops_the_worker(monkeypatch) -> 
         schedule.run_sections(schedule.SectionPlan(local=(ALPHA,), worker=(BETA,)), context,
                               build_here=lambda section: section.build(context), finished=lambda *_: None)
     assert _spawned_children() == []
+
+
+def test_a_ctrl_c_just_after_the_worker_started_stops_the_worker(monkeypatch) -> None:
+    """The same with the Ctrl-C arriving once the start is over, while the result reader is set up
+    (the moment a group's Ctrl-C sent as the worker appears can land): left running, the worker
+    (which ignores SIGTERM) kept multiprocessing's exit handler waiting for ever."""
+    import threading
+
+    from qtoolkit.core.params import AcrobotParams
+    from qtoolkit.report import schedule
+    from qtoolkit.report.context import ReportContext
+
+    class InterruptedReader(threading.Thread):
+        def start(self) -> None:
+            raise KeyboardInterrupt  # the signal, raised at the next bytecode after the start
+
+    monkeypatch.setattr(schedule.threading, "Thread", InterruptedReader)
+    context = ReportContext(seed=1, quick=True, params=AcrobotParams.table1(), date=DATE, progress=_quiet)
+    with pytest.raises(KeyboardInterrupt):
+        schedule.run_sections(schedule.SectionPlan(local=(ALPHA,), worker=(BETA,)), context,
+                              build_here=lambda section: section.build(context), finished=lambda *_: None)
+    assert _spawned_children() == []

@@ -204,15 +204,18 @@ class _Worker:
         try:
             with interrupts_held():
                 self._process.start()
+            writer.close()  # the worker's end: this process only reads, and sees the pipe end with the worker
+            self._reader = threading.Thread(target=self._read, name="qtoolkit-section-results", daemon=True)
+            self._reader.start()
         except BaseException:
-            # A signal held during the start is raised here, before the caller holds this worker
-            # (so its clean-up cannot stop it): stop it now.
+            # A signal held during the start, or one that arrives just after it, is raised here,
+            # before the caller holds this worker (so its clean-up cannot stop it): stop it now. A
+            # worker left running ignores SIGTERM, and multiprocessing's exit handler would wait
+            # for it for ever after terminating it (measured: a cold-cache report hung after
+            # printing "interrupted").
             writer.close()
             self.stop()
             raise
-        writer.close()  # the worker's end: this process only reads, and sees the pipe end with the worker
-        self._reader = threading.Thread(target=self._read, name="qtoolkit-section-results", daemon=True)
-        self._reader.start()
 
     def _read(self) -> None:
         while self._received < len(self._sections) and self.error is None:
@@ -257,7 +260,7 @@ class _Worker:
             if self._process.is_alive():
                 self._process.kill()
             self._process.join()
-        if self._reader is not None:
+        if self._reader is not None and self._reader.ident is not None:  # the reader was started
             self._reader.join(timeout=2 * WORKER_POLL_SECONDS)
         self._messages.close()
 
