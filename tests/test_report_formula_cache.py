@@ -97,7 +97,7 @@ def test_a_changed_font_file_makes_the_entry_recomputed_quietly(cache: Path, mon
     with figure_style():
         good = formula_layout(FORMULA, 11.0)
         _fresh(monkeypatch)
-        monkeypatch.setattr(formula_cache, "_font_digest", lambda _path: "another version of the font")
+        monkeypatch.setattr(formula_cache, "file_digest", lambda _path: "another version of the font")
         monkeypatch.setattr(formula_cache, "_store", lambda *_arguments: None)
         calls = []
         computed = formula_cache._computed

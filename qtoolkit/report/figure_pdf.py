@@ -1,8 +1,8 @@
 """Report figures as one-page vector PDFs, saved in a second process while the sections compute.
 
-Saving a figure with embedded TrueType text is slow (font subsetting dominates) and, done in
-place, a fifth of the quick report's time runs on one core while the other idles (the README's
-benchmark gives the figures). :class:`FigurePrinter` hands each section's
+Saving a figure with embedded TrueType text is slow (font subsetting dominates: its results are
+kept on disk, :mod:`qtoolkit.report.font_subsets`) and, done in place, a fifth of the quick
+report's time runs on one core while the other idles (the README's benchmark gives the figures). :class:`FigurePrinter` hands each section's
 figures, pickled, to one worker process as soon as the section is done, so the saving overlaps
 the next sections' computation. The worker saves under the same matplotlib settings
 (:data:`FIGURE_STYLE`), and a pickled-then-saved figure gives byte-identical PDF to one saved in
@@ -34,6 +34,7 @@ from concurrent.futures import Future, ProcessPoolExecutor
 import matplotlib
 
 from qtoolkit.core.processes import interrupts_held, start_pool_worker
+from qtoolkit.report.font_subsets import cached_subsets
 
 __all__ = ["FIGURE_STYLE", "FigurePrinter", "figure_box", "figure_pdf", "figure_style", "pdf_box", "use_bundled_fonts"]
 
@@ -100,8 +101,9 @@ def figure_pdf(figure) -> bytes:
     (:func:`figure_box`); one without is cropped to its drawn content (``bbox_inches="tight"``).
     """
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="pdf", bbox_inches="tight" if _saved_tight(figure) else None,
-                   metadata={"CreationDate": None})
+    with cached_subsets():  # the fonts' subsets from the cache: the same bytes, half the time
+        figure.savefig(buffer, format="pdf", bbox_inches="tight" if _saved_tight(figure) else None,
+                       metadata={"CreationDate": None})
     return buffer.getvalue()
 
 

@@ -24,17 +24,14 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
-import os
-import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 import matplotlib
 
-from qtoolkit.core.cache_integrity import (discard, installation_key, read_signed_entry, safe_directory, signed_entry,
-                                           warn_once)
+from qtoolkit.core.cache_integrity import discard, installation_key, read_signed_entry, signed_entry, warn_once
 from qtoolkit.core.files import write_atomically
-from qtoolkit.model.cache import cache_directory
+from qtoolkit.report.cache_folders import file_digest, remove_other_versions, versioned_folder
 
 __all__ = ["MAGIC", "FormulaLayout", "formula_layout"]
 
@@ -108,22 +105,14 @@ def _cached(latex: str, font_size: float, settings: str) -> FormulaLayout:
     return layout
 
 
+#: The cache folder's name before matplotlib's version (:mod:`qtoolkit.report.cache_folders`).
+FOLDER_PREFIX = "formulas-matplotlib"
+
+
 def _folder() -> Path | None:
     """This matplotlib version's folder of entries, or None when the cache is off or its folder
     may not be used."""
-    if os.environ.get("QTOOLKIT_NO_CACHE"):
-        return None
-    root = cache_directory()
-    folder = root / f"formulas-matplotlib-{matplotlib.__version__}"
-    return folder if safe_directory(root) and safe_directory(folder) else None
-
-
-@functools.lru_cache(maxsize=None)
-def _font_digest(path: str) -> str | None:
-    try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError:
-        return None
+    return versioned_folder(FOLDER_PREFIX, matplotlib.__version__)
 
 
 def _load(path: Path, key: bytes, identity: dict) -> FormulaLayout | None:
@@ -146,7 +135,7 @@ def _load(path: Path, key: bytes, identity: dict) -> FormulaLayout | None:
         return _discarded(path, "it no longer loads")
     if not same_key:
         return _discarded(path, "it holds another formula")
-    if any(_font_digest(font) != digest for font, digest in fonts.items()):
+    if any(file_digest(font) != digest for font, digest in fonts.items()):
         return None  # a font file changed: recomputed and rewritten, nothing wrong
     return layout
 
@@ -159,16 +148,14 @@ def _discarded(path: Path, reason: str) -> None:
 
 def _store(path: Path, key: bytes, identity: dict, layout: FormulaLayout) -> None:
     """Write the entry atomically; a cache that cannot be written is not an error (only slower)."""
-    fonts = {font: _font_digest(font) for font in sorted({glyph[0] for glyph in layout.glyphs})}
+    fonts = {font: file_digest(font) for font in sorted({glyph[0] for glyph in layout.glyphs})}
     if None in fonts.values():
         return
     body = json.dumps({
         "identity": identity, "fonts": fonts, "width": layout.width, "height": layout.height, "depth": layout.depth,
         "glyphs": layout.glyphs, "rects": layout.rects,
     }, sort_keys=True).encode()
-    for older in path.parent.parent.glob("formulas-matplotlib-*"):  # never read again
-        if older != path.parent and older.is_dir() and not older.is_symlink():
-            shutil.rmtree(older, ignore_errors=True)
+    remove_other_versions(path.parent, FOLDER_PREFIX)
     try:
         write_atomically(path, signed_entry(key, MAGIC, path.name, body))
     except OSError:

@@ -1,0 +1,48 @@
+"""The report's on-disk caches' folders (one per library version, older versions removed) and the
+digests of the font files their entries depend on.
+
+The formula layouts (:mod:`qtoolkit.report.formula_cache`) and the figures' font subsets
+(:mod:`qtoolkit.report.font_subsets`) each keep their entries in a folder of the toolkit's cache
+(:func:`qtoolkit.model.cache.cache_directory`) named for the library versions the entries depend
+on, so that an upgrade starts a new folder and the old one is deleted rather than read.
+``QTOOLKIT_NO_CACHE=1`` turns both off, as it does the derivation cache.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+import shutil
+from pathlib import Path
+
+from qtoolkit.core.cache_integrity import safe_directory
+from qtoolkit.model.cache import cache_directory
+
+__all__ = ["file_digest", "remove_other_versions", "versioned_folder"]
+
+
+def versioned_folder(prefix: str, version: str) -> Path | None:
+    """``<cache>/<prefix>-<version>``, created if needed; None when the cache is off or a folder may
+    not be used (:func:`qtoolkit.core.cache_integrity.safe_directory`, one warning)."""
+    if os.environ.get("QTOOLKIT_NO_CACHE"):
+        return None
+    root = cache_directory()
+    folder = root / f"{prefix}-{version}"
+    return folder if safe_directory(root) and safe_directory(folder) else None
+
+
+def remove_other_versions(folder: Path, prefix: str) -> None:
+    """Delete the sibling folders of ``folder`` that start with ``prefix-`` (never read again)."""
+    for older in folder.parent.glob(f"{prefix}-*"):
+        if older != folder and older.is_dir() and not older.is_symlink():
+            shutil.rmtree(older, ignore_errors=True)
+
+
+@functools.lru_cache(maxsize=None)
+def file_digest(path: str) -> str | None:
+    """The SHA-256 (hex) of a file's bytes, once per process; None when it cannot be read."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
