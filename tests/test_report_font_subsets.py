@@ -114,3 +114,23 @@ def test_no_cache_writes_nothing_and_an_older_version_folder_is_removed(cache: P
     with figure_style():
         assert figure_pdf(_figure()) == uncached
     assert not older.exists() and _entries(cache)
+
+
+def test_the_folder_keeps_the_most_recently_used_entries(cache: Path, monkeypatch) -> None:
+    """Past the limit, a new entry deletes the least recently written or read (synthetic entries,
+    their times set one second apart, so that the file system's clock resolution cannot tie them)."""
+    import os
+
+    monkeypatch.setattr(font_subsets, "MAX_ENTRIES", 3)
+    identities = [{"font": "f.ttf", "face": 0, "sha256": "0" * 64, "glyphs": [index]} for index in range(5)]
+    names = [f"subset-{index}.bin" for index in range(5)]
+    for index in range(4):
+        font_subsets._store(names[index], identities[index], bytes([index]) * 8, {index: 1})
+        if index < 3:
+            os.utime(_entries(cache)[0].parent / names[index], ns=(10**18 + index * 10**9,) * 2)
+    folder = _entries(cache)[0].parent
+    assert sorted(path.name for path in _entries(cache)) == names[1:4]  # the oldest, 0, went first
+    os.utime(folder / names[3], ns=(10**18 + 3 * 10**9,) * 2)
+    assert font_subsets._stored(names[1], identities[1]) == (bytes([1]) * 8, {1: 1})  # used now
+    font_subsets._store(names[4], identities[4], bytes([4]) * 8, {4: 1})
+    assert sorted(path.name for path in _entries(cache)) == [names[1], names[3], names[4]]  # 2 was the least used

@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -35,12 +36,15 @@ from qtoolkit.core.cache_integrity import discard, installation_key, read_signed
 from qtoolkit.core.files import write_atomically
 from qtoolkit.report.cache_folders import file_digest, remove_other_versions, versioned_folder
 
-__all__ = ["FOLDER_PREFIX", "MAGIC", "cached_subsets"]
+__all__ = ["FOLDER_PREFIX", "MAGIC", "MAX_ENTRIES", "cached_subsets"]
 
 #: The first bytes of every entry (the format's name and version).
 MAGIC = b"qtoolkit-font-subset 1\n"
 #: The cache folder's name before the library versions (:mod:`qtoolkit.report.cache_folders`).
 FOLDER_PREFIX = "font-subsets"
+#: Entries kept (about 20 kB each; a report of either mode writes 30–60): beyond this many, the
+#: least recently used (written, or read from disk) are deleted when a new one is written.
+MAX_ENTRIES = 1000
 
 _memory: dict[str, tuple[bytes, dict[int, int]]] = {}
 _swap_lock = threading.RLock()
@@ -137,6 +141,10 @@ def _stored(name: str, identity: dict) -> tuple[bytes, dict[int, int]] | None:
         warn_once(f"discarded font subset cache entry {name}: {problem}; recomputing")
         discard(path)
         return None
+    try:
+        os.utime(path)  # used: the pruning keeps the most recently used entries
+    except OSError:
+        pass
     return data, index_map
 
 
@@ -152,4 +160,17 @@ def _store(name: str, identity: dict, data: bytes, index_map: dict[int, int]) ->
     try:
         write_atomically(folder / name, signed_entry(key, MAGIC, name, header + b"\n" + data))
     except OSError:
-        pass
+        return
+    _prune(folder)
+
+
+def _prune(folder: Path) -> None:
+    """Keep the :data:`MAX_ENTRIES` most recently used entries."""
+    entries = []
+    for path in folder.glob("subset-*.bin"):
+        try:
+            entries.append((path.stat().st_mtime_ns, path.name, path))
+        except OSError:  # removed meanwhile by another build
+            continue
+    for *_order, path in sorted(entries, reverse=True)[MAX_ENTRIES:]:
+        discard(path)
