@@ -252,6 +252,13 @@ def test_a_ctrl_c_caught_while_a_compiled_module_loads_ends_with_exit_code_130(
 
 _A_LIBRARY_TURNS_THE_SIGNAL_INTO_ITS_OWN_ERROR = """
 import signal, sys
+# Started as from a terminal: Ctrl-C raises KeyboardInterrupt and neither signal is blocked. A child
+# inherits an ignored or blocked signal from the test process, where a library may have left one
+# (once, on a loaded fresh clone, this child's raise_signal did nothing: the stubbed loading then
+# returned None, a TypeError traceback).
+signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+signal.signal(signal.SIGINT, signal.default_int_handler)
+signal.signal(signal.SIGTERM, signal.SIG_DFL)
 import qtoolkit.cli.commands.eig as eig
 import qtoolkit.cli.main as cli
 
