@@ -22,12 +22,13 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 from qtoolkit.core.errors import ComputationFailed, InputError
 from qtoolkit.core.files import check_output_file, write_atomically
 from qtoolkit.core.processes import available_cores
 from qtoolkit.core.params import AcrobotParams
-from qtoolkit.report import front_matter, registry
+from qtoolkit.report import front_matter, layout_memo, registry
 from qtoolkit.report.blocks import Anchor, Claim, Figure, Finding, SectionOutput, Text
 from qtoolkit.report.context import Progress, ReportContext, Section, print_progress
 from qtoolkit.report.figure_pdf import FigurePrinter, figure_style
@@ -155,12 +156,18 @@ def build_report(
         def closing(page_layout) -> list:
             return front_matter.conclusions(claims, findings, page_layout.pages) + reproducibility
 
-        pdf, layout = renderer.render(
+        document = dict(
             front=lambda page_layout: front_matter.title_page(context, page_layout),
             findings=lambda page_layout: front_matter.findings_page(findings, claims, page_layout.pages),
             summary=lambda page_layout: front_matter.summary_of_claims(claims, page_layout.pages),
             sections=[(section.title, output.blocks) for section, output in outputs] + [("Conclusions", closing)],
         )
+        # A rebuild of the same document typesets in one pass from the last one's final input.
+        key = layout_memo.document_key(_document_parts(document, claims, findings, renderer, figures))
+        start = layout_memo.recall(key)
+        pdf, layout = renderer.render(**document, start=start)
+        if renderer.final_input is not None and renderer.final_input != start:
+            layout_memo.remember(key, renderer.final_input)
         interrupted.check()
         seconds["typesetting"] = time.perf_counter() - typeset_start
         progress(f"[ ✓] typeset {layout.page_count} pages{'':<37s} {seconds['typesetting']:7.1f} s")
@@ -181,6 +188,29 @@ def build_report(
         path=out, page_count=layout.page_count, claims=claims, section_seconds=seconds, total_seconds=total,
         findings=findings, page_fill=layout.fill, pages=dict(layout.pages),
     )
+
+
+def _document_parts(document: dict, claims, findings, renderer: PdfRenderer, figures: FigurePrinter) -> list[str]:
+    """Texts that together determine every block the typesetting's passes see
+    (:func:`qtoolkit.report.layout_memo.document_key`): the footer, the claims and findings the
+    front matter prints, and every part's blocks at a layout without pages (a figure by its
+    caption, width and page size, the size being all the layout takes from it)."""
+    no_pages = SimpleNamespace(pages={}, page_count=0)
+
+    def block_text(block) -> str:
+        return repr(("Figure", block.caption, block.width, figures.box(block.figure))) if isinstance(block, Figure) \
+            else repr(block)
+
+    def blocks_of(part) -> list:
+        return list(part(no_pages) if callable(part) else part)
+
+    parts = [renderer.footer, repr(claims), repr(findings)]
+    for name in ("front", "findings", "summary"):
+        if document.get(name) is not None:
+            parts += [name, *map(block_text, blocks_of(document[name]))]
+    for title, blocks in document["sections"]:
+        parts += [title, *map(block_text, blocks_of(blocks))]
+    return parts
 
 
 class _LinkedPages(dict):

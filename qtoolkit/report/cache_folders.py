@@ -16,10 +16,10 @@ import os
 import shutil
 from pathlib import Path
 
-from qtoolkit.core.cache_integrity import safe_directory
+from qtoolkit.core.cache_integrity import discard, safe_directory
 from qtoolkit.model.cache import cache_directory
 
-__all__ = ["file_digest", "remove_other_versions", "versioned_folder"]
+__all__ = ["file_digest", "keep_most_recent", "remove_other_versions", "versioned_folder"]
 
 
 def versioned_folder(prefix: str, version: str) -> Path | None:
@@ -46,3 +46,16 @@ def file_digest(path: str) -> str | None:
         return hashlib.sha256(Path(path).read_bytes()).hexdigest()
     except OSError:
         return None
+
+
+def keep_most_recent(folder: Path, pattern: str, count: int) -> None:
+    """Delete the files of ``folder`` matching ``pattern`` beyond the ``count`` most recently
+    modified (an entry read from disk is touched, so this keeps the most recently used)."""
+    entries = []
+    for path in folder.glob(pattern):
+        try:
+            entries.append((path.stat().st_mtime_ns, path.name, path))
+        except OSError:  # removed meanwhile by another build
+            continue
+    for *_order, path in sorted(entries, reverse=True)[count:]:
+        discard(path)

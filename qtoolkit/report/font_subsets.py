@@ -34,7 +34,7 @@ import matplotlib
 
 from qtoolkit.core.cache_integrity import discard, installation_key, read_signed_entry, signed_entry, warn_once
 from qtoolkit.core.files import write_atomically
-from qtoolkit.report.cache_folders import file_digest, remove_other_versions, versioned_folder
+from qtoolkit.report.cache_folders import file_digest, keep_most_recent, remove_other_versions, versioned_folder
 
 __all__ = ["FOLDER_PREFIX", "MAGIC", "MAX_ENTRIES", "cached_subsets"]
 
@@ -161,16 +161,4 @@ def _store(name: str, identity: dict, data: bytes, index_map: dict[int, int]) ->
         write_atomically(folder / name, signed_entry(key, MAGIC, name, header + b"\n" + data))
     except OSError:
         return
-    _prune(folder)
-
-
-def _prune(folder: Path) -> None:
-    """Keep the :data:`MAX_ENTRIES` most recently used entries."""
-    entries = []
-    for path in folder.glob("subset-*.bin"):
-        try:
-            entries.append((path.stat().st_mtime_ns, path.name, path))
-        except OSError:  # removed meanwhile by another build
-            continue
-    for *_order, path in sorted(entries, reverse=True)[MAX_ENTRIES:]:
-        discard(path)
+    keep_most_recent(folder, "subset-*.bin", MAX_ENTRIES)

@@ -30,7 +30,7 @@ from xml.sax.saxutils import escape
 
 import matplotlib
 
-__all__ = ["MIN_TABLE_FONT_SIZE", "PageFill", "PdfRenderer", "column_widths"]
+__all__ = ["MIN_TABLE_FONT_SIZE", "PageFill", "PassInput", "PdfRenderer", "column_widths"]
 
 matplotlib.use("Agg")
 from reportlab.lib import colors  # noqa: E402
@@ -163,6 +163,16 @@ class _Layout:
     pushed_figures: frozenset[int] = frozenset()
 
 
+@dataclass(frozen=True)
+class PassInput:
+    """What a typesetting pass starts from: the pages of the markers and the page count (from the
+    pass before) and the figures deferred so far (by number)."""
+
+    pages: dict[str, int]
+    page_count: int
+    deferred: frozenset[int]
+
+
 class _KeepTogether(KeepTogether):
     """reportlab's group of flowables kept on one page (a heading with what follows it, a table
     with its caption), except that a group ending in a table or paragraph that does not fit
@@ -283,6 +293,8 @@ class PdfRenderer:
         self._figure_number = 0
         #: Figures whose following text flows before them (see :attr:`_Layout.pushed_figures`).
         self._deferred: frozenset[int] = frozenset()
+        #: What the last :meth:`render`'s document pass started from (a ``start`` for the next build).
+        self.final_input: PassInput | None = None
 
     # -- blocks → flowables ----------------------------------------------------------------------
 
@@ -432,7 +444,8 @@ class PdfRenderer:
 
     # -- the document ------------------------------------------------------------------------------
 
-    def render(self, *, front, summary, sections, findings=None) -> tuple[bytes, _Layout]:
+    def render(self, *, front, summary, sections, findings=None, start: PassInput | None = None
+               ) -> tuple[bytes, _Layout]:
         """Build the PDF: ``front`` (the title page), ``findings`` (a page of the main results, if
         given), a table of contents, ``summary``, then the sections. Returns the bytes and the layout.
 
@@ -440,8 +453,23 @@ class PdfRenderer:
         function ``layout -> blocks`` (which may print the pages of anchors, from the previous pass).
         ``sections`` is a sequence of (title, blocks). The first pass skips drawing figures and
         formulas (only their sizes matter for layout, so it waits for no figure's PDF but a
-        cropped one's); passes repeat until every page reference is stable.
+        cropped one's); passes repeat until every page reference is stable. :attr:`final_input`
+        is then what the document's own pass started from.
+
+        ``start``: the :attr:`final_input` of an earlier build of the same document (the same
+        blocks, figure sizes and code; :mod:`qtoolkit.report.layout_memo`). One drawing pass from
+        it is the document if its layout is that input again, and then the same bytes as without
+        ``start``: it is the input of the passes' last pass, which is a function of the document
+        alone. Otherwise the passes start over, as without it.
         """
+        if start is not None:
+            layout = _Layout(pages=dict(start.pages), page_count=start.page_count)
+            self._deferred = frozenset(start.deferred)
+            pdf, new_layout = self._build_once(front, findings, summary, sections, layout, draw=True)
+            if (new_layout.pages == layout.pages and new_layout.page_count == layout.page_count
+                    and not new_layout.pushed_figures - self._deferred):
+                self.final_input = start
+                return pdf, new_layout
         layout = _Layout(pages={}, page_count=0)
         self._deferred = frozenset()
         for attempt in range(MAX_PASSES):
@@ -453,9 +481,11 @@ class PdfRenderer:
             stable = (new_layout.pages == layout.pages and new_layout.page_count == layout.page_count
                       and deferred == self._deferred)
             self._deferred = deferred
-            layout = new_layout
             if draw and stable:
-                return pdf, layout
+                self.final_input = PassInput(pages=dict(layout.pages), page_count=layout.page_count,
+                                             deferred=self._deferred)
+                return pdf, new_layout
+            layout = new_layout
         raise RuntimeError("page references did not settle after several passes")
 
     def _build_once(self, front, findings, summary, sections, layout: _Layout, *, draw: bool) -> tuple[bytes, _Layout]:
