@@ -33,6 +33,10 @@ _SECTION_LINE = re.compile(r"^\[\s*(\d+)/(\d+)\]\s+(.*?)\s+([0-9.]+) s$")
 _TYPESET_LINE = re.compile(r"^\[ ✓\] typeset (\d+) pages\s+([0-9.]+) s$")
 
 
+#: Where the warm builds write their PDFs (git-ignored): the same path every run.
+WARM_FOLDER = Path(__file__).resolve().parent.parent / "reports" / "out" / "timing"
+
+
 def time_build(*, quick: bool, cache: Path | None, folder: Path) -> dict:
     """One ``qtoolkit report`` run: wall time [s], its sections' times [s], pages."""
     out = folder / f"report-{'quick' if quick else 'full'}-{'cold' if cache else 'warm'}.pdf"
@@ -73,9 +77,12 @@ def main(argv: list[str] | None = None) -> int:
             cache = folder / "cache"
             cache.mkdir()
             builds.append(time_build(quick=args.only == "quick", cache=cache, folder=folder))
+        # The warm builds write where the previous run's did, as a user repeating the command does
+        # (the command line is on the report's last page, so another path is another document).
+        WARM_FOLDER.mkdir(parents=True, exist_ok=True)
         for quick in (True, False):
             if args.only is None or args.only == ("quick" if quick else "full"):
-                builds.append(time_build(quick=quick, cache=None, folder=folder))
+                builds.append(time_build(quick=quick, cache=None, folder=WARM_FOLDER))
     figures = {"machine": {"lscpu_model": cpu_model(), "cores": os.cpu_count(), "vector_flags": list(vector_flags()),
                            "speed_probe_s": [probe_before, speed_probe()]},
                "load_average_before": list(load_before), "load_average_after": list(load_average()), "builds": builds}
