@@ -19,7 +19,7 @@ from pathlib import Path
 from qtoolkit.core.cache_integrity import discard, safe_directory
 from qtoolkit.model.cache import cache_directory
 
-__all__ = ["file_digest", "keep_most_recent", "remove_other_versions", "versioned_folder"]
+__all__ = ["file_digest", "keep_most_recent", "mark_used", "remove_other_versions", "versioned_folder"]
 
 
 def versioned_folder(prefix: str, version: str) -> Path | None:
@@ -59,3 +59,11 @@ def keep_most_recent(folder: Path, pattern: str, count: int) -> None:
             continue
     for *_order, path in sorted(entries, reverse=True)[count:]:
         discard(path)
+
+
+def mark_used(path: Path) -> None:
+    """Touch an entry just read, so that :func:`keep_most_recent` keeps the most recently used."""
+    try:
+        os.utime(path)
+    except OSError:  # a read-only or vanished entry is only pruned sooner
+        pass

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -34,7 +33,7 @@ import matplotlib
 
 from qtoolkit.core.cache_integrity import discard, installation_key, read_signed_entry, signed_entry, warn_once
 from qtoolkit.core.files import write_atomically
-from qtoolkit.report.cache_folders import file_digest, keep_most_recent, remove_other_versions, versioned_folder
+from qtoolkit.report.cache_folders import file_digest, keep_most_recent, mark_used, remove_other_versions, versioned_folder
 
 __all__ = ["FOLDER_PREFIX", "MAGIC", "MAX_ENTRIES", "cached_subsets"]
 
@@ -141,10 +140,7 @@ def _stored(name: str, identity: dict) -> tuple[bytes, dict[int, int]] | None:
         warn_once(f"discarded font subset cache entry {name}: {problem}; recomputing")
         discard(path)
         return None
-    try:
-        os.utime(path)  # used: the pruning keeps the most recently used entries
-    except OSError:
-        pass
+    mark_used(path)
     return data, index_map
 
 

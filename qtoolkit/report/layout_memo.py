@@ -22,13 +22,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from collections.abc import Iterable
 from pathlib import Path
 
 from qtoolkit.core.cache_integrity import discard, installation_key, read_signed_entry, signed_entry, warn_once
 from qtoolkit.core.files import write_atomically
-from qtoolkit.report.cache_folders import keep_most_recent, remove_other_versions, versioned_folder
+from qtoolkit.report.cache_folders import keep_most_recent, mark_used, remove_other_versions, versioned_folder
 from qtoolkit.report.render import PassInput
 
 __all__ = ["FOLDER_PREFIX", "MAGIC", "MAX_ENTRIES", "document_key", "recall", "remember"]
@@ -88,10 +87,7 @@ def recall(key: str) -> PassInput | None:
         warn_once(f"discarded layout cache entry {path.name}: it does not load; recomputing")
         discard(path)
         return None
-    try:
-        os.utime(path)  # used: the pruning keeps the most recently used entries
-    except OSError:
-        pass
+    mark_used(path)
     return start
 
 
