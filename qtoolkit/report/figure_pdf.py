@@ -2,8 +2,8 @@
 
 Saving a figure with embedded TrueType text is slow (font subsetting dominates: its results are
 kept on disk, :mod:`qtoolkit.report.font_subsets`) and, done in place, a fifth of the quick
-report's time runs on one core while the other idles (the README's benchmark gives the figures). :class:`FigurePrinter` hands each section's
-figures, pickled, to one worker process as soon as the section is done, so the saving overlaps
+report's time runs on one core while the other idles (the README's benchmark gives the
+figures). :class:`FigurePrinter` hands each section's figures, pickled, to one worker process as soon as the section is done, so the saving overlaps
 the next sections' computation. The worker saves under the same matplotlib settings
 (:data:`FIGURE_STYLE`), and a pickled-then-saved figure gives byte-identical PDF to one saved in
 place (tested), so the report does not depend on where a figure was saved.

@@ -173,6 +173,13 @@ class PassInput:
     deferred: frozenset[int]
 
 
+def _reproduces(layout: _Layout, deferred: frozenset[int], new_layout: _Layout) -> bool:
+    """Whether a pass from ``layout`` with ``deferred`` figures is the document: its pages and page
+    count are its input's, and it defers no figure that was not deferred already."""
+    return (new_layout.pages == layout.pages and new_layout.page_count == layout.page_count
+            and new_layout.pushed_figures <= deferred)
+
+
 class _KeepTogether(KeepTogether):
     """reportlab's group of flowables kept on one page (a heading with what follows it, a table
     with its caption), except that a group ending in a table or paragraph that does not fit
@@ -466,8 +473,7 @@ class PdfRenderer:
             layout = _Layout(pages=dict(start.pages), page_count=start.page_count)
             self._deferred = frozenset(start.deferred)
             pdf, new_layout = self._build_once(front, findings, summary, sections, layout, draw=True)
-            if (new_layout.pages == layout.pages and new_layout.page_count == layout.page_count
-                    and not new_layout.pushed_figures - self._deferred):
+            if _reproduces(layout, self._deferred, new_layout):
                 self.final_input = start
                 return pdf, new_layout
         layout = _Layout(pages={}, page_count=0)
@@ -477,10 +483,8 @@ class PdfRenderer:
             # whose layout equals its input's is the document.
             draw = attempt > 0
             pdf, new_layout = self._build_once(front, findings, summary, sections, layout, draw=draw)
-            deferred = self._deferred | new_layout.pushed_figures  # once deferred, always: no oscillation
-            stable = (new_layout.pages == layout.pages and new_layout.page_count == layout.page_count
-                      and deferred == self._deferred)
-            self._deferred = deferred
+            stable = _reproduces(layout, self._deferred, new_layout)
+            self._deferred |= new_layout.pushed_figures  # once deferred, always: no oscillation
             if draw and stable:
                 self.final_input = PassInput(pages=dict(layout.pages), page_count=layout.page_count,
                                              deferred=self._deferred)
