@@ -8,6 +8,7 @@ and the stages below it, never from a stage above.
 from __future__ import annotations
 
 import ast
+from functools import cache
 from pathlib import Path
 
 import pytest
@@ -55,7 +56,11 @@ def _imports(module: str) -> set[str]:
     return found
 
 
-GRAPH = {module: _imports(module) for module in MODULES}
+@cache
+def _graph() -> dict[str, set[str]]:
+    """Every module's qtoolkit imports: built on first use, not at collection (every test process
+    of a parallel run collects this file; one runs it)."""
+    return {module: _imports(module) for module in MODULES}
 
 
 def _stage(module: str) -> str | None:
@@ -73,14 +78,14 @@ def test_the_top_level_holds_only_the_package_entry_points() -> None:
 @pytest.mark.parametrize("module", sorted(module for module in MODULES if _stage(module)))
 def test_imports_point_down_the_pipeline(module: str) -> None:
     rank = STAGES.index(_stage(module))
-    upward = sorted(target for target in GRAPH[module]
+    upward = sorted(target for target in _graph()[module]
                     if _stage(target) is not None and STAGES.index(_stage(target)) > rank)
     assert not upward, f"{module} imports from a later stage: {upward}"
 
 
 def test_the_package_root_is_imported_only_for_its_version() -> None:
     for module, path in MODULES.items():
-        if "qtoolkit" not in GRAPH[module]:
+        if "qtoolkit" not in _graph()[module]:
             continue
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module == "qtoolkit":
@@ -95,7 +100,7 @@ def test_no_import_cycles() -> None:
     def visit(module: str) -> list[str] | None:
         state[module] = 1
         stack.append(module)
-        for target in sorted(GRAPH[module]):
+        for target in sorted(_graph()[module]):
             if state.get(target) == 1:
                 return stack[stack.index(target):] + [target]
             if target not in state and (cycle := visit(target)):
@@ -104,7 +109,7 @@ def test_no_import_cycles() -> None:
         state[module] = 2
         return None
 
-    for module in sorted(GRAPH):
+    for module in sorted(_graph()):
         if module not in state and (cycle := visit(module)):
             pytest.fail(" -> ".join(cycle))
 

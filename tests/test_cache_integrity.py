@@ -84,7 +84,9 @@ def test_a_pickle_planted_for_a_real_command_is_never_loaded(tmp_path: Path) -> 
     assert sorted(cache.glob("*.pickle")) == entries, "rewritten under the same names"
 
 
-@pytest.mark.parametrize("damage", ["planted", "garbage", "truncated", "empty", "another key"])
+@pytest.mark.parametrize("damage", ["planted", "garbage", "another key",
+                                    # the same refusal as garbage's, for other bytes: in the slow suite
+                                    *(pytest.param(damage, marks=pytest.mark.slow) for damage in ("truncated", "empty"))])
 def test_a_bad_entry_is_discarded_recomputed_and_rewritten(filled, tmp_path: Path, damage: str) -> None:
     prefix, cache = filled
     (entry,) = cache.glob("probe-*.pickle")

@@ -133,14 +133,19 @@ def _template(kind: str) -> str:
     return template_text(kind)
 
 
+#: Every kind of break runs in `make test` on the pendubot and the cart-pole (under a second each);
+#: of the paper's and the acrobot template's (about 2 s each), one each, the rest in the slow suite.
+SLOW_BREAKS = frozenset({"paper-swapped symbol in a definition", "paper-missing factor g", "acrobot-sign"})
+BREAKS = {f"{name}-{case[0]}": (base, *case) for name, base, cases in [
+    ("pendubot", "pendubot_textbook", PENDUBOT_BREAKS), ("cartpole", "cartpole_textbook", CARTPOLE_BREAKS),
+    ("paper", "quotient_paper_section2", PAPER_BREAKS), ("acrobot", "acrobot_template", ACROBOT_BREAKS),
+] for case in cases}
+assert SLOW_BREAKS < set(BREAKS)
+
+
 @pytest.mark.parametrize(
     ("base", "label", "old", "new", "entry", "suggestion"),
-    [("pendubot_textbook", *case) for case in PENDUBOT_BREAKS]
-    + [("cartpole_textbook", *case) for case in CARTPOLE_BREAKS]
-    + [("quotient_paper_section2", *case) for case in PAPER_BREAKS]
-    + [("acrobot_template", *case) for case in ACROBOT_BREAKS],
-    ids=[f"pendubot-{case[0]}" for case in PENDUBOT_BREAKS] + [f"cartpole-{case[0]}" for case in CARTPOLE_BREAKS]
-    + [f"paper-{case[0]}" for case in PAPER_BREAKS] + [f"acrobot-{case[0]}" for case in ACROBOT_BREAKS],
+    [pytest.param(*case, id=name, marks=pytest.mark.slow if name in SLOW_BREAKS else ()) for name, case in BREAKS.items()],
 )
 def test_a_broken_copy_is_caught_and_located(base, label, old, new, entry, suggestion):
     result = _check(_edited(_text(base), old, new))

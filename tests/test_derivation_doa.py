@@ -107,26 +107,43 @@ def test_the_pendubot_map_agrees_with_its_claims_and_with_drake(pendubot_map):
     assert item.changed_at_half_step == 0 and not item.chaotic
 
 
-def test_the_map_as_json_and_as_a_figure(pendubot_map):
-    import json
-
-    data = json.loads(json.dumps(pendubot_map.as_dict(), allow_nan=False))
-    assert data["grid"] == [9, 9] and data["claim"] == "catch_from_0.1_rad"
-    assert data["counts"]["converged"] == round(data["fraction"] * 81)
-    assert data["ranges"][0] == pytest.approx([math.pi / 2 - 0.45, math.pi / 2 + 0.45])
-    from qtoolkit.studies.batch.figures import derivation_doa_figure
-
-    figure = derivation_doa_figure(pendubot_map)
-    assert len(figure.axes) == 1 and "claim catch_from_0.1_rad" in figure.axes[0].get_title()
-
-
-def test_the_paper_builtin_law_maps_through_the_quotient_kernel():
+@pytest.fixture(scope="module")
+def paper_map():
+    """The paper file's first `reaches` claim (swing_up_from_hanging) on a 4 × 4 grid over the
+    default box (±π about the upright in each angle), one cell run again in Drake."""
     derivation = load_derivation(PAPER)
     request = doa_request(derivation, grid=4)
     maps = []
     run_check(derivation, samples=SAMPLES, claims=False,
               then=lambda _result, context: maps.append(derivation_doa(request, context, drake_samples=1)))
-    item = maps[0]
+    return maps[0]
+
+
+#: Each map fixture's (grid, claim, first coordinate's centre and half-width as requested). The
+#: paper's map, through the quotient kernel that `make test` compiles anyway, is in `make test`; the
+#: pendubot's compiles a kernel of its own (about 25 s on empty caches) and is in the slow suite.
+MAPS = {"paper_map": (4, "swing_up_from_hanging", 0.0, math.pi),
+        "pendubot_map": (9, "catch_from_0.1_rad", math.pi / 2, 0.45)}
+
+
+@pytest.mark.parametrize("fixture", ["paper_map", pytest.param("pendubot_map", marks=pytest.mark.slow)])
+def test_the_map_as_json_and_as_a_figure(request, fixture):
+    import json
+
+    item = request.getfixturevalue(fixture)
+    grid, claim, centre, half_width = MAPS[fixture]
+    data = json.loads(json.dumps(item.as_dict(), allow_nan=False))
+    assert data["grid"] == [grid, grid] and data["claim"] == claim
+    assert data["counts"]["converged"] == round(data["fraction"] * grid**2)
+    assert data["ranges"][0] == pytest.approx([centre - half_width, centre + half_width])
+    from qtoolkit.studies.batch.figures import derivation_doa_figure
+
+    figure = derivation_doa_figure(item)
+    assert len(figure.axes) == 1 and f"claim {claim}" in figure.axes[0].get_title()
+
+
+def test_the_paper_builtin_law_maps_through_the_quotient_kernel(paper_map):
+    item = paper_map
     assert item.family == "quotient_unwrapped"
     assert item.kernel_rate_difference <= RATE_AGREEMENT, "the kernel in joint angles is the file's closed loop"
     assert item.drake_agreement == (1, 1)
@@ -137,15 +154,22 @@ def _cli(*arguments):
                           timeout=600)
 
 
-@pytest.mark.parametrize("arguments, fragment", [
+DOA_REFUSALS = [
     (("--doa", "--grid", str(MAX_DOA_GRID + 1)), "--grid must be an integer from 2 to"),
     (("--doa", "--claim", "nope"), "no `reaches` claim with id 'nope' (the file's: catch_from_0.1_rad, catch_from_0.2_rad)"),
     (("--span", "0.3"), "--span belongs to --doa; add --doa"),
     (("--doa", "--grid", "400", "--step", "1e-5"), "state-steps, above the limit of"),
     (("--doa", "--step", "0.003"), "is not a whole number of steps"),
-])
-def test_a_bad_doa_request_is_refused_before_any_work(arguments, fragment):
-    completed = _cli(str(PENDUBOT), *arguments)
+]
+
+
+@pytest.mark.parametrize("arguments, fragment", DOA_REFUSALS)
+def test_a_bad_doa_request_is_refused_before_any_work(arguments, fragment, cli_in_process):
+    # The first case through a real process, the others in this one (the refusal is the same code).
+    if (arguments, fragment) == DOA_REFUSALS[0]:
+        completed = _cli(str(PENDUBOT), *arguments)
+    else:
+        completed = cli_in_process("check", str(PENDUBOT), *arguments)
     assert completed.returncode == 2, completed.stderr
     assert fragment in completed.stderr
     assert completed.stderr.count("\n") == 1 and "Traceback" not in completed.stderr

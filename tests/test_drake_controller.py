@@ -82,8 +82,15 @@ def test_wrapped_angle_expression_equals_wrap_angle():
     assert wrap(np.pi) == np.pi and wrap(-np.pi) == np.pi
 
 
+#: The run of the along-the-run test kept in `make test`: from hanging, the torque spike and the
+#: wrapped law's crossings of ±π; the paper's other runs are in the slow suite.
+REPRESENTATIVE_RUN = "swing-up from hanging"
+assert REPRESENTATIVE_RUN in INITIAL_STATES_AS_PRINTED
+
+
 @pytest.mark.parametrize("angles", ANGLE_TREATMENTS)
-@pytest.mark.parametrize("label", list(INITIAL_STATES_AS_PRINTED))
+@pytest.mark.parametrize("label", [label if label == REPRESENTATIVE_RUN else pytest.param(label, marks=pytest.mark.slow)
+                                   for label in INITIAL_STATES_AS_PRINTED])
 def test_drake_run_applies_the_numpy_law_along_the_paper_runs(params, angles, label):
     """Section IV's runs (Table I, the paper's gains) in Drake's diagram: the torque Drake applied at
     every logged state is the numpy law (QuotientLaw.torque, an independent evaluation) there."""

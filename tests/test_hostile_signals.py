@@ -134,8 +134,10 @@ def quick_report(tmp_path: Path):
     ("signal_number", "target", "code", "line"),
     [
         (signal.SIGTERM, "process", EXIT_TERMINATED, "qtoolkit report: terminated (SIGTERM)"),
-        # As a supervisor or `kill -- -PGID` sends it: the worker, just started, gets it too.
-        (signal.SIGTERM, "group", EXIT_TERMINATED, "qtoolkit report: terminated (SIGTERM)"),
+        # As a supervisor or `kill -- -PGID` sends it: the worker, just started, gets it too. In the
+        # slow suite: `make test` has the other signal to the group and this one to the process.
+        pytest.param(signal.SIGTERM, "group", EXIT_TERMINATED, "qtoolkit report: terminated (SIGTERM)",
+                     marks=pytest.mark.slow),
         # As a terminal's Ctrl-C: the whole process group.
         (signal.SIGINT, "group", 130, "qtoolkit report: interrupted"),
     ],
@@ -339,8 +341,14 @@ URDF_PATH_MESSAGES = {
 }
 
 
-@pytest.mark.parametrize("command", ["crosscheck", "involutivity"])
-@pytest.mark.parametrize("kind", sorted(URDF_PATH_MESSAGES))
+#: Every kind of path through `crosscheck` in `make test`; through `involutivity` only the FIFO
+#: (the one that could block) there, the other kinds in the slow suite (a child each, about 1 s).
+ODD_PATH_CASES = [pytest.param(kind, command, id=f"{kind}-{command}",
+                               marks=pytest.mark.slow if command == "involutivity" and kind != "fifo" else ())
+                  for kind in sorted(URDF_PATH_MESSAGES) for command in ("crosscheck", "involutivity")]
+
+
+@pytest.mark.parametrize(("kind", "command"), ODD_PATH_CASES)
 def test_an_odd_urdf_path_is_named_for_what_it_is(tmp_path: Path, kind: str, command: str) -> None:
     """Through the real command in a child, so that a FIFO that blocked would fail the timeout."""
     path = _odd_path(tmp_path, kind)
