@@ -69,7 +69,7 @@ def _hurwitz(rng) -> np.ndarray:
     return basis @ blocks @ np.linalg.inv(basis)
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("seed", [0, *(pytest.param(seed, marks=pytest.mark.slow) for seed in (1, 2))])  # more draws: slow suite
 def test_linear_entry_times_match_a_fine_propagation(seed):
     rng = np.random.default_rng(seed)
     matrix, states = _hurwitz(rng), rng.normal(0.0, 0.15, size=(6, 4))

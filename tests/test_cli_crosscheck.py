@@ -139,8 +139,8 @@ def test_exit_code_follows_the_derived_model(bundled_json):
     assert completed.returncode == (0 if derived_agrees else 1) == payload["exit_code"]
 
 
-def test_urdf_outside_the_model_class_exits_one():
-    completed = crosscheck("--robot", "double_pendulum", "--samples", "50", "--json")
+def test_urdf_outside_the_model_class_exits_one(cli_in_process):
+    completed = cli_in_process("crosscheck", "--robot", "double_pendulum", "--samples", "50", "--json")
     assert completed.returncode == 1, completed.stderr
     payload = json.loads(completed.stdout)
     assert payload["model_class"]["fits"] is False
@@ -148,8 +148,8 @@ def test_urdf_outside_the_model_class_exits_one():
     assert any(t["verdict"] == "disagrees" for t in payload["terms"] if t["source"] == "derived")
 
 
-def test_default_output_is_a_readable_table():
-    completed = crosscheck("--urdf", str(DATA / "flipped_elbow.urdf"), "--samples", "50")
+def test_default_output_is_a_readable_table(cli_in_process):
+    completed = cli_in_process("crosscheck", "--urdf", str(DATA / "flipped_elbow.urdf"), "--samples", "50")
     assert completed.returncode == 0, completed.stderr
     assert "agrees when max relative error <= 1e-09" in completed.stdout
     header = next(line for line in completed.stdout.splitlines() if line.startswith("term"))

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import io
 import json
 import subprocess
 import sys
+from contextlib import redirect_stderr, redirect_stdout
 from functools import lru_cache
 
 import pytest
@@ -40,8 +42,14 @@ def run_cli(*arguments: str) -> subprocess.CompletedProcess:
 
 @lru_cache(maxsize=None)
 def json_output(*arguments: str) -> tuple[int, dict]:
-    completed = run_cli(*arguments, "--json")
-    return completed.returncode, json.loads(completed.stdout) if completed.stdout else {}
+    """``qtoolkit involutivity ARGS --json`` through ``main`` in this process (the text output and a
+    refusal below go through a real process, and so do the golden contract's JSON runs)."""
+    from qtoolkit.cli.main import main
+
+    stdout = io.StringIO()
+    with redirect_stdout(stdout), redirect_stderr(io.StringIO()):
+        code = main(["involutivity", *arguments, "--json"])
+    return code, json.loads(stdout.getvalue()) if stdout.getvalue() else {}
 
 
 CASES = [

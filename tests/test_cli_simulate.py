@@ -24,6 +24,8 @@ def _simulate(*arguments, timeout=300):
 
 
 def test_json_contract_and_npz(tmp_path):
+    """Through a real process, as a user runs it (the other runs below go through ``main`` in this
+    process: the same code without another interpreter's 1.5-2 s of imports)."""
     out = tmp_path / "run.npz"
     result = _simulate("--x0", GENTLE, "--duration", "3", "--angles", "wrapped", "--json", "--out", str(out))
     assert result.returncode == 0, result.stderr
@@ -40,9 +42,9 @@ def test_json_contract_and_npz(tmp_path):
     assert json.loads(str(saved["metadata"]))["angles"] == "wrapped"
 
 
-def test_readable_output_csv_and_html(tmp_path):
+def test_readable_output_csv_and_html(tmp_path, cli_in_process):
     csv, html = tmp_path / "run.csv", tmp_path / "run.html"
-    result = _simulate("--x0", GENTLE, "--duration", "2", "--torque-limit", "50", "--out", str(csv), "--html", str(html))
+    result = cli_in_process("simulate", "--x0", GENTLE, "--duration", "2", "--torque-limit", "50", "--out", str(csv), "--html", str(html))
     assert result.returncode == 0, result.stderr
     assert "converged:" in result.stdout and "cross-validation with solve_ivp" in result.stdout
     assert "±50 N·m" in result.stdout
@@ -53,16 +55,16 @@ def test_readable_output_csv_and_html(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "run.html"]
 
 
-def test_spong_controller_runs():
-    result = _simulate("--x0", GENTLE, "--controller", "spong", "--duration", "1", "--json")
+def test_spong_controller_runs(cli_in_process):
+    result = cli_in_process("simulate", "--x0", GENTLE, "--controller", "spong", "--duration", "1", "--json")
     assert result.returncode == 0, result.stderr
     data = json.loads(result.stdout)
     assert data["controller"] == "spong" and JSON_KEYS <= set(data)
 
 
-def test_diverging_run_exits_1_with_partial_output(tmp_path):
+def test_diverging_run_exits_1_with_partial_output(tmp_path, cli_in_process):
     out, plot = tmp_path / "partial.csv", tmp_path / "partial.png"
-    result = _simulate("--x0", "3.14159,0,0,0", "--duration", "5", "--integrator", "explicit_euler", "--out", str(out),
+    result = cli_in_process("simulate", "--x0", "3.14159,0,0,0", "--duration", "5", "--integrator", "explicit_euler", "--out", str(out),
                        "--plot", str(plot))
     assert result.returncode == 1
     assert plot.read_bytes()[:4] == b"\x89PNG"  # the partial run drawn too
@@ -96,9 +98,9 @@ def test_still_approaching_warns_with_a_duration_that_shows_the_arrival():
 
 
 @pytest.mark.parametrize("suffix", [".png", pytest.param(".pdf", marks=pytest.mark.slow)])
-def test_plot(tmp_path, suffix):
+def test_plot(tmp_path, suffix, cli_in_process):
     path = tmp_path / f"run{suffix}"
-    result = _simulate("--x0", GENTLE, "--duration", "2.5", "--plot", str(path))
+    result = cli_in_process("simulate", "--x0", GENTLE, "--duration", "2.5", "--plot", str(path))
     assert result.returncode == 0, result.stderr
     assert path.read_bytes()[:4] == (b"\x89PNG" if suffix == ".png" else b"%PDF")
     assert f"wrote {path}" in result.stderr
@@ -137,9 +139,10 @@ def test_bad_input_is_one_line_exit_2(arguments, tmp_path, monkeypatch, cli_in_p
     _assert_refused(cli_in_process("simulate", *arguments), tmp_path)
 
 
-@pytest.mark.parametrize("arguments", [["--x0", "nan,0,0,0"], []], ids=["nan", "no-x0"])
+@pytest.mark.parametrize("arguments", [["--x0", "nan,0,0,0"], pytest.param([], marks=pytest.mark.slow)],
+                         ids=["nan", "no-x0"])
 def test_bad_input_through_the_real_process_is_one_line_exit_2(arguments, tmp_path):
-    """Two of the cases above in a fresh interpreter, as a user runs them."""
+    """Two of the cases above in a fresh interpreter, as a user runs them (the second in the slow suite)."""
     result = subprocess.run(
         [sys.executable, "-m", "qtoolkit", "simulate", *arguments], capture_output=True, text=True, timeout=300, cwd=tmp_path
     )

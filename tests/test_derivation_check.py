@@ -290,8 +290,9 @@ def test_the_cli_table_of_the_paper_names_c2_and_f3():
 
 
 @pytest.mark.parametrize("kind", ["acrobot", "pendubot", "cartpole"])
-def test_the_template_is_a_file_that_checks_clean(kind, tmp_path):
-    completed = _cli("--template", kind)
+def test_the_template_is_a_file_that_checks_clean(kind, tmp_path, cli_in_process):
+    # The acrobot's template through a real process, as a user asks for it; the others through ``main``.
+    completed = _cli("--template", kind) if kind == "acrobot" else cli_in_process("check", "--template", kind)
     assert completed.returncode == 0 and completed.stdout.startswith("#")
     path = tmp_path / f"{kind}.toml"
     path.write_text(completed.stdout, encoding="utf-8")

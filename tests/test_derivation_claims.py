@@ -232,10 +232,10 @@ def test_the_validation_report_of_a_derivation_is_a_pdf_with_findings_first(tmp_
     assert "Figure 1." in text and "**" not in text, "figures numbered; no code-style powers in the typeset report"
 
 
-def test_a_report_path_that_cannot_be_written_is_refused_before_any_work(tmp_path):
+def test_a_report_path_that_cannot_be_written_is_refused_before_any_work(tmp_path, cli_in_process):
     completed = _cli(str(BUNDLED["pendubot_textbook"]), "--report", str(tmp_path / "missing" / "r.pdf"))
     assert completed.returncode == 2 and "does not exist" in completed.stderr
-    completed = _cli(str(BUNDLED["pendubot_textbook"]), "--report", str(tmp_path / "r.txt"))
+    completed = cli_in_process("check", str(BUNDLED["pendubot_textbook"]), "--report", str(tmp_path / "r.txt"))
     assert completed.returncode == 2 and ".pdf" in completed.stderr
 
 

@@ -173,7 +173,12 @@ def test_cli_eig_json_with_placement():
 
 
 @pytest.mark.parametrize("arguments", [["--gains", "1,0,1,1"], ["--place", "1,2"], ["--params", "pendubot"]])
-def test_cli_eig_bad_input(arguments):
-    result = subprocess.run([sys.executable, "-m", "qtoolkit", "eig", *arguments], capture_output=True, text=True, timeout=300)
+def test_cli_eig_bad_input(arguments, cli_in_process):
+    # The first case through a real process, as a user runs it; the others through ``main`` here.
+    if arguments == ["--gains", "1,0,1,1"]:
+        result = subprocess.run([sys.executable, "-m", "qtoolkit", "eig", *arguments], capture_output=True, text=True,
+                                timeout=300)
+    else:
+        result = cli_in_process("eig", *arguments)
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1 and "Traceback" not in result.stderr

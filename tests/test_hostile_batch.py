@@ -80,6 +80,13 @@ BLOW_UPS = {
 }
 
 
+def _selected_cases(request, test, parameter: str) -> list:
+    """The values of ``parameter`` of the cases of ``test`` that this run will run (``-m``, ``-k``
+    and the slow mark applied): what a module fixture shared by them needs to compute, and no more."""
+    return [item.callspec.params[parameter] for item in request.session.items
+            if getattr(item, "originalname", None) == test.__name__ and hasattr(item, "callspec")]
+
+
 def _run_two_at_a_time(commands: dict, *, limit_memory: bool = False) -> dict:
     """Run each command through the real CLI, two at a time (this machine's two cores), each timed on
     its own: name → (exit code, stderr, seconds)."""
@@ -97,12 +104,20 @@ def _run_two_at_a_time(commands: dict, *, limit_memory: bool = False) -> dict:
 
 
 @pytest.fixture(scope="module")
-def refusals():
-    """Every blow-up request under the address-space limit."""
-    return _run_two_at_a_time({name: arguments for name, (arguments, _) in BLOW_UPS.items()}, limit_memory=True)
+def refusals(request):
+    """Every selected blow-up request under the address-space limit."""
+    names = _selected_cases(request, test_a_request_past_a_limit_is_refused_at_once_in_one_line, "name")
+    return _run_two_at_a_time({name: BLOW_UPS[name][0] for name in names}, limit_memory=True)
 
 
-@pytest.mark.parametrize("name", list(BLOW_UPS))
+#: Blow-ups whose limit another case of the same command already shows (a larger grid, another
+#: sample count, another axis of the robustness study): in the slow suite, a child each.
+SLOW_BLOW_UPS = frozenset({"doa --grid 100000", "crosscheck --samples 1e7", "robustness --scale-levels 1e9"})
+assert SLOW_BLOW_UPS < set(BLOW_UPS)
+
+
+@pytest.mark.parametrize("name", [pytest.param(name, marks=pytest.mark.slow) if name in SLOW_BLOW_UPS else name
+                                  for name in BLOW_UPS])
 def test_a_request_past_a_limit_is_refused_at_once_in_one_line(refusals, name):
     code, stderr, seconds = refusals[name]
     assert code == 2, stderr
@@ -275,15 +290,20 @@ def test_a_new_folder_is_not_left_behind_by_a_failed_set(tmp_path):
 # -- Dask: malformed address, lost scheduler, no workers -----------------------------------------
 
 MALFORMED = ["tcp://127.0.0.1:notaport", "garbage", "tcp://", "ftp://host:1", "tcp://127.0.0.1:99999", "tcp://:8786"]
+#: In `make test`: a port that is not a number and an address without a protocol; the other forms
+#: in the slow suite (a child each, about 1 s).
+MALFORMED_IN_MAKE_TEST = ("tcp://127.0.0.1:notaport", "garbage")
 
 
 @pytest.fixture(scope="module")
-def malformed_runs():
-    """Each malformed address through the real command."""
-    return _run_two_at_a_time({address: ("doa", *TABLE1_MAP, "--scheduler", address) for address in MALFORMED})
+def malformed_runs(request):
+    """Each selected malformed address through the real command."""
+    addresses = _selected_cases(request, test_a_malformed_scheduler_address_is_one_line_at_once, "address")
+    return _run_two_at_a_time({address: ("doa", *TABLE1_MAP, "--scheduler", address) for address in addresses})
 
 
-@pytest.mark.parametrize("address", MALFORMED)
+@pytest.mark.parametrize("address", [address if address in MALFORMED_IN_MAKE_TEST else
+                                     pytest.param(address, marks=pytest.mark.slow) for address in MALFORMED])
 def test_a_malformed_scheduler_address_is_one_line_at_once(malformed_runs, address):
     code, stderr, seconds = malformed_runs[address]
     assert code == 2, stderr

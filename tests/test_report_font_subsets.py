@@ -76,7 +76,8 @@ def test_other_glyphs_are_another_entry(cache: Path) -> None:
         assert other == _uncached_pdf(_figure("θ̈ [rad/s²] and ζ"))
 
 
-@pytest.mark.parametrize("damage", ["planted", "garbage", "truncated", "another subset's"])
+@pytest.mark.parametrize("damage", ["planted", "garbage", "another subset's",
+                                    pytest.param("truncated", marks=pytest.mark.slow)])  # garbage's refusal, other bytes
 def test_a_bad_entry_is_discarded_with_one_warning_and_recomputed(cache: Path, monkeypatch, capsys,
                                                                    damage: str) -> None:
     with figure_style():
