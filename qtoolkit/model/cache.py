@@ -33,6 +33,7 @@ from typing import TypeVar
 
 from qtoolkit.core.cache_integrity import (discard, installation_key, read_signed_entry, safe_directory, signed_entry,
                                            warn_once)
+from qtoolkit.core.files import exclusive_lock
 
 __all__ = ["MAGIC", "MAX_VARIANTS", "cache_directory", "persistent", "source_fingerprint", "variant_of"]
 
@@ -98,14 +99,22 @@ def persistent(name: str, *, variant: str | None = None) -> Callable[[Callable[[
                 if variant is not None:
                     _touch(path)
                 return found
-            result = function()
-            if variant is None:
-                for older in directory.glob(f"{name}-*.pickle"):  # entries of earlier sources: never read again
-                    if older != path:
-                        discard(older)
-            else:
-                _prune_variants(directory, name, fingerprint, keep=path)
-            _store(path, result, key)
+            # On a miss, one process computes and the others wait for its entry instead of computing
+            # the same seconds of sympy again (a cold cache under a parallel test run, a report's two
+            # lanes, a kernel's compiling child). The derivations call each other in one order only
+            # (the sweeps, then what uses them), so waiting cannot go round in a circle.
+            with exclusive_lock(directory / f".{stem}.lock"):
+                found = _load(path, key)
+                if found is not _MISSING:
+                    return found
+                result = function()
+                if variant is None:
+                    for older in directory.glob(f"{name}-*.pickle"):  # entries of earlier sources: never read again
+                        if older != path:
+                            discard(older)
+                else:
+                    _prune_variants(directory, name, fingerprint, keep=path)
+                _store(path, result, key)
             return result
 
         return cached
