@@ -141,3 +141,56 @@ def test_the_generated_source_does_not_depend_on_the_process():
     texts = {subprocess.run([sys.executable, "-c", _GENERATE], capture_output=True, text=True, check=True,
                             env=dict(os.environ, PYTHONHASHSEED=seed)).stdout for seed in ("1", "2", "3")}
     assert len(texts) == 1
+
+
+def _nested_inline_kernel():
+    """A fresh jitted function that inlines ``stage`` three times, each ``square`` twice."""
+    from numba import njit
+
+    @njit(inline="always")
+    def square(x):
+        return x * x
+
+    @njit(inline="always")
+    def stage(x):
+        return square(x) + square(x + 1.0)
+
+    @njit
+    def kernel(x):
+        return stage(x) + stage(2.0 * x) + stage(3.0 * x)
+
+    return kernel
+
+
+def _assembly(dispatcher) -> list[str]:
+    """Its assembly without the names numba numbers per translation (and the one error string that
+    holds such a name, whose length follows it)."""
+    import re
+
+    (text,) = dispatcher.inspect_asm().values()
+    return [re.sub(r"_ZN[A-Za-z0-9_$.]+", "SYM", line) for line in text.splitlines() if "missing Environment" not in line]
+
+
+def test_kept_translations_of_inlined_helpers_give_the_same_machine_code(monkeypatch):
+    from numba.core.inline_closurecall import InlineWorker
+
+    from qtoolkit.studies.batch.inlining import memoised_inlining
+
+    numbas = InlineWorker.run_untyped_passes
+    translations = []
+
+    def counted(self, func, enable_ssa=False):
+        translations.append(func.__name__)
+        return numbas(self, func, enable_ssa)
+
+    monkeypatch.setattr(InlineWorker, "run_untyped_passes", counted)
+    plain = _nested_inline_kernel()
+    assert plain(1.5) == 28 * 1.5**2 + 12 * 1.5 + 3  # Σ x² + (x + 1)² over x, 2x, 3x
+    assert sorted(translations) == ["square"] * 6 + ["stage"] * 3, "numba translates at every call site"
+    translations.clear()
+    with memoised_inlining():
+        kept = _nested_inline_kernel()
+        assert kept(1.5) == plain(1.5)
+    assert sorted(translations) == ["square", "stage"], "each helper translated once"
+    assert InlineWorker.run_untyped_passes is counted, "numba's method put back"
+    assert _assembly(kept) == _assembly(plain)

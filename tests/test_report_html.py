@@ -77,12 +77,16 @@ def test_report_html_is_written_with_the_pdf_and_its_page_links_resolve(tmp_path
 
 
 @pytest.mark.parametrize(("name", "message"), [("r.txt", "--html must end in .html"), ("r.pdf", "--html must end in .html")])
-def test_a_bad_html_path_is_one_line_before_any_work(tmp_path, name: str, message: str) -> None:
+def test_a_bad_html_path_is_one_line_before_any_work(tmp_path, name: str, message: str, cli_in_process) -> None:
     import subprocess
     import sys
 
-    completed = subprocess.run([sys.executable, "-m", "qtoolkit", "report", "--quick", "--out", str(tmp_path / "r.pdf"),
-                                "--html", str(tmp_path / name)], capture_output=True, text=True, timeout=120)
+    arguments = ["report", "--quick", "--out", str(tmp_path / "r.pdf"), "--html", str(tmp_path / name)]
+    if name == "r.txt":  # through a real process, as a user runs it; the other case through ``main`` here
+        completed = subprocess.run([sys.executable, "-m", "qtoolkit", *arguments], capture_output=True, text=True,
+                                   timeout=120)
+    else:
+        completed = cli_in_process(*arguments)
     assert completed.returncode == 2
     assert completed.stderr.strip().splitlines() == [f"qtoolkit report: error: {message}: {tmp_path / name}"]
     assert not any(tmp_path.iterdir())

@@ -117,6 +117,7 @@ _SOURCES = (
     _PACKAGE_DIRECTORY / "paper" / "section3b.py",
     _THIS_DIRECTORY / "codegen.py",
     _THIS_DIRECTORY / "kernel_template.py",
+    _THIS_DIRECTORY / "inlining.py",  # how the child compiles it (the same machine code, but it is an input)
 )
 
 

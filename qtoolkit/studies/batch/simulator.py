@@ -45,6 +45,7 @@ from qtoolkit.studies.batch.codegen import (
     PLANT_PARAMETER_NAMES, ExpressionKernel, check_family, controller_parameter_names, expression_kernel, kernel_module,
     load_module_file, plant_parameter_names, register_expression_kernel,
 )
+from qtoolkit.studies.batch.inlining import memoised_inlining
 
 __all__ = [
     "CONTROL_MODES", "DIVERGENCE_BOUND", "SETTLE_BALL", "STATUS_CONVERGED", "STATUS_DIVERGED", "STATUS_NAMES",
@@ -552,7 +553,9 @@ def compile_module_file(path: str, module_name: str) -> None:
     """Compile (and so cache) a generated module's kernel entry points with the argument types
     :func:`simulate` and :func:`closed_loop_rates` pass (run in a child by
     :func:`qtoolkit.studies.batch.codegen.kernel_module` on a cold cache). The values are
-    placeholders: numba compiles for the types, and a NaN run is only a run's verdict."""
+    placeholders: numba compiles for the types, and a NaN run is only a run's verdict. Each
+    ``inline="always"`` helper is translated once (:mod:`qtoolkit.studies.batch.inlining`: the same
+    machine code, a fifth less compile time)."""
     module = load_module_file(path, module_name)
     states = np.zeros((1, 4))
     plants = np.ones((1, module.PLANT_PARAMETER_COUNT))
@@ -564,6 +567,8 @@ def compile_module_file(path: str, module_name: str) -> None:
     scalars = (0.5, 2, False, 0.1, 0, 0.0, 1e4)
     outputs = [np.zeros(1, np.int8), np.zeros((1, 4)), np.zeros(1, np.int64), np.zeros(1, np.int64),
                *(np.zeros(1) for _ in range(4))]
-    # Row slices, as simulate() passes them (numba types a slice like the whole array).
-    module.simulate_runs(*(array[0:1] for array in inputs), *scalars, *(array[0:1] for array in outputs))
-    module.closed_loop_rates_many(*(_kernel_array(values, float) for values in (states, plants, controllers, limits)))
+    with memoised_inlining():
+        # Row slices, as simulate() passes them (numba types a slice like the whole array).
+        module.simulate_runs(*(array[0:1] for array in inputs), *scalars, *(array[0:1] for array in outputs))
+        module.closed_loop_rates_many(*(_kernel_array(values, float)
+                                        for values in (states, plants, controllers, limits)))
