@@ -283,3 +283,40 @@ def test_cached_equation_checks_and_exact_involutivity_equal_fresh_ones(tmp_path
     read = both()
     assert written[0] == read[0]
     assert np.array_equal(written[1], read[1])
+
+
+_TWO_PROCESSES_PROBE = """
+import sys, time
+from pathlib import Path
+from qtoolkit.model.cache import persistent
+
+def compute():
+    with open(sys.argv[1], "a") as log:
+        log.write("computed\\n")
+    time.sleep(1.0)  # long enough for the other process to miss the entry and reach the lock
+    return 42
+
+print(persistent("lock_probe")(compute)())
+"""
+
+
+def test_two_processes_that_miss_one_entry_compute_it_once(private_cache: Path, tmp_path: Path) -> None:
+    import os
+    import subprocess
+    import sys
+
+    log = tmp_path / "computations"
+    children = [subprocess.Popen([sys.executable, "-c", _TWO_PROCESSES_PROBE, str(log)], stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True, env=dict(os.environ)) for _ in range(2)]
+    outputs = [child.communicate(timeout=120) for child in children]
+    assert [child.returncode for child in children] == [0, 0], outputs
+    assert [out for out, _ in outputs] == ["42\n", "42\n"]
+    assert log.read_text() == "computed\n", "the second process waited for the first one's entry"
+
+
+def test_a_lock_file_that_cannot_be_created_only_costs_the_wait(private_cache: Path) -> None:
+    from qtoolkit.model.cache import persistent
+
+    (private_cache / ".blocked_probe.lock").mkdir()  # cannot be opened as a file, even by root
+    assert persistent("blocked_probe")(lambda: 7)() == 7
+    assert len(list(private_cache.glob("blocked_probe-*.pickle"))) == 1, "the entry is still written"

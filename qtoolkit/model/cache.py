@@ -19,6 +19,7 @@ discarded with one warning line, recomputed and rewritten.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
@@ -103,7 +104,7 @@ def persistent(name: str, *, variant: str | None = None) -> Callable[[Callable[[
             # the same seconds of sympy again (a cold cache under a parallel test run, a report's two
             # lanes, a kernel's compiling child). The derivations call each other in one order only
             # (the sweeps, then what uses them), so waiting cannot go round in a circle.
-            with exclusive_lock(directory / f".{stem}.lock"):
+            with _entry_lock(directory / f".{stem}.lock"):
                 found = _load(path, key)
                 if found is not _MISSING:
                     return found
@@ -120,6 +121,16 @@ def persistent(name: str, *, variant: str | None = None) -> Callable[[Callable[[
         return cached
 
     return decorate
+
+
+def _entry_lock(path: Path):
+    """:func:`qtoolkit.core.files.exclusive_lock` on ``path``, or no lock when the lock file cannot be
+    created (a read-only cache folder): a cache that cannot be written is not an error, only slower."""
+    try:
+        os.close(os.open(path, os.O_RDWR | os.O_CREAT, 0o600))
+    except OSError:
+        return contextlib.nullcontext()
+    return exclusive_lock(path)
 
 
 def variant_of(*parts: object) -> str:
