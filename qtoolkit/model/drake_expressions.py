@@ -16,6 +16,18 @@ evaluation as one system and 8.9 µs at best as two (the common subexpressions u
 times computed first; 12 splits by use count and size measured), with other rounding (6e-15
 relative), and chains of three or more were slower. One system per law is what
 :func:`symbolic_function_system` builds.
+
+Where an evaluation's time goes (``perf record`` of the paper's law in a closed-loop run, AMD EPYC,
+2026-12-25, 11.5 µs an evaluation): glibc's ``pow`` 40 % (a product's factors, each raised to its
+exponent, mostly 1, at about 16 ns a call), ``cos`` 10 %, the hash lookups of variables 10 %,
+the tree walk itself 12 %, ``sin`` 4 %. Writing every product as a quotient by a reciprocal
+(``a / (1 / b)``, which Drake evaluates by division) took 10.5 µs to 8.4 µs (best of 5, the two
+alternating in one process) but is not usable:
+Drake's division raises on a zero divisor, and the law's products have factors that vanish
+(the velocities at rest). Rewriting the law as one fraction in Horner form, its sines and cosines
+computed first by a second system, gave 8.6 µs against 11.2 µs in the same run. The goal of
+3× Drake's C++ controller needs the whole closed-loop evaluation within about 4.5 µs (3 × its
+1.5 µs), about 2.5 µs for the law's tree: ``analysis/bench_drake.py``.
 """
 
 from __future__ import annotations
