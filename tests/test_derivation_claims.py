@@ -127,6 +127,29 @@ def test_the_paper_claims_keep_todays_verdicts(tmp_path):
     assert eigen.verdict == "fails"
     assert eigen.evidence["gains_that_would_hold"] == pytest.approx({"k1": 9.0, "k2": 1.0, "k3": 1.0, "k4": 1.0})
     assert found["swing_up_from_hanging"].verdict == "holds"
+    # A smooth closed loop (the builtin law, no torque limit) runs on the fifth-order integrator.
+    assert found["swing_up_from_hanging"].evidence["drake"]["integrator"].startswith("runge_kutta5 ")
+
+
+def test_a_law_with_kinks_runs_on_the_third_order_integrator(pendubot):
+    """A torque limit, or a law with Abs, Min, Max, Piecewise, floor…, or a python law: the
+    fifth-order method's error estimate does not hold across a kink, so such runs take runge_kutta3."""
+    from types import SimpleNamespace
+
+    import sympy as sp
+
+    from qtoolkit.checks.claims_check import REACHES_INTEGRATOR, REACHES_INTEGRATOR_NONSMOOTH, reaches_integrator
+
+    assert (REACHES_INTEGRATOR, REACHES_INTEGRATOR_NONSMOOTH) == ("runge_kutta5", "runge_kutta3")
+    q, v = sp.symbols("q v")
+    smooth = -3 * sp.sin(q) - v
+    assert reaches_integrator(SimpleNamespace(control=smooth, torque_limit=None)) == "runge_kutta5"
+    assert reaches_integrator(SimpleNamespace(control=smooth, torque_limit=20.0)) == "runge_kutta3"
+    for kinked in (sp.Abs(q) - v, sp.Min(q, 1) - v, sp.Piecewise((q, q > 0), (0, True)), sp.floor(q) - v):
+        assert reaches_integrator(SimpleNamespace(control=kinked, torque_limit=None)) == "runge_kutta3", kinked
+    assert reaches_integrator(SimpleNamespace(control=None, torque_limit=None)) == "runge_kutta3"  # python law
+    # The pendubot's catches run under a 20 N·m limit.
+    assert _claims(pendubot)["catch_from_0.2_rad"].evidence["drake"]["integrator"].startswith("runge_kutta3 ")
 
 
 # -- the python controller form and failures ---------------------------------------------------------

@@ -41,7 +41,8 @@ from qtoolkit.model.stability import CENTRAL_DIFFERENCE_JACOBIAN_TOLERANCE, EXAC
 
 __all__ = [
     "EIGENVALUE_RELATIVE_TOLERANCE", "EQUILIBRIUM_TOLERANCE", "FINITE_DIFFERENCE_STEP", "ClaimLoop", "ClaimResult",
-    "SAMPLE_TIME_ROUNDING", "angle_coordinates", "check_claims", "claim_run", "distance_to", "run_spec", "stays_within",
+    "REACHES_INTEGRATOR", "REACHES_INTEGRATOR_NONSMOOTH", "SAMPLE_TIME_ROUNDING", "angle_coordinates", "check_claims",
+    "claim_run", "distance_to", "reaches_integrator", "run_spec", "stays_within",
 ]
 
 #: An equilibrium's residual |ẋ| must be at most this [rad/s², m/s², or rad/s] (rounding of
@@ -594,6 +595,28 @@ SAMPLE_TIME_ROUNDING = 1e-12
 RUN_AGREEMENT_TIME = 0.05
 RUN_AGREEMENT_STATE = 1e-4
 
+#: The Drake integrators of a ``reaches`` claim's run, at the closed-loop simulator's accuracy
+#: (1e-9), chosen by :func:`reaches_integrator`: Drake's fifth-order Runge–Kutta for a smooth
+#: closed loop, its third-order one for a law with kinks or jumps (a torque limit, a Piecewise,
+#: Abs, Min, Max, floor, ceiling or sign, or a python law, whose smoothness is unknown). On the
+#: paper's three 30-s runs (smooth) the fifth-order method took 4160, 3654 and 5161 steps where the
+#: third-order one took 49 405, 33 714 and 79 379, with the same verdicts and the same figures to
+#: the three digits a verdict prints; the check of the file's ``reaches`` claims (its model check
+#: included) took 5.1 s instead of 21.7 s (AMD EPYC, 2026-12-25). Across kinks its error estimate
+#: is not to be trusted: on the pendubot's catch from 0.2 rad under a 20 N·m limit it ended
+#: 2.7e-2 rad/s from scipy's DOP853, the third-order method 4.7e-5.
+REACHES_INTEGRATOR = "runge_kutta5"
+REACHES_INTEGRATOR_NONSMOOTH = "runge_kutta3"
+#: sympy functions whose value or slope jumps: a law that uses one is integrated as non-smooth.
+_NONSMOOTH_FUNCTIONS = (sp.Piecewise, sp.Abs, sp.Min, sp.Max, sp.floor, sp.ceiling, sp.sign, sp.Heaviside)
+
+
+def reaches_integrator(spec) -> str:
+    """The Drake integrator of a ``reaches`` run of ``spec`` (:data:`REACHES_INTEGRATOR`)."""
+    control = spec.control
+    smooth = spec.torque_limit is None and isinstance(control, sp.Basic) and not control.has(*_NONSMOOTH_FUNCTIONS)
+    return REACHES_INTEGRATOR if smooth else REACHES_INTEGRATOR_NONSMOOTH
+
 
 def distance_to(loop: ClaimLoop, states: np.ndarray, target: np.ndarray) -> np.ndarray:
     """Distance of each state to ``target``, angles compared modulo 2π."""
@@ -679,7 +702,8 @@ def claim_run(loop: ClaimLoop, start: np.ndarray, duration: float, torque_limit:
     from qtoolkit.sim.derivation_closed_loop import DEFAULT_ACCURACY, simulate_closed_loop
 
     spec = run_spec(loop, torque_limit, allow_python=allow_python)
-    return simulate_closed_loop(spec, start, duration, accuracy=DEFAULT_ACCURACY if accuracy is None else accuracy)
+    return simulate_closed_loop(spec, start, duration, integrator=reaches_integrator(spec),
+                                accuracy=DEFAULT_ACCURACY if accuracy is None else accuracy)
 
 
 def _reaches(loop: ClaimLoop, claim, *, allow_python: bool) -> ClaimResult:
@@ -692,7 +716,7 @@ def _reaches(loop: ClaimLoop, claim, *, allow_python: bool) -> ClaimResult:
     # Every form runs in the same diagram (a builtin law as a LeafSystem on the URDF's plant, as
     # `qtoolkit simulate` runs it), cross-validated by scipy on the Pinocchio closed loop.
     spec = run_spec(loop, fields.get("torque_limit"), allow_python=allow_python)
-    drake = simulate_closed_loop(spec, start, duration)
+    drake = simulate_closed_loop(spec, start, duration, integrator=reaches_integrator(spec))
     reference = scipy_closed_loop(spec, start, duration)
     evidence = {"drake": _run_figures(loop, drake, target, tolerance), "scipy": _run_figures(loop, reference, target, tolerance),
                 "duration_s": duration, "tolerance": tolerance, "within_s": within}
