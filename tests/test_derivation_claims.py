@@ -138,9 +138,8 @@ def test_a_law_with_kinks_runs_on_the_third_order_integrator(pendubot):
 
     import sympy as sp
 
-    from qtoolkit.checks.claims_check import REACHES_INTEGRATOR, REACHES_INTEGRATOR_NONSMOOTH, reaches_integrator
+    from qtoolkit.checks.claims_check import reaches_integrator
 
-    assert (REACHES_INTEGRATOR, REACHES_INTEGRATOR_NONSMOOTH) == ("runge_kutta5", "runge_kutta3")
     q, v = sp.symbols("q v")
     smooth = -3 * sp.sin(q) - v
     assert reaches_integrator(SimpleNamespace(control=smooth, torque_limit=None)) == "runge_kutta5"
